@@ -1,0 +1,155 @@
+// The glTF 2.0 metallic-roughness BRDF (spec Appendix B): a Lambertian base under a dielectric
+// GGX layer mixed by Fresnel (with KHR_materials_specular), blended with a GGX conductor by
+// `metallic`. Directions are in the local frame of the shading normal (z up).
+//
+// `USE_SPECULAR` is false when no material of the scene has a specular layer or metal: then only
+// the Lambertian code is compiled.
+
+#import scene
+
+override USE_SPECULAR: bool = true;
+
+const PI: f32 = 3.14159265358979;
+const INV_PI: f32 = 0.318309886183791;
+
+fn max3(v: vec3<f32>) -> f32 { return max(v.x, max(v.y, v.z)); }
+
+fn luminance(c: vec3<f32>) -> f32 { return dot(c, vec3<f32>(0.2126, 0.7152, 0.0722)); }
+
+struct Frame3 { t: vec3<f32>, b: vec3<f32>, n: vec3<f32> }
+
+// An orthonormal frame around unit n (Duff et al. 2017).
+fn frame_around(n: vec3<f32>) -> Frame3 {
+    let s = select(-1.0, 1.0, n.z >= 0.0);
+    let a = -1.0 / (s + n.z);
+    let b = n.x * n.y * a;
+    return Frame3(vec3<f32>(1.0 + s * n.x * n.x * a, s * b, -s * n.x), vec3<f32>(b, s + n.y * n.y * a, -n.y), n);
+}
+fn to_local(f: Frame3, v: vec3<f32>) -> vec3<f32> { return vec3<f32>(dot(v, f.t), dot(v, f.b), dot(v, f.n)); }
+fn to_world(f: Frame3, v: vec3<f32>) -> vec3<f32> { return v.x * f.t + v.y * f.b + v.z * f.n; }
+
+fn ggx_d(alpha: f32, cos_h: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let d = cos_h * cos_h * (a2 - 1.0) + 1.0;
+    return a2 / (PI * d * d);
+}
+
+// Smith G1 for GGX.
+fn ggx_g1(alpha: f32, cos_v: f32) -> f32 {
+    let a2 = alpha * alpha;
+    return 2.0 * cos_v / (cos_v + sqrt(a2 + (1.0 - a2) * cos_v * cos_v));
+}
+
+// Height-correlated Smith visibility G2 / (4 |n.l| |n.v|).
+fn ggx_visibility(alpha: f32, cos_o: f32, cos_i: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let go = cos_i * sqrt(cos_o * cos_o * (1.0 - a2) + a2);
+    let gi = cos_o * sqrt(cos_i * cos_i * (1.0 - a2) + a2);
+    return 0.5 / (go + gi);
+}
+
+fn schlick(f0: vec3<f32>, f90: vec3<f32>, cos_theta: f32) -> vec3<f32> {
+    let m = 1.0 - clamp(cos_theta, 0.0, 1.0);
+    let m2 = m * m;
+    return f0 + (f90 - f0) * (m2 * m2 * m);
+}
+
+fn dielectric_f0(m: Material) -> vec3<f32> {
+    let r = (m.ior - 1.0) / (m.ior + 1.0);
+    return min(vec3<f32>(r * r) * m.specular_color.xyz, vec3<f32>(1.0)) * m.specular;
+}
+
+// BRDF value (without the cosine) for unit local directions.
+fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
+    if wo.z <= 0.0 || wi.z <= 0.0 { return vec3<f32>(0.0); }
+    let diffuse = m.base_color.xyz * INV_PI;
+    if !USE_SPECULAR { return diffuse; }
+    let h = normalize(wo + wi);
+    let voh = dot(wo, h);
+    let layer = ggx_d(m.alpha, h.z) * ggx_visibility(m.alpha, wo.z, wi.z);
+    let fd = schlick(dielectric_f0(m), vec3<f32>(m.specular), voh);
+    let dielectric = mix(diffuse, vec3<f32>(layer), fd);
+    let metal = schlick(m.base_color.xyz, vec3<f32>(1.0), voh) * layer;
+    return mix(dielectric, metal, m.metallic);
+}
+
+// Probability of sampling the specular lobe rather than the diffuse one, from wo alone.
+fn specular_probability(m: Material, wo: vec3<f32>) -> f32 {
+    if !USE_SPECULAR { return 0.0; }
+    let fd = max3(schlick(dielectric_f0(m), vec3<f32>(m.specular), wo.z));
+    let spec = mix(fd, 1.0, m.metallic);
+    let diff = (1.0 - m.metallic) * (1.0 - fd) * max3(m.base_color.xyz);
+    if spec + diff <= 0.0 { return 0.5; }
+    return spec / (spec + diff);
+}
+
+// Solid-angle density of GGX visible-normal sampling of reflected direction wi.
+fn ggx_pdf(alpha: f32, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    let h = normalize(wo + wi);
+    return ggx_g1(alpha, wo.z) * ggx_d(alpha, h.z) / (4.0 * wo.z);
+}
+
+// Solid-angle density with which bsdf_sample produces wi.
+fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    if wo.z <= 0.0 || wi.z <= 0.0 { return 0.0; }
+    let ps = specular_probability(m, wo);
+    var pdf = (1.0 - ps) * wi.z * INV_PI;
+    if USE_SPECULAR && ps > 0.0 { pdf += ps * ggx_pdf(m.alpha, wo, wi); }
+    return pdf;
+}
+
+// Visible GGX normal (Heitz 2018), for an isotropic alpha.
+fn sample_ggx_vndf(alpha: f32, wo: vec3<f32>, u: vec2<f32>) -> vec3<f32> {
+    let vh = normalize(vec3<f32>(alpha * wo.x, alpha * wo.y, wo.z));
+    let lensq = vh.x * vh.x + vh.y * vh.y;
+    let t1 = select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(-vh.y, vh.x, 0.0) / sqrt(lensq), lensq > 0.0);
+    let t2 = cross(vh, t1);
+    let r = sqrt(u.x);
+    let phi = 2.0 * PI * u.y;
+    let p1 = r * cos(phi);
+    let s = 0.5 * (1.0 + vh.z);
+    let p2 = (1.0 - s) * sqrt(max(0.0, 1.0 - p1 * p1)) + s * r * sin(phi);
+    let nh = p1 * t1 + p2 * t2 + sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2)) * vh;
+    return normalize(vec3<f32>(alpha * nh.x, alpha * nh.y, max(1e-6, nh.z)));
+}
+
+// Cosine-weighted hemisphere by the concentric disk mapping (Shirley and Chiu 1997).
+fn sample_cosine(u: vec2<f32>) -> vec3<f32> {
+    let d = 2.0 * u - 1.0;
+    var r = 0.0;
+    var phi = 0.0;
+    if d.x != 0.0 || d.y != 0.0 {
+        if abs(d.x) > abs(d.y) {
+            r = d.x;
+            phi = (PI / 4.0) * (d.y / d.x);
+        } else {
+            r = d.y;
+            phi = PI / 2.0 - (PI / 4.0) * (d.x / d.y);
+        }
+    }
+    let x = r * cos(phi);
+    let y = r * sin(phi);
+    return vec3<f32>(x, y, sqrt(max(0.0, 1.0 - x * x - y * y)));
+}
+
+struct BsdfSample {
+    wi: vec3<f32>,
+    weight: vec3<f32>,   // f cos / pdf
+    pdf: f32,            // solid angle; 0: no sample
+}
+
+// Samples wi with one number for the lobe and two for the direction.
+fn bsdf_sample(m: Material, wo: vec3<f32>, u_lobe: f32, u: vec2<f32>) -> BsdfSample {
+    let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0);
+    if wo.z <= 0.0 { return none; }
+    var wi: vec3<f32>;
+    if USE_SPECULAR && u_lobe < specular_probability(m, wo) {
+        let h = sample_ggx_vndf(m.alpha, wo, u);
+        wi = reflect(-wo, h);
+    } else {
+        wi = sample_cosine(u);
+    }
+    let pdf = bsdf_pdf(m, wo, wi);
+    if !(pdf > 0.0) { return none; }
+    return BsdfSample(wi, bsdf_eval(m, wo, wi) * wi.z / pdf, pdf);
+}

@@ -1,0 +1,140 @@
+// Ray queries against the BVH: a stack traversal with a watertight ray-triangle test
+// (Woop, Benthin and Wald 2013).
+
+#import scene
+
+const BVH_STACK: u32 = 64u;   // deeper than scene::bvh::MAX_DEPTH
+const NO_HIT: u32 = 0xffffffffu;
+
+struct Hit {
+    t: f32,           // along the ray direction as given (not normalized)
+    triangle: u32,    // NO_HIT if nothing was hit
+    b1: f32,          // barycentric weight of p1
+    b2: f32,          // barycentric weight of p2
+}
+
+// The ray in the sheared space of the watertight test.
+struct ShearedRay {
+    origin: vec3<f32>,
+    k: vec3<u32>,      // axis permutation: k.z is the dominant axis of the direction
+    shear: vec3<f32>,
+}
+
+fn shear_ray(origin: vec3<f32>, dir: vec3<f32>) -> ShearedRay {
+    let a = abs(dir);
+    var kz = 0u;
+    if a.y > a.x && a.y >= a.z { kz = 1u; } else if a.z > a.x && a.z > a.y { kz = 2u; }
+    var kx = (kz + 1u) % 3u;
+    var ky = (kx + 1u) % 3u;
+    if dir[kz] < 0.0 { let s = kx; kx = ky; ky = s; }
+    let inv = 1.0 / dir[kz];
+    return ShearedRay(origin, vec3<u32>(kx, ky, kz), vec3<f32>(dir[kx] * inv, dir[ky] * inv, inv));
+}
+
+// Writes a closer hit into `best` if the ray meets triangle `index` before best.t.
+fn hit_triangle(r: ShearedRay, index: u32, best: ptr<function, Hit>) {
+    let tri = triangles[index];
+    let a = tri.p0.xyz - r.origin;
+    let b = tri.p1.xyz - r.origin;
+    let c = tri.p2.xyz - r.origin;
+    let ax = a[r.k.x] - r.shear.x * a[r.k.z];
+    let ay = a[r.k.y] - r.shear.y * a[r.k.z];
+    let bx = b[r.k.x] - r.shear.x * b[r.k.z];
+    let by = b[r.k.y] - r.shear.y * b[r.k.z];
+    let cx = c[r.k.x] - r.shear.x * c[r.k.z];
+    let cy = c[r.k.y] - r.shear.y * c[r.k.z];
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) { return; }
+    let det = u + v + w;
+    if det == 0.0 { return; }
+    let az = r.shear.z * a[r.k.z];
+    let bz = r.shear.z * b[r.k.z];
+    let cz = r.shear.z * c[r.k.z];
+    let t_scaled = u * az + v * bz + w * cz;
+    // Compare t = t_scaled / det against (0, best.t) without dividing, sign-safely.
+    let sign_det = select(1.0, -1.0, det < 0.0);
+    let ts = t_scaled * sign_det;
+    let dets = det * sign_det;
+    if ts <= 0.0 || ts >= (*best).t * dets { return; }
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    // Reject t within its own rounding error of 0 (pbrt-v4, Triangle::Intersect): a ray leaving a
+    // surface must not find that surface again, whatever the scene's scale.
+    let max_zt = max3f(abs(vec3<f32>(az, bz, cz)));
+    let max_xt = max3f(abs(vec3<f32>(ax, bx, cx)));
+    let max_yt = max3f(abs(vec3<f32>(ay, by, cy)));
+    let delta_z = gamma(3.0) * max_zt;
+    let delta_x = gamma(5.0) * (max_xt + max_zt);
+    let delta_y = gamma(5.0) * (max_yt + max_zt);
+    let delta_e = 2.0 * (gamma(2.0) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+    let max_e = max3f(abs(vec3<f32>(u, v, w)));
+    let delta_t = 3.0 * (gamma(3.0) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * abs(inv_det);
+    // Doubled: GPU compilers may fuse or reorder the operations this bound was derived for.
+    if t <= 2.0 * delta_t { return; }
+    *best = Hit(t, index, v * inv_det, w * inv_det);
+}
+
+// Higham's gamma(n) = n u / (1 - n u) for f32's unit roundoff u = 2^-24.
+fn gamma(n: f32) -> f32 {
+    let nu = n * 5.9604645e-8;
+    return nu / (1.0 - nu);
+}
+
+fn max3f(v: vec3<f32>) -> f32 { return max(v.x, max(v.y, v.z)); }
+
+fn inverse_direction(d: vec3<f32>) -> vec3<f32> {
+    // A zero component becomes a huge finite value: slab tests then never compute 0 * inf.
+    let tiny = 1e-30;
+    let safe = select(d, select(vec3<f32>(tiny), vec3<f32>(-tiny), d < vec3<f32>(0.0)), abs(d) < vec3<f32>(tiny));
+    return 1.0 / safe;
+}
+
+// Distance to the box along the ray, or a negative number when missed before t_max.
+fn hit_box(n: BvhNode, origin: vec3<f32>, inv_dir: vec3<f32>, t_max: f32) -> f32 {
+    let t0 = (vec3<f32>(n.min_x, n.min_y, n.min_z) - origin) * inv_dir;
+    let t1 = (vec3<f32>(n.max_x, n.max_y, n.max_z) - origin) * inv_dir;
+    let near = max(max(min(t0.x, t1.x), min(t0.y, t1.y)), max(min(t0.z, t1.z), 0.0));
+    // Widened by 1 + 2 gamma(3) so rounding never culls a box the ray touches (pbrt-v4).
+    let far = min(min(max(t0.x, t1.x), max(t0.y, t1.y)), min(max(t0.z, t1.z), t_max)) * 1.0000004;
+    return select(-1.0, near, near <= far);
+}
+
+// Closest hit with 0 < t < t_max; with any_hit, the first hit found.
+fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hit {
+    var best = Hit(t_max, NO_HIT, 0.0, 0.0);
+    let r = shear_ray(origin, dir);
+    let inv_dir = inverse_direction(dir);
+    var stack: array<u32, BVH_STACK>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        let n = bvh_nodes[node];
+        if hit_box(n, origin, inv_dir, best.t) >= 0.0 {
+            let count = n.count_axis >> 2u;
+            if count > 0u {
+                for (var i = 0u; i < count; i++) {
+                    hit_triangle(r, n.offset + i, &best);
+                }
+                if any_hit && best.triangle != NO_HIT { break; }
+            } else {
+                // Visit the child on the near side of the split first.
+                let axis = n.count_axis & 3u;
+                if dir[axis] < 0.0 {
+                    stack[sp] = node + 1u;
+                    node = n.offset;
+                } else {
+                    stack[sp] = n.offset;
+                    node = node + 1u;
+                }
+                sp++;
+                continue;
+            }
+        }
+        if sp == 0u { break; }
+        sp--;
+        node = stack[sp];
+    }
+    return best;
+}

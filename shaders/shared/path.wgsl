@@ -1,0 +1,108 @@
+// The path sampler: primary samples in, one camera path with next-event estimation and MIS out.
+//
+// Every random number comes from `primary_sample(dim)`, which the kernel defines (hashing for the
+// path tracer, a chain's state for Metropolis). The budget of dimensions is fixed:
+//   0, 1                    film position in [0,1)^2 (x right, y down)
+//   2 + 7 (k - 1) + j       at the k-th surface vertex: j = 0 light pick, 1-2 light point,
+//                           3 lobe, 4-5 direction, 6 Russian roulette.
+
+#import lights
+#import bsdf
+
+const CAMERA_DIMS: u32 = 2u;
+const DIMS_PER_VERTEX: u32 = 7u;
+
+struct PathSample {
+    film: vec2<f32>,       // where on the film, [0,1)^2
+    radiance: vec3<f32>,   // linear RGB
+    rays: u32,             // rays traced, shadow rays included
+}
+
+fn vertex_dim(vertex: u32, j: u32) -> u32 {
+    return CAMERA_DIMS + DIMS_PER_VERTEX * (vertex - 1u) + j;
+}
+
+fn camera_direction(film: vec2<f32>) -> vec3<f32> {
+    let sx = 2.0 * film.x - 1.0;
+    let sy = 1.0 - 2.0 * film.y;
+    return normalize(frame.cam_forward.xyz + sx * frame.cam_right.xyz + sy * frame.cam_up.xyz);
+}
+
+fn sample_path() -> PathSample {
+    let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
+    var origin = frame.cam_position.xyz;
+    var dir = camera_direction(film);
+    var beta = vec3<f32>(1.0);
+    var radiance = vec3<f32>(0.0);
+    var rays = 0u;
+    var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`
+    // `depth` counts segments: the one traced in this iteration is segment `depth`.
+    for (var depth = 1u; depth <= frame.max_depth; depth++) {
+        let hit = intersect(origin, dir, 3.0e38, false);
+        rays++;
+        if hit.triangle == NO_HIT { break; }
+        let s = surface_at(hit, dir);
+        let m = materials[s.material];
+        let wo_world = -dir;
+
+        // Emission reached by this segment: weighted against light sampling, except for the
+        // camera segment, which light sampling cannot make.
+        if s.light_area_pdf > 0.0 {
+            let le = emitted(m, s.ng, wo_world);
+            if depth == 1u {
+                radiance += beta * le;
+            } else {
+                let dist2 = hit.t * hit.t;     // dir is unit length
+                let light_pdf = s.light_area_pdf * dist2 / abs(dot(s.ng, dir));
+                radiance += beta * le * mis_weight(prev_pdf, light_pdf);
+            }
+        }
+        if depth == frame.max_depth { break; }
+
+        let f = frame_around(s.ns);
+        let wo = to_local(f, wo_world);
+
+        // Next-event estimation: segment depth + 1 toward a point on a light.
+        if frame.light_count > 0u {
+            let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
+                                  vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))));
+            let to_light = ls.position - s.position;
+            let dist2 = dot(to_light, to_light);
+            let wi_world = to_light * inverseSqrt(dist2);
+            let cos_light = dot(ls.ng, -wi_world);
+            let le = emitted(materials[ls.material], ls.ng, -wi_world);
+            // Reflection only: the light must be on the side the path arrived from.
+            if dist2 > 0.0 && dot(wi_world, s.ng_facing) > 0.0 && max3(le) > 0.0 && cos_light != 0.0 {
+                let wi = to_local(f, wi_world);
+                let fr = bsdf_eval(m, wo, wi);
+                if max3(fr) > 0.0 {
+                    let start = offset_origin(s.position, s.error, s.ng_facing, wi_world);
+                    let end = offset_origin(ls.position, ls.error, ls.ng, -wi_world);
+                    rays++;
+                    if unoccluded(start, end) {
+                        let light_pdf = ls.area_pdf * dist2 / abs(cos_light);
+                        let w = mis_weight(light_pdf, bsdf_pdf(m, wo, wi));
+                        radiance += beta * fr * wi.z * le * (w / light_pdf);
+                    }
+                }
+            }
+        }
+
+        // Continue by sampling the BRDF.
+        let bs = bsdf_sample(m, wo, primary_sample(vertex_dim(depth, 3u)),
+                             vec2<f32>(primary_sample(vertex_dim(depth, 4u)), primary_sample(vertex_dim(depth, 5u))));
+        if bs.pdf <= 0.0 { break; }
+        let wi_world = to_world(f, bs.wi);
+        if dot(wi_world, s.ng_facing) <= 0.0 { break; }   // below the geometric surface
+        beta *= bs.weight;
+        if frame.rr_depth > 0u && depth >= frame.rr_depth {
+            let q = min(max3(beta), 0.95);
+            if primary_sample(vertex_dim(depth, 6u)) >= q { break; }
+            beta /= q;
+        }
+        origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
+        dir = wi_world;
+        prev_pdf = bs.pdf;
+    }
+    return PathSample(film, radiance, rays);
+}

@@ -1,0 +1,74 @@
+// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-5.
+// Kernels add their own bindings from 8 on.
+
+struct Frame {
+    cam_position: vec4<f32>,
+    cam_right: vec4<f32>,      // scaled: the image's right edge is at forward + right
+    cam_up: vec4<f32>,         // scaled: the image's top edge is at forward + up
+    cam_forward: vec4<f32>,
+    width: u32,                // pixels
+    height: u32,               // pixels
+    max_depth: u32,            // path segments, the camera segment included
+    rr_depth: u32,             // Russian roulette from this many segments on; 0: off
+    seed: u32,
+    light_count: u32,
+    _pad0: u32,
+    _pad1: u32,
+    scene_extent: f32,         // bounding-box diagonal, meters
+    _pad2: u32,
+    _pad3: u32,
+    _pad4: u32,
+}
+
+struct BvhNode {
+    min_x: f32,
+    min_y: f32,
+    min_z: f32,
+    offset: u32,               // interior: right child; leaf: first triangle
+    max_x: f32,
+    max_y: f32,
+    max_z: f32,
+    count_axis: u32,           // bits 0-1: split axis; bits 2-31: triangle count (0: interior)
+}
+
+struct Triangle {
+    p0: vec4<f32>,             // world space, meters; w unused
+    p1: vec4<f32>,
+    p2: vec4<f32>,
+}
+
+struct Shading {
+    n0: vec4<f32>,             // unit shading normals at the vertices; w unused
+    n1: vec4<f32>,
+    n2: vec4<f32>,
+    material: u32,
+    light_area_pdf: f32,       // light-sampling probability per m² on this triangle; 0: not a light
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct Material {
+    base_color: vec4<f32>,     // linear RGB
+    specular_color: vec4<f32>, // linear RGB
+    emission: vec4<f32>,       // radiance, W/(m² sr), linear RGB
+    metallic: f32,
+    alpha: f32,                // GGX alpha
+    specular: f32,
+    ior: f32,
+    double_sided: u32,         // 1: emits from both faces; 0: front face only
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct Light {
+    triangle: u32,
+    cdf: f32,                  // cumulative pick probability up to and including this entry
+}
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(1) var<storage, read> bvh_nodes: array<BvhNode>;
+@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
+@group(0) @binding(3) var<storage, read> shading: array<Shading>;
+@group(0) @binding(4) var<storage, read> materials: array<Material>;
+@group(0) @binding(5) var<storage, read> lights: array<Light>;

@@ -1,0 +1,92 @@
+//! `vkmlt info`: devices, and a scene's statistics, BVH build figures and features.
+
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+use vkmlt::scene::{self, bvh, features::Features, LoadOptions};
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// A glTF scene to describe.
+    pub scene: Option<PathBuf>,
+    /// Camera to describe, by name.
+    #[arg(long)]
+    pub camera: Option<String>,
+}
+
+pub fn run(args: InfoArgs) -> Result<()> {
+    match vkmlt::gpu::list_devices() {
+        Ok(devices) if !devices.is_empty() => {
+            println!("Vulkan devices:");
+            for d in devices {
+                println!(
+                    "  {}: {} ({}, Vulkan {}.{}.{}, {}), storage binding {} MiB, device memory {} MiB",
+                    d.index,
+                    d.name,
+                    d.kind_name(),
+                    d.api_version.0,
+                    d.api_version.1,
+                    d.api_version.2,
+                    d.driver,
+                    d.max_storage_buffer_range >> 20,
+                    d.device_local_bytes >> 20
+                );
+            }
+        }
+        Ok(_) => println!("Vulkan devices: none with Vulkan 1.2 compute"),
+        Err(e) => println!("Vulkan devices: none ({e})"),
+    }
+    let Some(path) = args.scene else {
+        return Ok(());
+    };
+    let scene = scene::load(
+        &path,
+        &LoadOptions {
+            camera: args.camera,
+        },
+    )?;
+    for w in &scene.warnings {
+        eprintln!("warning: {}: {w}", path.display());
+    }
+    let (lo, hi) = scene.bounds();
+    println!("scene {}:", path.display());
+    println!(
+        "  triangles: {} ({} degenerate dropped)",
+        scene.triangles.len(),
+        scene.degenerate_triangles
+    );
+    println!("  materials: {}", scene.materials.len() - 1);
+    println!("  emissive triangles: {}", scene.emissive_triangle_count());
+    println!(
+        "  bounds: {:?} .. {:?} (meters)",
+        lo.to_array(),
+        hi.to_array()
+    );
+    let c = &scene.camera;
+    println!(
+        "  camera '{}': position {:?}, forward {:?}, vertical fov {:.2} deg",
+        c.name,
+        c.position.to_array(),
+        c.forward.to_array(),
+        c.yfov.to_degrees()
+    );
+    println!("  features: {}", Features::detect(&scene).describe());
+    let b = bvh::build(&scene.triangles);
+    let n = scene.triangles.len() as f64;
+    println!(
+        "  BVH: {} nodes, depth {}, built in {:.3} s ({:.0} ns/triangle), {:.1} MiB ({:.1} bytes/triangle)",
+        b.nodes.len(),
+        b.depth,
+        b.build_seconds,
+        b.build_seconds * 1e9 / n,
+        b.bytes() as f64 / (1 << 20) as f64,
+        b.bytes() as f64 / n
+    );
+    let gpu_bytes = b.nodes.len() * 32 + scene.triangles.len() * (48 + 64);
+    println!(
+        "  GPU scene: {:.1} MiB ({:.1} bytes/triangle: BVH nodes, positions, shading)",
+        gpu_bytes as f64 / (1 << 20) as f64,
+        gpu_bytes as f64 / n
+    );
+    Ok(())
+}

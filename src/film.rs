@@ -1,0 +1,155 @@
+//! Images: linear RGB pixels, written as OpenEXR (float32, with render metadata) and PNG previews.
+//! Every file is written to a temporary name beside its target and renamed, so a reader never
+//! sees half a file and an old file is replaced only by a whole new one.
+
+use anyhow::{bail, Context as _, Result};
+use std::path::{Path, PathBuf};
+
+/// Linear RGB pixels, row-major from the top-left.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+}
+
+impl Image {
+    pub fn new(width: u32, height: u32) -> Self {
+        Image {
+            width,
+            height,
+            pixels: vec![[0.0; 3]; (width * height) as usize],
+        }
+    }
+
+    pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
+        self.pixels[(y * self.width + x) as usize]
+    }
+
+    /// Mean over pixels of the Rec. 709 luminance.
+    pub fn mean_luminance(&self) -> f64 {
+        self.pixels.iter().map(|p| luminance(*p)).sum::<f64>() / self.pixels.len().max(1) as f64
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.pixels.iter().all(|p| p.iter().all(|c| c.is_finite()))
+    }
+
+    pub fn write_exr(&self, path: &Path, metadata: &[(String, String)]) -> Result<()> {
+        use exr::meta::attribute::{AttributeValue, Text};
+        use exr::prelude::*;
+        let (w, h) = (self.width as usize, self.height as usize);
+        let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+            let p = self.pixels[pos.y() * w + pos.x()];
+            (p[0], p[1], p[2])
+        });
+        let layer = Layer::new(
+            (w, h),
+            LayerAttributes::named("rgb"),
+            Encoding::SMALL_LOSSLESS,
+            channels,
+        );
+        let mut image = exr::image::Image::from_layer(layer);
+        for (key, value) in metadata {
+            let text = |s: &str| {
+                Text::new_or_none(s)
+                    .unwrap_or_else(|| Text::new_or_panic(s.replace(|c: char| !c.is_ascii(), "?")))
+            };
+            image.attributes.other.insert(
+                text(&format!("vkmlt.{key}")),
+                AttributeValue::Text(text(value)),
+            );
+        }
+        write_atomically(path, |tmp| {
+            image.write().to_file(tmp).map_err(anyhow::Error::from)
+        })
+    }
+
+    /// Reads the RGB channels of the first layer of an OpenEXR file.
+    pub fn read_exr(path: &Path) -> Result<Self> {
+        use exr::prelude::*;
+        let image = read_first_rgba_layer_from_file(
+            path,
+            |size, _| (size.width(), vec![[0f32; 3]; size.width() * size.height()]),
+            |(w, px): &mut (usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                px[pos.y() * *w + pos.x()] = [r, g, b];
+            },
+        )
+        .with_context(|| format!("cannot read OpenEXR image {}", path.display()))?;
+        let size = image.layer_data.size;
+        Ok(Self {
+            width: size.width() as u32,
+            height: size.height() as u32,
+            pixels: image.layer_data.channel_data.pixels.1,
+        })
+    }
+
+    /// An 8-bit sRGB preview: each channel times 2^exposure, clipped to [0,1].
+    pub fn write_png(&self, path: &Path, exposure: f32) -> Result<()> {
+        let scale = exposure.exp2();
+        let mut bytes = Vec::with_capacity(self.pixels.len() * 3);
+        for p in &self.pixels {
+            for c in p {
+                bytes.push((srgb_encode(c * scale) * 255.0 + 0.5) as u8);
+            }
+        }
+        write_atomically(path, |tmp| {
+            let file = std::fs::File::create(tmp)?;
+            let mut encoder =
+                png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
+            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_depth(png::BitDepth::Eight);
+            encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+            let mut writer = encoder.write_header()?;
+            writer.write_image_data(&bytes)?;
+            writer.finish()?;
+            Ok(())
+        })
+    }
+}
+
+pub fn luminance(p: [f32; 3]) -> f64 {
+    0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64
+}
+
+/// The sRGB transfer function of a linear value, clipped to [0,1] (NaN maps to 0).
+pub fn srgb_encode(linear: f32) -> f32 {
+    let v = if linear.is_nan() {
+        0.0
+    } else {
+        linear.clamp(0.0, 1.0)
+    };
+    if v <= 0.0031308 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Runs `write` on a temporary path in the target's directory, then renames it onto `path`.
+fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} is not a file path", path.display()))?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}

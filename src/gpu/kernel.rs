@@ -1,0 +1,240 @@
+//! Compute pipelines built from reflected WGSL, cached per (kernel, override constants), and the
+//! descriptor sets that bind named buffers to them.
+
+use super::buffer::Buffer;
+use super::context::Context;
+use super::error::{GpuError, GpuResult};
+use super::shader::{self, BindingInfo, BindingKind};
+use ash::vk;
+use std::sync::Arc;
+
+/// A kernel and its override values (as f64 bits, so the key is hashable and exact).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct KernelKey {
+    pub name: String,
+    pub constants: Vec<(String, u64)>,
+}
+
+pub struct Kernel {
+    pub name: String,
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    pub set_layout: vk::DescriptorSetLayout,
+    pub bindings: Vec<BindingInfo>,
+    pub immediate_size: u32,
+    pub workgroup_size: [u32; 3],
+}
+
+impl Kernel {
+    pub(crate) unsafe fn destroy(&self, device: &ash::Device) {
+        unsafe {
+            device.destroy_pipeline(self.pipeline, None);
+            device.destroy_pipeline_layout(self.layout, None);
+            device.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+
+    /// Invocations per workgroup along x (kernels here are one-dimensional).
+    pub fn group_width(&self) -> u32 {
+        self.workgroup_size[0]
+    }
+}
+
+fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
+    match kind {
+        BindingKind::Uniform => vk::DescriptorType::UNIFORM_BUFFER,
+        BindingKind::StorageRead | BindingKind::StorageReadWrite => {
+            vk::DescriptorType::STORAGE_BUFFER
+        }
+    }
+}
+
+impl Context {
+    /// The pipeline for `name` with these override constants, compiled on first use.
+    pub fn kernel(
+        self: &Arc<Self>,
+        name: &str,
+        constants: &[(&str, f64)],
+    ) -> GpuResult<Arc<Kernel>> {
+        let mut sorted: Vec<(String, u64)> = constants
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_bits()))
+            .collect();
+        sorted.sort();
+        let key = KernelKey {
+            name: name.into(),
+            constants: sorted,
+        };
+        if let Some(k) = self.kernels.lock().unwrap().get(&key) {
+            return Ok(k.clone());
+        }
+        let compiled = shader::compile(name, constants)?;
+        let kernel = Arc::new(self.create_pipeline(name, compiled)?);
+        self.kernels.lock().unwrap().insert(key, kernel.clone());
+        Ok(kernel)
+    }
+
+    fn create_pipeline(&self, name: &str, compiled: shader::CompiledKernel) -> GpuResult<Kernel> {
+        let d = &self.device;
+        let set_bindings: Vec<_> = compiled
+            .bindings
+            .iter()
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b.binding)
+                    .descriptor_type(descriptor_type(b.kind))
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let set_layout = unsafe {
+            d.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&set_bindings),
+                None,
+            )?
+        };
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .size(compiled.immediate_size)];
+        let set_layouts = [set_layout];
+        let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+        if compiled.immediate_size > 0 {
+            layout_info = layout_info.push_constant_ranges(&ranges);
+        }
+        let layout = unsafe { d.create_pipeline_layout(&layout_info, None)? };
+        let module = unsafe {
+            d.create_shader_module(
+                &vk::ShaderModuleCreateInfo::default().code(&compiled.spirv),
+                None,
+            )?
+        };
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main");
+        let info = vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layout);
+        let result =
+            unsafe { d.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) };
+        unsafe { d.destroy_shader_module(module, None) };
+        let pipeline = result.map_err(|(_, e)| e)?[0];
+        self.set_name(pipeline, name);
+        Ok(Kernel {
+            name: name.into(),
+            pipeline,
+            layout,
+            set_layout,
+            bindings: compiled.bindings,
+            immediate_size: compiled.immediate_size,
+            workgroup_size: compiled.workgroup_size,
+        })
+    }
+}
+
+/// A descriptor set binding named buffers to every binding a kernel declares.
+pub struct Bindings {
+    pub(crate) set: vk::DescriptorSet,
+    pool: vk::DescriptorPool,
+    ctx: Arc<Context>,
+}
+
+impl Bindings {
+    /// Binds `buffers` by the names of the WGSL variables; each binding the kernel uses must be
+    /// given, and nothing else.
+    pub fn new(
+        ctx: &Arc<Context>,
+        kernel: &Kernel,
+        buffers: &[(&str, &Buffer)],
+    ) -> GpuResult<Self> {
+        let err = |message: String| GpuError::Binding {
+            kernel: kernel.name.clone(),
+            message,
+        };
+        for (name, _) in buffers {
+            if !kernel.bindings.iter().any(|b| b.name == *name) {
+                return Err(err(format!("has no binding named '{name}'")));
+            }
+        }
+        let mut resolved = Vec::new();
+        for b in &kernel.bindings {
+            let buffer = buffers
+                .iter()
+                .find(|(n, _)| *n == b.name)
+                .map(|(_, buf)| *buf)
+                .ok_or_else(|| err(format!("binding '{}' was not given a buffer", b.name)))?;
+            resolved.push((b, buffer));
+        }
+        let sizes: Vec<_> = [
+            vk::DescriptorType::UNIFORM_BUFFER,
+            vk::DescriptorType::STORAGE_BUFFER,
+        ]
+        .into_iter()
+        .map(|ty| {
+            let n = resolved
+                .iter()
+                .filter(|(b, _)| descriptor_type(b.kind) == ty)
+                .count() as u32;
+            vk::DescriptorPoolSize::default()
+                .ty(ty)
+                .descriptor_count(n.max(1))
+        })
+        .collect();
+        let d = &ctx.device;
+        let pool = unsafe {
+            d.create_descriptor_pool(
+                &vk::DescriptorPoolCreateInfo::default()
+                    .max_sets(1)
+                    .pool_sizes(&sizes),
+                None,
+            )?
+        };
+        let layouts = [kernel.set_layout];
+        let set = unsafe {
+            d.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(pool)
+                    .set_layouts(&layouts),
+            )
+        };
+        let set = match set {
+            Ok(s) => s[0],
+            Err(e) => {
+                unsafe { d.destroy_descriptor_pool(pool, None) };
+                return Err(e.into());
+            }
+        };
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = resolved
+            .iter()
+            .map(|(_, buf)| {
+                [vk::DescriptorBufferInfo::default()
+                    .buffer(buf.raw)
+                    .offset(0)
+                    .range(vk::WHOLE_SIZE)]
+            })
+            .collect();
+        let writes: Vec<_> = resolved
+            .iter()
+            .zip(&infos)
+            .map(|((b, _), info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(b.binding)
+                    .descriptor_type(descriptor_type(b.kind))
+                    .buffer_info(info)
+            })
+            .collect();
+        unsafe { d.update_descriptor_sets(&writes, &[]) };
+        Ok(Bindings {
+            set,
+            pool,
+            ctx: ctx.clone(),
+        })
+    }
+}
+
+impl Drop for Bindings {
+    fn drop(&mut self) {
+        unsafe { self.ctx.device.destroy_descriptor_pool(self.pool, None) };
+    }
+}

@@ -1,0 +1,143 @@
+//! Recording and submitting command buffers on the one compute queue.
+
+use super::buffer::Buffer;
+use super::context::Context;
+use super::error::{GpuError, GpuResult};
+use super::kernel::{Bindings, Kernel};
+use ash::vk;
+use std::sync::Arc;
+
+/// How long one submission may run before it is reported as hung, in seconds.
+pub const SUBMIT_TIMEOUT_S: u64 = 600;
+
+/// Records commands into one command buffer; see [`Context::run`].
+pub struct Recorder<'a> {
+    ctx: &'a Context,
+    pub(crate) cmd: vk::CommandBuffer,
+}
+
+impl Recorder<'_> {
+    /// Dispatches `groups` workgroups of `kernel` with `immediates` as its `var<immediate>` data.
+    pub fn dispatch(
+        &mut self,
+        kernel: &Kernel,
+        bindings: &Bindings,
+        immediates: &[u8],
+        groups: [u32; 3],
+    ) {
+        let d = &self.ctx.device;
+        unsafe {
+            d.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::COMPUTE, kernel.pipeline);
+            d.cmd_bind_descriptor_sets(
+                self.cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                kernel.layout,
+                0,
+                &[bindings.set],
+                &[],
+            );
+            if kernel.immediate_size > 0 {
+                d.cmd_push_constants(
+                    self.cmd,
+                    kernel.layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    immediates,
+                );
+            }
+            d.cmd_dispatch(self.cmd, groups[0], groups[1], groups[2]);
+        }
+    }
+
+    /// Makes every earlier shader or transfer write visible to every later shader or transfer.
+    pub fn barrier(&mut self) {
+        let barrier = vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+            .dst_access_mask(
+                vk::AccessFlags::SHADER_READ
+                    | vk::AccessFlags::SHADER_WRITE
+                    | vk::AccessFlags::TRANSFER_READ
+                    | vk::AccessFlags::TRANSFER_WRITE,
+            );
+        let stages = vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER;
+        unsafe {
+            self.ctx.device.cmd_pipeline_barrier(
+                self.cmd,
+                stages,
+                stages,
+                vk::DependencyFlags::empty(),
+                &[barrier],
+                &[],
+                &[],
+            )
+        };
+    }
+
+    pub fn copy(&mut self, src: &Buffer, dst: &Buffer, bytes: u64) {
+        let region = vk::BufferCopy::default().size(bytes);
+        unsafe {
+            self.ctx
+                .device
+                .cmd_copy_buffer(self.cmd, src.raw, dst.raw, &[region])
+        };
+    }
+
+    /// Fills a whole buffer with the 32-bit word `value`.
+    pub fn fill(&mut self, buffer: &Buffer, value: u32) {
+        unsafe {
+            self.ctx
+                .device
+                .cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value)
+        };
+    }
+}
+
+impl Context {
+    /// Records `record` into a command buffer, submits it and waits until it has finished.
+    /// `what` names the work in errors (a lost device says what was running).
+    pub fn run(self: &Arc<Self>, what: &str, record: impl FnOnce(&mut Recorder)) -> GpuResult<()> {
+        let d = &self.device;
+        let pool = self.command_pool.lock().unwrap();
+        let cmd = unsafe {
+            d.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(*pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )?[0]
+        };
+        let result = (|| {
+            unsafe {
+                d.begin_command_buffer(
+                    cmd,
+                    &vk::CommandBufferBeginInfo::default()
+                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                )?
+            };
+            let mut rec = Recorder { ctx: self, cmd };
+            record(&mut rec);
+            unsafe { d.end_command_buffer(cmd)? };
+            let fence = unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None)? };
+            let cmds = [cmd];
+            let submit = vk::SubmitInfo::default().command_buffers(&cmds);
+            let submitted = {
+                let queue = self.queue.lock().unwrap();
+                unsafe { d.queue_submit(*queue, &[submit], fence) }
+            };
+            let waited = submitted.and_then(|_| unsafe {
+                d.wait_for_fences(&[fence], true, SUBMIT_TIMEOUT_S * 1_000_000_000)
+            });
+            unsafe { d.destroy_fence(fence, None) };
+            match waited {
+                Ok(()) => Ok(()),
+                Err(vk::Result::TIMEOUT) => Err(GpuError::Timeout {
+                    what: what.into(),
+                    seconds: SUBMIT_TIMEOUT_S,
+                }),
+                Err(e) => Err(GpuError::while_running(e, what)),
+            }
+        })();
+        unsafe { d.free_command_buffers(*pool, &[cmd]) };
+        result
+    }
+}

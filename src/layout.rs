@@ -1,0 +1,108 @@
+//! Structs shared by Rust and WGSL. Each is `#[repr(C)]` from 4-byte scalars and 16-byte groups
+//! with explicit padding; the test `layout_matches_wgsl` checks each against naga's layout of the
+//! WGSL struct of the same name (shaders/shared/scene.wgsl and kernels).
+
+use bytemuck::{Pod, Zeroable};
+
+/// A BVH node (32 bytes). Interior: the left child follows at index+1, the right child is at
+/// `offset`. Leaf: triangles `offset .. offset + count` of the reordered triangle arrays.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct BvhNode {
+    /// Lower corner of the bounds, meters.
+    pub min: [f32; 3],
+    /// Right child (interior) or first triangle (leaf).
+    pub offset: u32,
+    /// Upper corner of the bounds, meters.
+    pub max: [f32; 3],
+    /// Bits 0-1: split axis (interior). Bits 2-31: triangle count (0 for interior nodes).
+    pub count_axis: u32,
+}
+
+impl BvhNode {
+    pub fn count(&self) -> u32 {
+        self.count_axis >> 2
+    }
+    pub fn axis(&self) -> usize {
+        (self.count_axis & 3) as usize
+    }
+}
+
+/// Triangle positions for intersection (48 bytes), world space, meters; w unused.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuTriangle {
+    pub p0: [f32; 4],
+    pub p1: [f32; 4],
+    pub p2: [f32; 4],
+}
+
+/// What shading needs of a triangle (64 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuShading {
+    /// Shading normals at the vertices (unit, world space); w unused.
+    pub n0: [f32; 4],
+    pub n1: [f32; 4],
+    pub n2: [f32; 4],
+    pub material: u32,
+    /// Probability per unit area (1/m²) that light sampling picks a point on this triangle:
+    /// (its share of the emitted power) / area. 0 for triangles that do not emit.
+    pub light_area_pdf: f32,
+    pub _pad: [u32; 2],
+}
+
+/// A material (80 bytes); see `scene::Material` for the meaning of each field.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuMaterial {
+    /// Linear RGB; w unused.
+    pub base_color: [f32; 4],
+    /// F0 tint of the dielectric layer (linear RGB); w unused.
+    pub specular_color: [f32; 4],
+    /// Emitted radiance, W/(m² sr), linear RGB; w unused.
+    pub emission: [f32; 4],
+    pub metallic: f32,
+    /// GGX alpha (perceptual roughness squared, clamped away from 0).
+    pub alpha: f32,
+    pub specular: f32,
+    pub ior: f32,
+    /// 1 if emission leaves both faces, 0 if only the front face.
+    pub double_sided: u32,
+    pub _pad: [u32; 3],
+}
+
+/// One entry of the light-sampling table (8 bytes): an emissive triangle and the cumulative
+/// probability of the entries up to and including it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuLight {
+    pub triangle: u32,
+    pub cdf: f32,
+}
+
+/// Camera and settings of a render (uniform, 112 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuFrame {
+    /// Camera position, meters; w unused.
+    pub cam_position: [f32; 4],
+    /// Camera right, scaled so that the image's right edge is at forward + right.
+    pub cam_right: [f32; 4],
+    /// Camera up, scaled so that the image's top edge is at forward + up.
+    pub cam_up: [f32; 4],
+    pub cam_forward: [f32; 4],
+    /// Image size in pixels.
+    pub width: u32,
+    pub height: u32,
+    /// Most path segments, the camera segment included (1: emitters seen directly).
+    pub max_depth: u32,
+    /// Russian roulette starts at paths of this many segments; 0 turns it off.
+    pub rr_depth: u32,
+    pub seed: u32,
+    pub light_count: u32,
+    pub _pad: [u32; 2],
+    /// Bounding-box diagonal of the scene, meters (scales ray epsilons).
+    pub scene_extent: f32,
+    pub _pad2: [u32; 3],
+}

@@ -1,0 +1,195 @@
+//! Binned-SAH BVH, built on the host and flattened depth-first for the GPU.
+
+use super::Triangle;
+use crate::layout::BvhNode;
+use glam::Vec3;
+use std::time::Instant;
+
+/// Bins per axis when searching for a split.
+const BINS: usize = 16;
+/// Largest leaf that SAH may choose; more triangles are split even if SAH prefers a leaf.
+const MAX_LEAF: usize = 4;
+/// Deepest level built; the GPU traversal stack (64 entries) must stay deeper than this.
+pub const MAX_DEPTH: u32 = 56;
+/// Cost of a node visit relative to one triangle test.
+const TRAVERSAL_COST: f32 = 1.0;
+
+pub struct Bvh {
+    pub nodes: Vec<BvhNode>,
+    /// Triangle indices in leaf order: leaf triangle k is `triangles[order[k]]`.
+    pub order: Vec<u32>,
+    pub depth: u32,
+    pub build_seconds: f64,
+}
+
+impl Bvh {
+    pub fn bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<BvhNode>() + self.order.len() * 4
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Aabb {
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl Aabb {
+    const EMPTY: Aabb = Aabb {
+        lo: Vec3::splat(f32::INFINITY),
+        hi: Vec3::splat(f32::NEG_INFINITY),
+    };
+    fn grow(&mut self, other: &Aabb) {
+        self.lo = self.lo.min(other.lo);
+        self.hi = self.hi.max(other.hi);
+    }
+    fn grow_point(&mut self, p: Vec3) {
+        self.lo = self.lo.min(p);
+        self.hi = self.hi.max(p);
+    }
+    fn half_area(&self) -> f32 {
+        let d = (self.hi - self.lo).max(Vec3::ZERO);
+        d.x * d.y + d.y * d.z + d.z * d.x
+    }
+}
+
+struct Builder {
+    bounds: Vec<Aabb>,
+    centroids: Vec<Vec3>,
+    order: Vec<u32>,
+    nodes: Vec<BvhNode>,
+    depth: u32,
+}
+
+pub fn build(triangles: &[Triangle]) -> Bvh {
+    let start = Instant::now();
+    let bounds: Vec<Aabb> = triangles
+        .iter()
+        .map(|t| {
+            let mut b = Aabb::EMPTY;
+            t.p.iter().for_each(|p| b.grow_point(*p));
+            b
+        })
+        .collect();
+    let centroids = bounds.iter().map(|b| 0.5 * (b.lo + b.hi)).collect();
+    let mut builder = Builder {
+        bounds,
+        centroids,
+        order: (0..triangles.len() as u32).collect(),
+        nodes: Vec::with_capacity(2 * triangles.len().div_ceil(MAX_LEAF)),
+        depth: 0,
+    };
+    builder.node(0, triangles.len(), 1);
+    Bvh {
+        nodes: builder.nodes,
+        order: builder.order,
+        depth: builder.depth,
+        build_seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+impl Builder {
+    /// Builds the subtree over `order[start..end]` and returns its node index.
+    fn node(&mut self, start: usize, end: usize, depth: u32) -> u32 {
+        self.depth = self.depth.max(depth);
+        let index = self.nodes.len() as u32;
+        let mut bounds = Aabb::EMPTY;
+        let mut cbounds = Aabb::EMPTY;
+        for &t in &self.order[start..end] {
+            bounds.grow(&self.bounds[t as usize]);
+            cbounds.grow_point(self.centroids[t as usize]);
+        }
+        self.nodes.push(BvhNode {
+            min: bounds.lo.into(),
+            max: bounds.hi.into(),
+            ..Default::default()
+        });
+        let n = end - start;
+        let split = if n > 1 && depth < MAX_DEPTH {
+            self.find_split(start, end, &bounds, &cbounds)
+        } else {
+            None
+        };
+        let (axis, mid) = match split {
+            Some((axis, mid, cost)) if n > MAX_LEAF || cost < n as f32 => (axis, mid),
+            _ => {
+                self.nodes[index as usize].offset = start as u32;
+                self.nodes[index as usize].count_axis = (n as u32) << 2;
+                return index;
+            }
+        };
+        self.node(start, mid, depth + 1);
+        let right = self.node(mid, end, depth + 1);
+        let node = &mut self.nodes[index as usize];
+        node.offset = right;
+        node.count_axis = axis as u32;
+        index
+    }
+
+    /// The best binned-SAH split: (axis, partition point, cost in triangle tests). Falls back to
+    /// a median split when all centroids coincide.
+    fn find_split(
+        &mut self,
+        start: usize,
+        end: usize,
+        bounds: &Aabb,
+        cbounds: &Aabb,
+    ) -> Option<(usize, usize, f32)> {
+        let extent = cbounds.hi - cbounds.lo;
+        let parent_area = bounds.half_area().max(f32::MIN_POSITIVE);
+        let mut best: Option<(usize, usize, f32)> = None; // (axis, bin, cost)
+        for axis in 0..3 {
+            if extent[axis].is_nan() || extent[axis] <= 0.0 {
+                continue;
+            }
+            let scale = BINS as f32 / extent[axis];
+            let bin_of = |c: Vec3| (((c[axis] - cbounds.lo[axis]) * scale) as usize).min(BINS - 1);
+            let mut counts = [0usize; BINS];
+            let mut boxes = [Aabb::EMPTY; BINS];
+            for &t in &self.order[start..end] {
+                let b = bin_of(self.centroids[t as usize]);
+                counts[b] += 1;
+                boxes[b].grow(&self.bounds[t as usize]);
+            }
+            // Sweep from the right to get the area and count right of each plane.
+            let mut right_cost = [0.0f32; BINS];
+            let (mut acc, mut count) = (Aabb::EMPTY, 0);
+            for i in (1..BINS).rev() {
+                acc.grow(&boxes[i]);
+                count += counts[i];
+                right_cost[i] = acc.half_area() * count as f32;
+            }
+            let (mut acc, mut count) = (Aabb::EMPTY, 0);
+            for i in 0..BINS - 1 {
+                acc.grow(&boxes[i]);
+                count += counts[i];
+                if count == 0 || count == end - start {
+                    continue;
+                }
+                let cost = TRAVERSAL_COST
+                    + (acc.half_area() * count as f32 + right_cost[i + 1]) / parent_area;
+                if best.is_none_or(|b| cost < b.2) {
+                    best = Some((axis, i, cost));
+                }
+            }
+        }
+        let Some((axis, bin, cost)) = best else {
+            // All centroids at one point: split by position in the list.
+            let axis = 0;
+            return Some((axis, start + (end - start) / 2, f32::INFINITY));
+        };
+        let scale = BINS as f32 / extent[axis];
+        let lo = cbounds.lo[axis];
+        let centroids = &self.centroids;
+        let slice = &mut self.order[start..end];
+        let mut left = 0;
+        for i in 0..slice.len() {
+            let b = (((centroids[slice[i] as usize][axis] - lo) * scale) as usize).min(BINS - 1);
+            if b <= bin {
+                slice.swap(i, left);
+                left += 1;
+            }
+        }
+        Some((axis, start + left, cost))
+    }
+}

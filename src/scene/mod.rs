@@ -1,0 +1,121 @@
+//! Scenes: what the renderer knows of a glTF file, in world space.
+
+pub mod bvh;
+pub mod features;
+mod load;
+
+pub use load::{load, LoadOptions};
+
+use glam::Vec3;
+use std::path::PathBuf;
+
+/// A triangle in world space, with the front face given by its counter-clockwise winding.
+#[derive(Clone, Copy, Debug)]
+pub struct Triangle {
+    /// Vertex positions, in meters (scene units).
+    pub p: [Vec3; 3],
+    /// Shading normals at the vertices, unit length (the geometric normal where the mesh has none).
+    pub n: [Vec3; 3],
+    pub material: u32,
+}
+
+impl Triangle {
+    /// Unnormalized geometric normal: its length is twice the area, its side the front face.
+    pub fn cross(&self) -> Vec3 {
+        (self.p[1] - self.p[0]).cross(self.p[2] - self.p[0])
+    }
+    pub fn area(&self) -> f32 {
+        0.5 * self.cross().length()
+    }
+}
+
+/// glTF 2.0 metallic-roughness material (spec Appendix B) with KHR_materials_specular and
+/// KHR_materials_emissive_strength.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub name: String,
+    /// Base color, linear RGB in [0,1]: the diffuse albedo of dielectrics, F0 of metals.
+    pub base_color: Vec3,
+    /// 0: dielectric, 1: metal; in between a linear blend.
+    pub metallic: f32,
+    /// Perceptual roughness in [0,1]; the GGX alpha is its square.
+    pub roughness: f32,
+    /// KHR_materials_specular specularFactor (0 makes the dielectric purely Lambertian).
+    pub specular: f32,
+    /// KHR_materials_specular specularColorFactor, linear RGB.
+    pub specular_color: Vec3,
+    /// Index of refraction of the dielectric layer (KHR_materials_ior, default 1.5).
+    pub ior: f32,
+    /// Emitted radiance, linear RGB in W/(m² sr) (emissiveFactor × emissive strength).
+    pub emission: Vec3,
+    /// Emits from both faces when true; from the front (counter-clockwise) face only otherwise.
+    pub double_sided: bool,
+}
+
+impl Material {
+    /// The glTF default material (spec 3.9.6): white, fully metallic, fully rough.
+    pub fn gltf_default() -> Self {
+        Material {
+            name: "(default)".into(),
+            base_color: Vec3::ONE,
+            metallic: 1.0,
+            roughness: 1.0,
+            specular: 1.0,
+            specular_color: Vec3::ONE,
+            ior: 1.5,
+            emission: Vec3::ZERO,
+            double_sided: false,
+        }
+    }
+    pub fn is_emissive(&self) -> bool {
+        self.emission.max_element() > 0.0
+    }
+}
+
+/// A pinhole camera.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    pub name: String,
+    pub position: Vec3,
+    /// Unit vectors of the camera frame in world space (right-handed: forward = -z of the camera).
+    pub forward: Vec3,
+    pub up: Vec3,
+    pub right: Vec3,
+    /// Vertical field of view, in radians.
+    pub yfov: f32,
+    /// Width / height, when the file gives one.
+    pub aspect: Option<f32>,
+}
+
+pub struct Scene {
+    pub path: PathBuf,
+    pub triangles: Vec<Triangle>,
+    pub materials: Vec<Material>,
+    pub camera: Camera,
+    /// Things that were ignored or guessed while loading, one line each.
+    pub warnings: Vec<String>,
+    /// Triangles dropped because they had no area.
+    pub degenerate_triangles: usize,
+}
+
+impl Scene {
+    /// Axis-aligned bounds of all triangles.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for t in &self.triangles {
+            for p in t.p {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        (lo, hi)
+    }
+
+    pub fn emissive_triangle_count(&self) -> usize {
+        self.triangles
+            .iter()
+            .filter(|t| self.materials[t.material as usize].is_emissive())
+            .count()
+    }
+}

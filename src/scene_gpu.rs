@@ -1,0 +1,168 @@
+//! A scene on the GPU: BVH, triangles, shading data, materials and the light table, in the
+//! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
+
+use crate::gpu::{Buffer, Context, GpuResult};
+use crate::layout::{GpuFrame, GpuLight, GpuMaterial, GpuShading, GpuTriangle};
+use crate::scene::bvh::{self, Bvh};
+use crate::scene::{features::Features, Scene};
+use std::sync::Arc;
+
+/// The smallest GGX alpha used: below it the distribution's peak overflows what f32 sampling
+/// resolves (perfectly smooth surfaces are delta lobes, handled separately).
+const MIN_ALPHA: f32 = 1e-3;
+
+pub struct SceneBuffers {
+    pub nodes: Buffer,
+    pub triangles: Buffer,
+    pub shading: Buffer,
+    pub materials: Buffer,
+    pub lights: Buffer,
+    pub light_count: u32,
+    pub bvh: Bvh,
+    pub features: Features,
+    /// Bounding-box diagonal, meters.
+    pub extent: f32,
+}
+
+/// Power-proportional light table over emissive triangles (in BVH order) and each triangle's
+/// area density of being sampled.
+fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
+    let mut power = Vec::new();
+    for (k, &t) in order.iter().enumerate() {
+        let tri = &scene.triangles[t as usize];
+        let m = &scene.materials[tri.material as usize];
+        if m.is_emissive() {
+            let sides = if m.double_sided { 2.0 } else { 1.0 };
+            let p = crate::film::luminance(m.emission.into())
+                * tri.area() as f64
+                * std::f64::consts::PI
+                * sides;
+            if p > 0.0 {
+                power.push((k as u32, p));
+            }
+        }
+    }
+    let total: f64 = power.iter().map(|(_, p)| p).sum();
+    let mut area_pdf = vec![0f32; order.len()];
+    let mut table = Vec::with_capacity(power.len());
+    let mut acc = 0.0;
+    for (i, &(k, p)) in power.iter().enumerate() {
+        acc += p;
+        let cdf = if i + 1 == power.len() {
+            1.0
+        } else {
+            (acc / total) as f32
+        };
+        table.push(GpuLight { triangle: k, cdf });
+        area_pdf[k as usize] =
+            ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
+    }
+    (table, area_pdf)
+}
+
+impl SceneBuffers {
+    pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Self> {
+        let bvh = bvh::build(&scene.triangles);
+        let (table, area_pdf) = light_table(scene, &bvh.order);
+        let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+        let mut tris = Vec::with_capacity(bvh.order.len());
+        let mut shading = Vec::with_capacity(bvh.order.len());
+        for (k, &t) in bvh.order.iter().enumerate() {
+            let tri = &scene.triangles[t as usize];
+            tris.push(GpuTriangle {
+                p0: v4(tri.p[0]),
+                p1: v4(tri.p[1]),
+                p2: v4(tri.p[2]),
+            });
+            shading.push(GpuShading {
+                n0: v4(tri.n[0]),
+                n1: v4(tri.n[1]),
+                n2: v4(tri.n[2]),
+                material: tri.material,
+                light_area_pdf: area_pdf[k],
+                _pad: [0; 2],
+            });
+        }
+        let materials: Vec<GpuMaterial> = scene
+            .materials
+            .iter()
+            .map(|m| GpuMaterial {
+                base_color: v4(m.base_color),
+                specular_color: v4(m.specular_color),
+                emission: v4(m.emission),
+                metallic: m.metallic,
+                alpha: (m.roughness * m.roughness).max(MIN_ALPHA),
+                specular: m.specular,
+                ior: m.ior,
+                double_sided: m.double_sided as u32,
+                _pad: [0; 3],
+            })
+            .collect();
+        let (lo, hi) = scene.bounds();
+        let light_count = table.len() as u32;
+        let table = if table.is_empty() {
+            vec![GpuLight::default()]
+        } else {
+            table
+        };
+        Ok(SceneBuffers {
+            nodes: Buffer::with_data(ctx, "bvh_nodes", bytemuck::cast_slice(&bvh.nodes))?,
+            triangles: Buffer::with_data(ctx, "triangles", bytemuck::cast_slice(&tris))?,
+            shading: Buffer::with_data(ctx, "shading", bytemuck::cast_slice(&shading))?,
+            materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
+            lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
+            light_count,
+            bvh,
+            features: Features::detect(scene),
+            extent: (hi - lo).length(),
+        })
+    }
+
+    /// The scene's bindings, by the names kernels give them.
+    pub fn bindings(&self) -> [(&'static str, &Buffer); 5] {
+        [
+            ("bvh_nodes", &self.nodes),
+            ("triangles", &self.triangles),
+            ("shading", &self.shading),
+            ("materials", &self.materials),
+            ("lights", &self.lights),
+        ]
+    }
+}
+
+/// Settings shared by every integrator, with their defaults.
+#[derive(Clone, Debug)]
+pub struct FrameSettings {
+    /// Image size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// Most path segments, the camera segment included (Mitsuba's max_depth). Default 64.
+    pub max_depth: u32,
+    /// Russian roulette from paths of this many segments on; 0 turns it off. Default 5.
+    pub rr_depth: u32,
+    pub seed: u32,
+}
+
+pub const DEFAULT_MAX_DEPTH: u32 = 64;
+pub const DEFAULT_RR_DEPTH: u32 = 5;
+
+pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> GpuFrame {
+    let c = &scene.camera;
+    let half_h = (0.5 * c.yfov).tan();
+    let half_w = half_h * s.width as f32 / s.height as f32;
+    let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+    GpuFrame {
+        cam_position: v4(c.position),
+        cam_right: v4(c.right * half_w),
+        cam_up: v4(c.up * half_h),
+        cam_forward: v4(c.forward),
+        width: s.width,
+        height: s.height,
+        max_depth: s.max_depth,
+        rr_depth: s.rr_depth,
+        seed: s.seed,
+        light_count: buffers.light_count,
+        scene_extent: buffers.extent,
+        ..Default::default()
+    }
+}

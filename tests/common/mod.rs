@@ -1,0 +1,127 @@
+//! Helpers shared by the integration tests: one Vulkan device per test binary, scene files
+//! written from code, and small statistics.
+#![allow(dead_code)]
+
+pub mod gltf_writer;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, OnceLock};
+use vkmlt::film::Image;
+use vkmlt::gpu::{Context, DeviceChoice};
+use vkmlt::pt::PtStats;
+use vkmlt::scene::{self, LoadOptions, Scene};
+use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+
+/// The device every test of this binary shares (lavapipe on CI), with the validation layer on
+/// whenever it is installed.
+pub fn ctx() -> Arc<Context> {
+    static CTX: OnceLock<Arc<Context>> = OnceLock::new();
+    CTX.get_or_init(|| {
+        let validate = vkmlt::gpu::validation_layer_available();
+        if !validate {
+            eprintln!("note: the Vulkan validation layer is not installed; tests run without it");
+        }
+        Context::with_validation(&DeviceChoice::from_arg_or_env(None), validate)
+            .expect("a Vulkan device (install mesa-vulkan-drivers)")
+    })
+    .clone()
+}
+
+/// Fails the test if the validation layer reported an error so far.
+pub fn assert_no_validation_errors() {
+    let n = vkmlt::gpu::VALIDATION_ERRORS.load(Ordering::Relaxed);
+    assert_eq!(
+        n, 0,
+        "the Vulkan validation layer reported {n} errors (see stderr)"
+    );
+}
+
+/// A fresh directory under the system's temporary directory.
+pub fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "vkmlt-test-{}-{tag}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn repo_path(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+pub fn load(path: &Path) -> Scene {
+    scene::load(path, &LoadOptions::default()).unwrap()
+}
+
+pub fn write_and_load(w: &gltf_writer::GltfWriter, tag: &str) -> Scene {
+    let path = temp_dir(tag).join("scene.gltf");
+    w.write_gltf(&path);
+    load(&path)
+}
+
+pub struct PtRender {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub max_depth: u32,
+    pub rr_depth: u32,
+    pub seed: u32,
+    pub per_pass: u32,
+}
+
+impl Default for PtRender {
+    fn default() -> Self {
+        PtRender {
+            width: 32,
+            height: 32,
+            spp: 16,
+            max_depth: scene_gpu::DEFAULT_MAX_DEPTH,
+            rr_depth: scene_gpu::DEFAULT_RR_DEPTH,
+            seed: 0,
+            per_pass: 16,
+        }
+    }
+}
+
+impl PtRender {
+    pub fn run(&self, scene: &Scene) -> (Image, PtStats) {
+        let ctx = ctx();
+        let buffers = SceneBuffers::upload(&ctx, scene).unwrap();
+        let settings = FrameSettings {
+            width: self.width,
+            height: self.height,
+            max_depth: self.max_depth,
+            rr_depth: self.rr_depth,
+            seed: self.seed,
+        };
+        let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
+        let out = vkmlt::pt::render(
+            &ctx,
+            &buffers,
+            &frame,
+            &buffers.features,
+            self.spp,
+            self.per_pass,
+        )
+        .unwrap();
+        assert_no_validation_errors();
+        out
+    }
+}
+
+/// Mean and standard error of the mean of independent values.
+pub fn mean_and_error(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = values.collect();
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+pub fn channel(img: &Image, c: usize) -> impl Iterator<Item = f64> + '_ {
+    img.pixels.iter().map(move |p| p[c] as f64)
+}

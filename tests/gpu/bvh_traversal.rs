@@ -1,0 +1,335 @@
+//! The GPU BVH traversal agrees with brute force on the host, ray by ray.
+
+use crate::common;
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
+use vkmlt::scene::{Camera, Material, Scene, Triangle};
+use vkmlt::scene_gpu::SceneBuffers;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Ray {
+    origin: [f32; 4],
+    dir: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable, Debug)]
+struct RayHit {
+    t: f32,
+    triangle: u32,
+    b1: f32,
+    b2: f32,
+}
+
+/// A small deterministic generator (SplitMix64), so failures reproduce.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    }
+    fn in_box(&mut self, lo: Vec3, hi: Vec3) -> Vec3 {
+        lo + (hi - lo) * Vec3::new(self.next(), self.next(), self.next())
+    }
+    fn direction(&mut self) -> Vec3 {
+        loop {
+            let v = Vec3::new(self.next(), self.next(), self.next()) * 2.0 - 1.0;
+            if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+}
+
+fn scene_of(triangles: Vec<Triangle>) -> Scene {
+    let materials = (0..=triangles.iter().map(|t| t.material).max().unwrap_or(0))
+        .map(|_| Material::gltf_default())
+        .collect();
+    Scene {
+        path: "test".into(),
+        triangles,
+        materials,
+        camera: Camera {
+            name: String::new(),
+            position: Vec3::ZERO,
+            forward: Vec3::NEG_Z,
+            up: Vec3::Y,
+            right: Vec3::X,
+            yfov: 1.0,
+            aspect: None,
+        },
+        warnings: vec![],
+        degenerate_triangles: 0,
+    }
+}
+
+fn tri(p: [Vec3; 3]) -> Triangle {
+    let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+    Triangle {
+        p,
+        n: [n; 3],
+        material: 0,
+    }
+}
+
+fn random_soup(rng: &mut Rng, count: usize) -> Vec<Triangle> {
+    (0..count)
+        .map(|_| {
+            let c = rng.in_box(Vec3::splat(-1.0), Vec3::splat(1.0));
+            let s = 0.05 + 0.3 * rng.next();
+            tri([
+                c + rng.direction() * s,
+                c + rng.direction() * s,
+                c + rng.direction() * s,
+            ])
+        })
+        .collect()
+}
+
+/// A closed UV sphere: every ray from inside must hit it.
+fn sphere(rings: usize, segments: usize) -> Vec<Triangle> {
+    let point = |i: usize, j: usize| {
+        let theta = std::f32::consts::PI * i as f32 / rings as f32;
+        let phi = 2.0 * std::f32::consts::PI * (j % segments) as f32 / segments as f32;
+        Vec3::new(
+            theta.sin() * phi.cos(),
+            theta.cos(),
+            theta.sin() * phi.sin(),
+        )
+    };
+    let mut out = Vec::new();
+    for i in 0..rings {
+        for j in 0..segments {
+            let (a, b, c, d) = (
+                point(i, j),
+                point(i + 1, j),
+                point(i + 1, j + 1),
+                point(i, j + 1),
+            );
+            if i > 0 {
+                out.push(tri([a, c, d]));
+            }
+            if i + 1 < rings {
+                out.push(tri([a, b, c]));
+            }
+        }
+    }
+    out
+}
+
+/// A finely tessellated plane (many shared edges) at y = 0.
+fn grid(n: usize) -> Vec<Triangle> {
+    let p = |i: usize, j: usize| {
+        Vec3::new(
+            i as f32 / n as f32 * 2.0 - 1.0,
+            0.0,
+            j as f32 / n as f32 * 2.0 - 1.0,
+        )
+    };
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            out.push(tri([p(i, j), p(i + 1, j), p(i + 1, j + 1)]));
+            out.push(tri([p(i, j), p(i + 1, j + 1), p(i, j + 1)]));
+        }
+    }
+    out
+}
+
+/// The watertight test on the host: (t, barycentrics b0, b1, b2) of the ray's crossing of the
+/// triangle's plane, with barycentrics outside [0,1] when the ray misses; None if parallel.
+fn crossing(o: Vec3, d: Vec3, t: &Triangle) -> Option<(f32, [f32; 3])> {
+    let a = d.abs();
+    let kz = if a.y > a.x && a.y >= a.z {
+        1
+    } else if a.z > a.x && a.z > a.y {
+        2
+    } else {
+        0
+    };
+    let mut kx = (kz + 1) % 3;
+    let mut ky = (kx + 1) % 3;
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    let (sx, sy, sz) = (d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+    let [pa, pb, pc] = t.p.map(|p| p - o);
+    let (ax, ay) = (pa[kx] - sx * pa[kz], pa[ky] - sy * pa[kz]);
+    let (bx, by) = (pb[kx] - sx * pb[kz], pb[ky] - sy * pb[kz]);
+    let (cx, cy) = (pc[kx] - sx * pc[kz], pc[ky] - sy * pc[kz]);
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    let tt = (u * sz * pa[kz] + v * sz * pb[kz] + w * sz * pc[kz]) / det;
+    Some((tt, [u / det, v / det, w / det]))
+}
+
+fn brute_force(o: Vec3, d: Vec3, t_max: f32, tris: &[Triangle]) -> Option<(f32, usize)> {
+    let mut best: Option<(f32, usize)> = None;
+    for (i, t) in tris.iter().enumerate() {
+        if let Some((tt, b)) = crossing(o, d, t) {
+            let inside = b.iter().all(|&x| x >= 0.0) || b.iter().all(|&x| x <= 0.0);
+            if inside && tt > 0.0 && tt < best.map_or(t_max, |b| b.0) {
+                best = Some((tt, i));
+            }
+        }
+    }
+    best
+}
+
+/// How close (in barycentric units) the ray passes to an edge of triangle `t`.
+fn edge_distance(o: Vec3, d: Vec3, t: &Triangle) -> f32 {
+    crossing(o, d, t).map_or(0.0, |(_, b)| {
+        b.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min)
+    })
+}
+
+/// Traces `rays` on the GPU; returns hits with triangle indices of the input order.
+fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> Vec<Option<(f32, usize)>> {
+    let ctx = common::ctx();
+    let scene = scene_of(tris.to_vec());
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let kernel = ctx.kernel("trace_rays", &[]).unwrap();
+    let gpu_rays: Vec<Ray> = rays
+        .iter()
+        .map(|(o, d, t)| Ray {
+            origin: [o.x, o.y, o.z, 0.0],
+            dir: [d.x, d.y, d.z, *t],
+        })
+        .collect();
+    let ray_buf = Buffer::with_data(&ctx, "rays", bytemuck::cast_slice(&gpu_rays)).unwrap();
+    let hit_buf =
+        Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
+    let bindings = Bindings::new(
+        &ctx,
+        &kernel,
+        &[
+            ("bvh_nodes", &buffers.nodes),
+            ("triangles", &buffers.triangles),
+            ("rays", &ray_buf),
+            ("hits", &hit_buf),
+        ],
+    )
+    .unwrap();
+    let groups = vkmlt::gpu::groups_for(rays.len() as u32, 64, ctx.info.max_workgroup_count[0]);
+    ctx.run("trace test rays", |rec| {
+        rec.dispatch(&kernel, &bindings, &[], groups)
+    })
+    .unwrap();
+    common::assert_no_validation_errors();
+    let bytes = hit_buf.download().unwrap();
+    let hits: &[RayHit] = bytemuck::cast_slice(&bytes);
+    hits[..rays.len()]
+        .iter()
+        .map(|h| {
+            (h.triangle != u32::MAX).then(|| (h.t, buffers.bvh.order[h.triangle as usize] as usize))
+        })
+        .collect()
+}
+
+/// Relative precision of t that two correct watertight implementations in f32 agree to: a few
+/// ulps of rounding in the shear and edge functions (2^-24 each) with room for fused operations.
+const T_TOLERANCE: f32 = 1e-4;
+/// A ray within this barycentric distance of an edge may be classified either way by two
+/// implementations whose rounding differs (fused multiply-add on the GPU).
+const EDGE_TOLERANCE: f32 = 1e-5;
+
+/// Compares GPU and brute force; returns the number of disagreements explained by a tie in t or a
+/// ray grazing an edge, and panics on any other.
+fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
+    let gpu = trace(tris, rays);
+    let mut explained = 0;
+    for (i, ((o, d, t_max), g)) in rays.iter().zip(&gpu).enumerate() {
+        let c = brute_force(*o, *d, *t_max, tris);
+        let close = |a: f32, b: f32| (a - b).abs() <= T_TOLERANCE * a.abs().max(b.abs()).max(1e-3);
+        match (c, *g) {
+            (None, None) => {}
+            (Some((tc, ic)), Some((tg, ig))) if ic == ig => {
+                assert!(
+                    close(tc, tg),
+                    "{name} ray {i}: same triangle {ic}, t {tc} (host) vs {tg} (GPU)"
+                );
+            }
+            (Some((tc, ic)), Some((tg, ig)))
+                if close(tc, tg)
+                    || edge_distance(*o, *d, &tris[ic]) < EDGE_TOLERANCE
+                    || edge_distance(*o, *d, &tris[ig]) < EDGE_TOLERANCE =>
+            {
+                explained += 1;
+            }
+            (Some((_, ic)), None) if edge_distance(*o, *d, &tris[ic]) < EDGE_TOLERANCE => {
+                explained += 1
+            }
+            (None, Some((_, ig))) if edge_distance(*o, *d, &tris[ig]) < EDGE_TOLERANCE => {
+                explained += 1
+            }
+            (c, g) => panic!("{name} ray {i} from {o} along {d}: host {c:?}, GPU {g:?}"),
+        }
+    }
+    // Edge-grazing rays are rare: at most 0.1% of the rays.
+    assert!(
+        explained * 1000 <= rays.len(),
+        "{name}: {explained} of {} rays disagree at edges or ties",
+        rays.len()
+    );
+    explained
+}
+
+#[test]
+fn traversal_matches_brute_force_on_random_triangles() {
+    let mut rng = Rng(1);
+    let tris = random_soup(&mut rng, 2000);
+    let rays: Vec<_> = (0..6000)
+        .map(|i| {
+            let o = rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5));
+            // Every third ray has a finite t_max, so clipping is tested too.
+            let t_max = if i % 3 == 0 { 0.2 + rng.next() } else { 3.0e38 };
+            (o, rng.direction(), t_max)
+        })
+        .collect();
+    compare("soup", &tris, &rays);
+}
+
+#[test]
+fn traversal_is_watertight_inside_a_closed_sphere() {
+    let mut rng = Rng(2);
+    let tris = sphere(24, 48);
+    let rays: Vec<_> = (0..3000)
+        .map(|_| (rng.direction() * 0.9 * rng.next(), rng.direction(), 3.0e38))
+        .collect();
+    compare("sphere", &tris, &rays);
+    let gpu = trace(&tris, &rays);
+    let misses = gpu.iter().filter(|h| h.is_none()).count();
+    assert_eq!(misses, 0, "{misses} rays escaped a closed mesh");
+}
+
+#[test]
+fn traversal_matches_brute_force_on_a_grid_and_the_cornell_box() {
+    let mut rng = Rng(3);
+    let tris = grid(40);
+    // Rays toward the grid from above and below, many at grazing angles.
+    let rays: Vec<_> = (0..2000)
+        .map(|_| {
+            let o = rng.in_box(Vec3::new(-1.2, -0.5, -1.2), Vec3::new(1.2, 0.5, 1.2));
+            let target = rng.in_box(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, 1.0));
+            (o, (target - o).normalize(), 3.0e38)
+        })
+        .collect();
+    compare("grid", &tris, &rays);
+
+    let cornell = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let (lo, hi) = cornell.bounds();
+    let rays: Vec<_> = (0..2000)
+        .map(|_| (rng.in_box(lo, hi), rng.direction(), 3.0e38))
+        .collect();
+    compare("cornell", &cornell.triangles, &rays);
+}

@@ -1,0 +1,218 @@
+//! Every WGSL file parses and validates; every kernel compiles to SPIR-V and becomes a pipeline;
+//! every struct shared with WGSL has naga's size and member offsets.
+
+use crate::common;
+use std::mem::{offset_of, size_of};
+use vkmlt::gpu::shader;
+use vkmlt::layout::*;
+
+#[test]
+fn every_wgsl_file_validates() {
+    // Shared files may call functions their kernel defines (the path sampler calls the kernel's
+    // `primary_sample`), so each is validated inside every kernel that imports it; every shared
+    // file must be imported by some kernel, so none escapes validation.
+    let mut covered = std::collections::HashSet::new();
+    for name in shader::kernel_names() {
+        let (pre, _, _) = shader::parse_and_validate(name).unwrap_or_else(|e| panic!("{e}"));
+        covered.extend(pre.files().into_iter().map(str::to_string));
+    }
+    let all: Vec<_> = shader::all_files().collect();
+    assert!(
+        all.len() >= 8,
+        "expected the shaders/ tree, found {} files",
+        all.len()
+    );
+    for name in all {
+        assert!(
+            covered.contains(name),
+            "shaders/{name}.wgsl is imported by no kernel, so never validated"
+        );
+    }
+}
+
+#[test]
+fn every_kernel_builds_a_pipeline_with_all_features() {
+    let ctx = common::ctx();
+    for name in shader::kernel_names() {
+        let kernel = ctx
+            .kernel(name, &vkmlt::scene::features::Features::all().constants())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            kernel.workgroup_size,
+            [64, 1, 1],
+            "{name}: host dispatch code assumes 64x1x1"
+        );
+    }
+    common::assert_no_validation_errors();
+}
+
+/// naga's (offset, size) of each member of WGSL struct `name`, and the struct's size.
+fn wgsl_layout(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("no WGSL struct {name}"));
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("{name} is not a struct")
+    };
+    let list = members
+        .iter()
+        .map(|m| (m.name.clone().unwrap(), m.offset))
+        .collect();
+    (list, layouter[handle].size)
+}
+
+/// Checks the Rust struct's size and the offsets of the named members (padding excluded),
+/// and that every non-padding WGSL member is named.
+fn check(module: &naga::Module, wgsl: &str, rust_size: usize, fields: &[(&str, usize)]) {
+    let (members, size) = wgsl_layout(module, wgsl);
+    assert_eq!(
+        size as usize, rust_size,
+        "{wgsl}: WGSL size {size}, Rust size {rust_size}"
+    );
+    for (name, offset) in &members {
+        if name.starts_with('_') {
+            continue;
+        }
+        let rust = fields
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("{wgsl}.{name} has no Rust counterpart in this test"));
+        assert_eq!(
+            *offset as usize, rust.1,
+            "{wgsl}.{name}: WGSL offset {offset}, Rust offset {}",
+            rust.1
+        );
+    }
+    for (name, _) in fields {
+        assert!(
+            members.iter().any(|(m, _)| m == name),
+            "{wgsl} has no member {name}"
+        );
+    }
+}
+
+#[test]
+fn layout_matches_wgsl() {
+    let (_, module, _) = shader::parse_and_validate("shared/scene").unwrap();
+    check(
+        &module,
+        "Frame",
+        size_of::<GpuFrame>(),
+        &[
+            ("cam_position", offset_of!(GpuFrame, cam_position)),
+            ("cam_right", offset_of!(GpuFrame, cam_right)),
+            ("cam_up", offset_of!(GpuFrame, cam_up)),
+            ("cam_forward", offset_of!(GpuFrame, cam_forward)),
+            ("width", offset_of!(GpuFrame, width)),
+            ("height", offset_of!(GpuFrame, height)),
+            ("max_depth", offset_of!(GpuFrame, max_depth)),
+            ("rr_depth", offset_of!(GpuFrame, rr_depth)),
+            ("seed", offset_of!(GpuFrame, seed)),
+            ("light_count", offset_of!(GpuFrame, light_count)),
+            ("scene_extent", offset_of!(GpuFrame, scene_extent)),
+        ],
+    );
+    let min = offset_of!(BvhNode, min);
+    let max = offset_of!(BvhNode, max);
+    check(
+        &module,
+        "BvhNode",
+        size_of::<BvhNode>(),
+        &[
+            ("min_x", min),
+            ("min_y", min + 4),
+            ("min_z", min + 8),
+            ("offset", offset_of!(BvhNode, offset)),
+            ("max_x", max),
+            ("max_y", max + 4),
+            ("max_z", max + 8),
+            ("count_axis", offset_of!(BvhNode, count_axis)),
+        ],
+    );
+    check(
+        &module,
+        "Triangle",
+        size_of::<GpuTriangle>(),
+        &[
+            ("p0", offset_of!(GpuTriangle, p0)),
+            ("p1", offset_of!(GpuTriangle, p1)),
+            ("p2", offset_of!(GpuTriangle, p2)),
+        ],
+    );
+    check(
+        &module,
+        "Shading",
+        size_of::<GpuShading>(),
+        &[
+            ("n0", offset_of!(GpuShading, n0)),
+            ("n1", offset_of!(GpuShading, n1)),
+            ("n2", offset_of!(GpuShading, n2)),
+            ("material", offset_of!(GpuShading, material)),
+            ("light_area_pdf", offset_of!(GpuShading, light_area_pdf)),
+        ],
+    );
+    check(
+        &module,
+        "Material",
+        size_of::<GpuMaterial>(),
+        &[
+            ("base_color", offset_of!(GpuMaterial, base_color)),
+            ("specular_color", offset_of!(GpuMaterial, specular_color)),
+            ("emission", offset_of!(GpuMaterial, emission)),
+            ("metallic", offset_of!(GpuMaterial, metallic)),
+            ("alpha", offset_of!(GpuMaterial, alpha)),
+            ("specular", offset_of!(GpuMaterial, specular)),
+            ("ior", offset_of!(GpuMaterial, ior)),
+            ("double_sided", offset_of!(GpuMaterial, double_sided)),
+        ],
+    );
+    check(
+        &module,
+        "Light",
+        size_of::<GpuLight>(),
+        &[
+            ("triangle", offset_of!(GpuLight, triangle)),
+            ("cdf", offset_of!(GpuLight, cdf)),
+        ],
+    );
+}
+
+#[test]
+fn shader_errors_name_the_file_and_line() {
+    // An unknown kernel and a broken import are reported by name, not as a panic.
+    let e = shader::compile("no_such_kernel", &[])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("no_such_kernel"), "{e}");
+}
+
+#[test]
+fn naga_errors_point_at_the_file_and_line_written() {
+    let files = |name: &str| -> Option<String> {
+        match name {
+            "k" => Some("// kernel\n#import helper\n@compute @workgroup_size(64)\nfn main() { helper(); }\n".into()),
+            "shared/helper" => Some("// helper\nfn helper() {\n    let x: u32 = 1.5;\n}\n".into()),
+            _ => None,
+        }
+    };
+    let e = shader::parse_and_validate_from("k", &files)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.starts_with("shaders/shared/helper.wgsl:3:"), "{e}");
+    let missing =
+        |name: &str| -> Option<String> { (name == "k").then(|| "#import nothing\n".into()) };
+    let e = shader::parse_and_validate_from("k", &missing)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("shaders/k.wgsl:1") && e.contains("'nothing'"),
+        "{e}"
+    );
+}

@@ -1,0 +1,10 @@
+//! Integration tests on the GPU (lavapipe on CI). One binary, so one device and one pipeline
+//! cache serve them all.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod analytic;
+mod bvh_traversal;
+mod cornell;
+mod layout;

@@ -84,6 +84,24 @@ impl Image {
         })
     }
 
+    /// The `vkmlt.*` text attributes of an OpenEXR file, without the prefix, sorted by key.
+    pub fn read_exr_metadata(path: &Path) -> Result<Vec<(String, String)>> {
+        use exr::meta::attribute::AttributeValue;
+        let meta = exr::meta::MetaData::read_from_file(path, false)
+            .with_context(|| format!("cannot read OpenEXR header of {}", path.display()))?;
+        let mut out = Vec::new();
+        for header in &meta.headers {
+            // A single-layer file has one header: readers report its attributes as the layer's.
+            for (key, value) in header.shared_attributes.other.iter().chain(&header.own_attributes.other) {
+                if let (Some(k), AttributeValue::Text(t)) = (key.to_string().strip_prefix("vkmlt."), value) {
+                    out.push((k.to_string(), t.to_string()));
+                }
+            }
+        }
+        out.sort();
+        Ok(out)
+    }
+
     /// An 8-bit sRGB preview: each channel times 2^exposure, clipped to [0,1].
     pub fn write_png(&self, path: &Path, exposure: f32) -> Result<()> {
         let scale = exposure.exp2();

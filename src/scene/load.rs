@@ -38,7 +38,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         }
     }
     let gltf::Gltf { document, blob } = unvalidated;
-    let document = gltf::Document::from_json(document.into_json()).context("invalid glTF")?;
+    let document = gltf::Document::from_json(document.into_json()).context("the glTF document is not valid")?;
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers =
         gltf::import_buffers(&document, Some(base), blob).context("cannot load buffers")?;

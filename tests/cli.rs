@@ -1,0 +1,113 @@
+//! The `vkmlt` command line as a user runs it: outputs, summaries and clear errors.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn vkmlt(args: &[&str]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vkmlt"));
+    cmd.args(args);
+    if vkmlt::gpu::validation_layer_available() {
+        cmd.env("VKMLT_VALIDATE", "1");
+    }
+    cmd.output().unwrap()
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// The run failed with a message containing `expected`, and did not panic.
+fn assert_fails_with(o: &Output, expected: &str) {
+    let (_, err) = text(o);
+    assert!(!o.status.success(), "should fail: {err}");
+    assert!(err.contains("error:") && err.contains(expected), "expected '{expected}' in: {err}");
+    assert!(!err.contains("panicked"), "must not panic: {err}");
+}
+
+fn cornell() -> String {
+    common::repo_path("scenes/cornell-box.gltf").display().to_string()
+}
+
+#[test]
+fn render_writes_exr_with_metadata_and_png() {
+    let dir = common::temp_dir("cli");
+    let exr = dir.join("out.exr");
+    let png = dir.join("out.png");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--spp", "2", "--width", "40", "--height", "30", "--png", png.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("validation error"), "{err}");
+    assert!(out.contains("2 spp") && out.contains("samples/s") && out.contains("rays/s"), "summary line: {out}");
+    let img = vkmlt::film::Image::read_exr(&exr).unwrap();
+    assert_eq!((img.width, img.height), (40, 30));
+    assert!(img.is_finite() && img.mean_luminance() > 0.0);
+    let meta = vkmlt::film::Image::read_exr_metadata(&exr).unwrap();
+    let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap_or_else(|| panic!("no {k} in {meta:?}"));
+    assert_eq!(get("integrator"), "pt");
+    assert_eq!(get("samples_per_pixel"), "2");
+    assert_eq!(get("seed"), "0");
+    assert!(get("scene").ends_with("cornell-box.gltf"));
+    for k in ["seconds", "device", "version", "max_depth"] {
+        assert!(!get(k).is_empty());
+    }
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let info = decoder.read_info().unwrap();
+    assert_eq!((info.info().width, info.info().height), (40, 30));
+    // No temporary files are left beside the outputs.
+    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}
+
+#[test]
+fn default_size_follows_the_camera_with_512_on_the_long_side() {
+    let dir = common::temp_dir("cli-size");
+    let exr = dir.join("out.exr");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--spp", "1", "--height", "16", "--quiet"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let img = vkmlt::film::Image::read_exr(&exr).unwrap();
+    assert_eq!((img.width, img.height), (16, 16), "the Cornell camera is square");
+    assert!(text(&o).0.is_empty(), "--quiet prints no summary");
+}
+
+#[test]
+fn bad_sizes_fail_clearly_and_keep_the_old_output() {
+    let dir = common::temp_dir("cli-bad");
+    let exr = dir.join("out.exr");
+    std::fs::write(&exr, b"earlier render").unwrap();
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "0", "--height", "8"]);
+    assert_fails_with(&o, "at least 1 pixel");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "100000", "--height", "8", "--spp", "1"]);
+    assert_fails_with(&o, "image size 100000x8");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "16000", "--height", "16000", "--spp", "1"]);
+    assert_fails_with(&o, "more than one storage binding may hold");
+    assert_eq!(std::fs::read(&exr).unwrap(), b"earlier render", "a failed render must not touch the output");
+}
+
+#[test]
+fn bad_arguments_and_files_fail_clearly() {
+    let dir = common::temp_dir("cli-args");
+    let exr = dir.join("out.exr");
+    let missing = dir.join("no-such-scene.gltf");
+    let o = vkmlt(&["render", missing.to_str().unwrap(), "-o", exr.to_str().unwrap()]);
+    assert_fails_with(&o, "no-such-scene.gltf");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--max-depth", "0"]);
+    assert_fails_with(&o, "--max-depth");
+    let o = vkmlt(&["render", &cornell(), "-o", "/nonexistent-dir/out.exr", "--spp", "1", "--width", "8"]);
+    assert_fails_with(&o, "/nonexistent-dir");
+    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--device", "no-such-gpu"]);
+    assert_fails_with(&o, "no-such-gpu");
+    assert!(!Path::new(&exr).exists());
+}
+
+#[test]
+fn info_describes_devices_and_the_scene() {
+    let o = vkmlt(&["info", &cornell()]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("Vulkan devices:") && out.contains("0: "), "{out}");
+    assert!(out.contains("triangles: 32"), "{out}");
+    assert!(out.contains("BVH:") && out.contains("bytes/triangle"), "{out}");
+    assert!(out.contains("features: lambertian"), "{out}");
+}

@@ -1,0 +1,184 @@
+//! glTF loading: what loads, and bad input that must give a clear error, never a panic.
+
+mod common;
+
+use common::gltf_writer::{GltfWriter, MaterialDesc};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use vkmlt::scene::{self, LoadOptions};
+
+fn one_triangle() -> GltfWriter {
+    let mut g = GltfWriter::default();
+    let m = g.material(&MaterialDesc::diffuse("lamp", [0.5; 3]).emitting([1.0; 3]));
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, Some(m));
+    g.mesh_node(mesh);
+    g
+}
+
+fn write_json(json: &Value, tag: &str) -> PathBuf {
+    let path = common::temp_dir(tag).join("scene.gltf");
+    std::fs::write(&path, serde_json::to_string(json).unwrap()).unwrap();
+    path
+}
+
+/// The error message (with its causes) of loading `path`; panics if it loads.
+fn load_error(path: &std::path::Path) -> String {
+    match scene::load(path, &LoadOptions::default()) {
+        Ok(_) => panic!("{} loaded but should not", path.display()),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+fn assert_error(json: &Value, tag: &str, expected: &[&str]) {
+    let path = write_json(json, tag);
+    let e = load_error(&path);
+    assert!(e.contains(&path.display().to_string()), "the error must name the file: {e}");
+    for s in expected {
+        assert!(e.contains(s), "expected '{s}' in: {e}");
+    }
+}
+
+#[test]
+fn a_valid_triangle_loads_with_a_framing_camera() {
+    let path = write_json(&one_triangle().embedded_json(), "ok");
+    let s = scene::load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangles.len(), 1);
+    assert!(s.warnings.iter().any(|w| w.contains("no perspective camera")), "{:?}", s.warnings);
+    // The framing camera looks at the triangle.
+    let center = (s.triangles[0].p[0] + s.triangles[0].p[1] + s.triangles[0].p[2]) / 3.0;
+    assert!((center - s.camera.position).normalize().dot(s.camera.forward) > 0.9);
+}
+
+#[test]
+fn node_transforms_compose_and_mirroring_keeps_the_front_face() {
+    let mut g = one_triangle();
+    // Parent scales x by -2 (a mirror), child translates by (0, 0, 3).
+    g.nodes[0] = json!({"mesh": 0, "translation": [0.0, 0.0, 3.0]});
+    g.nodes.push(json!({"children": [0], "scale": [-2.0, 1.0, 1.0]}));
+    let mut j = g.embedded_json();
+    j["scenes"][0]["nodes"] = json!([1]);
+    let s = scene::load(&write_json(&j, "xform"), &LoadOptions::default()).unwrap();
+    let t = &s.triangles[0];
+    let xs: Vec<f32> = t.p.iter().map(|p| p.x).collect();
+    assert!(xs.contains(&-2.0) && t.p.iter().all(|p| p.z == 3.0), "{:?}", t.p);
+    // Unmirrored, the front face looks along +z; mirrored, glTF keeps it there by flipping winding.
+    assert!(t.cross().z > 0.0, "front face must still look along +z: {:?}", t.cross());
+}
+
+#[test]
+fn glb_files_load() {
+    let path = common::temp_dir("glb").join("scene.glb");
+    one_triangle().write_glb(&path);
+    let s = scene::load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangles.len(), 1);
+}
+
+#[test]
+fn missing_file() {
+    let path = common::temp_dir("missing").join("nothing.gltf");
+    let e = load_error(&path);
+    assert!(e.contains("nothing.gltf") && e.contains("cannot read"), "{e}");
+}
+
+#[test]
+fn truncated_json() {
+    let text = serde_json::to_string(&one_triangle().embedded_json()).unwrap();
+    let path = common::temp_dir("truncated").join("scene.gltf");
+    std::fs::write(&path, &text[..text.len() / 2]).unwrap();
+    let e = load_error(&path);
+    assert!(e.contains("not a valid glTF"), "{e}");
+}
+
+#[test]
+fn buffer_shorter_than_its_accessors() {
+    let mut j = one_triangle().embedded_json();
+    // The POSITION accessor claims 100 vertices; its view holds 3.
+    j["accessors"][0]["count"] = json!(100);
+    assert_error(&j, "short", &["accessor 0 needs", "buffer view"]);
+    // A buffer view that runs past its buffer.
+    let mut j = one_triangle().embedded_json();
+    j["bufferViews"][0]["byteLength"] = json!(4096);
+    j["buffers"][0]["byteLength"] = json!(4096);
+    assert_error(&j, "short-buffer", &["buffer"]);
+}
+
+#[test]
+fn index_out_of_range() {
+    let mut g = GltfWriter::default();
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 7], None, None);
+    g.mesh_node(mesh);
+    assert_error(&g.embedded_json(), "index", &["index 7 is out of range"]);
+    // An index into the document itself (a node's mesh) that does not exist.
+    let mut j = one_triangle().embedded_json();
+    j["nodes"][0]["mesh"] = json!(5);
+    assert_error(&j, "mesh-index", &["not valid", "nodes[0].mesh"]);
+}
+
+#[test]
+fn non_finite_positions() {
+    for (tag, value) in [("nan", f32::NAN), ("inf", f32::INFINITY)] {
+        let mut g = GltfWriter::default();
+        let mesh = g.mesh(&[[0.0, 0.0, 0.0], [value, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, None);
+        g.mesh_node(mesh);
+        // JSON cannot hold NaN: the required min/max get finite stand-ins.
+        let mut j = g.embedded_json();
+        j["accessors"][0]["min"] = json!([0.0, 0.0, 0.0]);
+        j["accessors"][0]["max"] = json!([1.0, 1.0, 0.0]);
+        assert_error(&j, tag, &["POSITION 1 is not finite"]);
+    }
+}
+
+#[test]
+fn no_triangles() {
+    let mut j = one_triangle().embedded_json();
+    j["meshes"][0]["primitives"][0]["mode"] = json!(0); // points
+    assert_error(&j, "points", &["no triangles"]);
+    let mut j = one_triangle().embedded_json();
+    j["scenes"][0]["nodes"] = json!([]);
+    assert_error(&j, "empty", &["no triangles"]);
+}
+
+#[test]
+fn unsupported_extensions() {
+    let mut j = one_triangle().embedded_json();
+    j["extensionsUsed"] = json!(["EXT_made_up"]);
+    j["extensionsRequired"] = json!(["EXT_made_up"]);
+    assert_error(&j, "required", &["requires the glTF extension EXT_made_up"]);
+    // Optional: loads, with a warning.
+    let mut j = one_triangle().embedded_json();
+    j["extensionsUsed"] = json!(["EXT_made_up"]);
+    let s = scene::load(&write_json(&j, "optional"), &LoadOptions::default()).unwrap();
+    assert!(s.warnings.iter().any(|w| w.contains("EXT_made_up")), "{:?}", s.warnings);
+}
+
+#[test]
+fn a_camera_asked_for_by_name_must_exist() {
+    let mut g = one_triangle();
+    g.camera("front", [0.0, 0.0, 5.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.8, None);
+    let path = write_json(&g.embedded_json(), "camera");
+    let s = scene::load(&path, &LoadOptions { camera: Some("front".into()) }).unwrap();
+    assert_eq!(s.camera.name, "front");
+    let e = format!("{:#}", scene::load(&path, &LoadOptions { camera: Some("back".into()) }).err().unwrap());
+    assert!(e.contains("no camera named 'back'") && e.contains("'front'"), "{e}");
+}
+
+#[test]
+fn materials_follow_the_gltf_defaults_and_extensions() {
+    let mut g = one_triangle();
+    // A primitive without a material gets glTF's default: white, metallic 1, roughness 1.
+    let mesh = g.mesh(&[[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0]], &[0, 1, 2], None, None);
+    g.mesh_node(mesh);
+    let s = scene::load(&write_json(&g.embedded_json(), "materials"), &LoadOptions::default()).unwrap();
+    let lamp = &s.materials[s.triangles[0].material as usize];
+    assert_eq!(lamp.specular, 0.0);
+    assert_eq!(lamp.emission.to_array(), [1.0; 3]);
+    let default = &s.materials[s.triangles[1].material as usize];
+    assert_eq!((default.metallic, default.roughness, default.specular), (1.0, 1.0, 1.0));
+    let strong = MaterialDesc::diffuse("strong", [0.5; 3]).emitting([20.0, 10.0, 5.0]);
+    let mut g = GltfWriter::default();
+    let m = g.material(&strong);
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, Some(m));
+    g.mesh_node(mesh);
+    let s = scene::load(&write_json(&g.embedded_json(), "strength"), &LoadOptions::default()).unwrap();
+    assert_eq!(s.materials[0].emission.to_array(), [20.0, 10.0, 5.0], "KHR_materials_emissive_strength");
+}

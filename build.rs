@@ -2,10 +2,7 @@
 use std::{env, fs, path::Path};
 
 fn collect(dir: &Path, root: &Path, out: &mut Vec<(String, String)>) {
-    let mut entries: Vec<_> = fs::read_dir(dir)
-        .expect("read shaders/")
-        .flatten()
-        .collect();
+    let mut entries: Vec<_> = fs::read_dir(dir).expect("read shaders/").flatten().collect();
     entries.sort_by_key(|e| e.path());
     for entry in entries {
         let path = entry.path();
@@ -30,9 +27,5 @@ fn main() {
         code += &format!("    ({name:?}, include_str!({path:?})),\n");
     }
     code += "];\n";
-    fs::write(
-        Path::new(&env::var("OUT_DIR").unwrap()).join("shaders.rs"),
-        code,
-    )
-    .unwrap();
+    fs::write(Path::new(&env::var("OUT_DIR").unwrap()).join("shaders.rs"), code).unwrap();
 }

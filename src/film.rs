@@ -15,11 +15,7 @@ pub struct Image {
 
 impl Image {
     pub fn new(width: u32, height: u32) -> Self {
-        Image {
-            width,
-            height,
-            pixels: vec![[0.0; 3]; (width * height) as usize],
-        }
+        Image { width, height, pixels: vec![[0.0; 3]; (width * height) as usize] }
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
@@ -43,26 +39,15 @@ impl Image {
             let p = self.pixels[pos.y() * w + pos.x()];
             (p[0], p[1], p[2])
         });
-        let layer = Layer::new(
-            (w, h),
-            LayerAttributes::named("rgb"),
-            Encoding::SMALL_LOSSLESS,
-            channels,
-        );
+        let layer = Layer::new((w, h), LayerAttributes::named("rgb"), Encoding::SMALL_LOSSLESS, channels);
         let mut image = exr::image::Image::from_layer(layer);
         for (key, value) in metadata {
             let text = |s: &str| {
-                Text::new_or_none(s)
-                    .unwrap_or_else(|| Text::new_or_panic(s.replace(|c: char| !c.is_ascii(), "?")))
+                Text::new_or_none(s).unwrap_or_else(|| Text::new_or_panic(s.replace(|c: char| !c.is_ascii(), "?")))
             };
-            image.attributes.other.insert(
-                text(&format!("vkmlt.{key}")),
-                AttributeValue::Text(text(value)),
-            );
+            image.attributes.other.insert(text(&format!("vkmlt.{key}")), AttributeValue::Text(text(value)));
         }
-        write_atomically(path, |tmp| {
-            image.write().to_file(tmp).map_err(anyhow::Error::from)
-        })
+        write_atomically(path, |tmp| image.write().to_file(tmp).map_err(anyhow::Error::from))
     }
 
     /// Reads the RGB channels of the first layer of an OpenEXR file.
@@ -113,8 +98,7 @@ impl Image {
         }
         write_atomically(path, |tmp| {
             let file = std::fs::File::create(tmp)?;
-            let mut encoder =
-                png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
+            let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
             encoder.set_color(png::ColorType::Rgb);
             encoder.set_depth(png::BitDepth::Eight);
             encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
@@ -132,11 +116,7 @@ pub fn luminance(p: [f32; 3]) -> f64 {
 
 /// The sRGB transfer function of a linear value, clipped to [0,1] (NaN maps to 0).
 pub fn srgb_encode(linear: f32) -> f32 {
-    let v = if linear.is_nan() {
-        0.0
-    } else {
-        linear.clamp(0.0, 1.0)
-    };
+    let v = if linear.is_nan() { 0.0 } else { linear.clamp(0.0, 1.0) };
     if v <= 0.0031308 {
         12.92 * v
     } else {
@@ -146,25 +126,15 @@ pub fn srgb_encode(linear: f32) -> f32 {
 
 /// Runs `write` on a temporary path in the target's directory, then renames it onto `path`.
 fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file path", path.display()))?;
+    let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        bail!(
-            "cannot write {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        );
+        bail!("cannot write {}: directory {} does not exist", path.display(), dir.display());
     }
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
     let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

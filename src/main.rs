@@ -6,11 +6,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(
-    name = "vkmlt",
-    version,
-    about = "Metropolis light transport on Vulkan compute"
-)]
+#[command(name = "vkmlt", version, about = "Metropolis light transport on Vulkan compute")]
 struct Cli {
     #[command(subcommand)]
     command: Command,

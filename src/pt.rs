@@ -30,12 +30,7 @@ pub struct PathTracer {
 }
 
 impl PathTracer {
-    pub fn new(
-        ctx: &Arc<Context>,
-        scene: &SceneBuffers,
-        frame: &GpuFrame,
-        features: &Features,
-    ) -> GpuResult<Self> {
+    pub fn new(ctx: &Arc<Context>, scene: &SceneBuffers, frame: &GpuFrame, features: &Features) -> GpuResult<Self> {
         let pixels = frame.width as u64 * frame.height as u64;
         let limit = ctx.info.max_image_dimension_2d;
         if frame.width == 0 || frame.height == 0 || frame.width > limit || frame.height > limit {
@@ -47,17 +42,10 @@ impl PathTracer {
         let kernel = ctx.kernel("pt", &features.constants())?;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("pt film", pixels * 16))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("pt counters", 8))?;
-        let mut frame_buf = Buffer::new(
-            ctx,
-            BufferDesc::uniform("frame", std::mem::size_of::<GpuFrame>() as u64),
-        )?;
+        let mut frame_buf = Buffer::new(ctx, BufferDesc::uniform("frame", std::mem::size_of::<GpuFrame>() as u64))?;
         frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
-        named.extend([
-            ("frame", &frame_buf),
-            ("film", &film),
-            ("counters", &counters),
-        ]);
+        named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
         let bindings = Bindings::new(ctx, &kernel, &named)?;
         ctx.run("clear pt film", |rec| {
             rec.fill(&film, 0);
@@ -80,26 +68,13 @@ impl PathTracer {
     /// sample k of a pixel uses the same numbers whatever passes it was split into.
     pub fn pass(&mut self, samples: u32) -> GpuResult<()> {
         let pixels = self.width * self.height;
-        let groups = crate::gpu::groups_for(
-            pixels,
-            self.kernel.group_width(),
-            self.ctx.info.max_workgroup_count[0],
-        );
+        let groups = crate::gpu::groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
         let immediates: [u32; 2] = [self.stats.samples, samples];
-        let what = format!(
-            "path tracing samples {}..{}",
-            self.stats.samples,
-            self.stats.samples + samples
-        );
+        let what = format!("path tracing samples {}..{}", self.stats.samples, self.stats.samples + samples);
         self.ctx.run(&what, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
-            rec.dispatch(
-                &self.kernel,
-                &self.bindings,
-                bytemuck::bytes_of(&immediates),
-                groups,
-            );
+            rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
         })?;
         let counts: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
         self.stats.samples += samples;
@@ -113,15 +88,8 @@ impl PathTracer {
         let data = self.film.download()?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&data);
         let scale = 1.0 / self.stats.samples.max(1) as f32;
-        let pixels = sums
-            .iter()
-            .map(|s| [s[0] * scale, s[1] * scale, s[2] * scale])
-            .collect();
-        Ok(Image {
-            width: self.width,
-            height: self.height,
-            pixels,
-        })
+        let pixels = sums.iter().map(|s| [s[0] * scale, s[1] * scale, s[2] * scale]).collect();
+        Ok(Image { width: self.width, height: self.height, pixels })
     }
 }
 

@@ -33,10 +33,7 @@ fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
         let m = &scene.materials[tri.material as usize];
         if m.is_emissive() {
             let sides = if m.double_sided { 2.0 } else { 1.0 };
-            let p = crate::film::luminance(m.emission.into())
-                * tri.area() as f64
-                * std::f64::consts::PI
-                * sides;
+            let p = crate::film::luminance(m.emission.into()) * tri.area() as f64 * std::f64::consts::PI * sides;
             if p > 0.0 {
                 power.push((k as u32, p));
             }
@@ -48,14 +45,9 @@ fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
     let mut acc = 0.0;
     for (i, &(k, p)) in power.iter().enumerate() {
         acc += p;
-        let cdf = if i + 1 == power.len() {
-            1.0
-        } else {
-            (acc / total) as f32
-        };
+        let cdf = if i + 1 == power.len() { 1.0 } else { (acc / total) as f32 };
         table.push(GpuLight { triangle: k, cdf });
-        area_pdf[k as usize] =
-            ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
+        area_pdf[k as usize] = ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
     }
     (table, area_pdf)
 }
@@ -69,11 +61,7 @@ impl SceneBuffers {
         let mut shading = Vec::with_capacity(bvh.order.len());
         for (k, &t) in bvh.order.iter().enumerate() {
             let tri = &scene.triangles[t as usize];
-            tris.push(GpuTriangle {
-                p0: v4(tri.p[0]),
-                p1: v4(tri.p[1]),
-                p2: v4(tri.p[2]),
-            });
+            tris.push(GpuTriangle { p0: v4(tri.p[0]), p1: v4(tri.p[1]), p2: v4(tri.p[2]) });
             shading.push(GpuShading {
                 n0: v4(tri.n[0]),
                 n1: v4(tri.n[1]),
@@ -100,11 +88,7 @@ impl SceneBuffers {
             .collect();
         let (lo, hi) = scene.bounds();
         let light_count = table.len() as u32;
-        let table = if table.is_empty() {
-            vec![GpuLight::default()]
-        } else {
-            table
-        };
+        let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(SceneBuffers {
             nodes: Buffer::with_data(ctx, "bvh_nodes", bytemuck::cast_slice(&bvh.nodes))?,
             triangles: Buffer::with_data(ctx, "triangles", bytemuck::cast_slice(&tris))?,

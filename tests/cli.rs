@@ -35,7 +35,20 @@ fn render_writes_exr_with_metadata_and_png() {
     let dir = common::temp_dir("cli");
     let exr = dir.join("out.exr");
     let png = dir.join("out.png");
-    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--spp", "2", "--width", "40", "--height", "30", "--png", png.to_str().unwrap()]);
+    let o = vkmlt(&[
+        "render",
+        &cornell(),
+        "-o",
+        exr.to_str().unwrap(),
+        "--spp",
+        "2",
+        "--width",
+        "40",
+        "--height",
+        "30",
+        "--png",
+        png.to_str().unwrap(),
+    ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     assert!(!err.contains("validation error"), "{err}");
@@ -44,7 +57,9 @@ fn render_writes_exr_with_metadata_and_png() {
     assert_eq!((img.width, img.height), (40, 30));
     assert!(img.is_finite() && img.mean_luminance() > 0.0);
     let meta = vkmlt::film::Image::read_exr_metadata(&exr).unwrap();
-    let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap_or_else(|| panic!("no {k} in {meta:?}"));
+    let get = |k: &str| {
+        meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap_or_else(|| panic!("no {k} in {meta:?}"))
+    };
     assert_eq!(get("integrator"), "pt");
     assert_eq!(get("samples_per_pixel"), "2");
     assert_eq!(get("seed"), "0");
@@ -78,9 +93,21 @@ fn bad_sizes_fail_clearly_and_keep_the_old_output() {
     std::fs::write(&exr, b"earlier render").unwrap();
     let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "0", "--height", "8"]);
     assert_fails_with(&o, "at least 1 pixel");
-    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "100000", "--height", "8", "--spp", "1"]);
+    let o =
+        vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "100000", "--height", "8", "--spp", "1"]);
     assert_fails_with(&o, "image size 100000x8");
-    let o = vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--width", "16000", "--height", "16000", "--spp", "1"]);
+    let o = vkmlt(&[
+        "render",
+        &cornell(),
+        "-o",
+        exr.to_str().unwrap(),
+        "--width",
+        "16000",
+        "--height",
+        "16000",
+        "--spp",
+        "1",
+    ]);
     assert_fails_with(&o, "more than one storage binding may hold");
     assert_eq!(std::fs::read(&exr).unwrap(), b"earlier render", "a failed render must not touch the output");
 }

@@ -15,43 +15,51 @@ struct Hit {
 
 // The ray in the sheared space of the watertight test.
 struct ShearedRay {
-    origin: vec3<f32>,
-    k: vec3<u32>,      // axis permutation: k.z is the dominant axis of the direction
+    origin: vec3<f32>,   // permuted like the vertices
+    kz: u32,             // the dominant axis of the direction
+    swap_xy: bool,       // x and y swapped to keep the winding when dir[kz] < 0
     shear: vec3<f32>,
+}
+
+// (v[kx], v[ky], v[kz]) with kx = (kz + 1) % 3, ky = (kx + 1) % 3, x and y swapped on request;
+// by swizzles and selects, since dynamic vector indexing is slow on some drivers (lavapipe).
+fn permute(v: vec3<f32>, kz: u32, swap_xy: bool) -> vec3<f32> {
+    let p = select(select(v, v.zxy, kz == 1u), v.yzx, kz == 0u);
+    return select(p, p.yxz, swap_xy);
 }
 
 fn shear_ray(origin: vec3<f32>, dir: vec3<f32>) -> ShearedRay {
     let a = abs(dir);
     var kz = 0u;
     if a.y > a.x && a.y >= a.z { kz = 1u; } else if a.z > a.x && a.z > a.y { kz = 2u; }
-    var kx = (kz + 1u) % 3u;
-    var ky = (kx + 1u) % 3u;
-    if dir[kz] < 0.0 { let s = kx; kx = ky; ky = s; }
-    let inv = 1.0 / dir[kz];
-    return ShearedRay(origin, vec3<u32>(kx, ky, kz), vec3<f32>(dir[kx] * inv, dir[ky] * inv, inv));
+    let d = permute(dir, kz, false);
+    let swap_xy = d.z < 0.0;
+    let ds = select(d, d.yxz, swap_xy);
+    let inv = 1.0 / ds.z;
+    return ShearedRay(permute(origin, kz, swap_xy), kz, swap_xy, vec3<f32>(ds.x * inv, ds.y * inv, inv));
 }
 
 // Writes a closer hit into `best` if the ray meets triangle `index` before best.t.
 fn hit_triangle(r: ShearedRay, index: u32, best: ptr<function, Hit>) {
     let tri = triangles[index];
-    let a = tri.p0.xyz - r.origin;
-    let b = tri.p1.xyz - r.origin;
-    let c = tri.p2.xyz - r.origin;
-    let ax = a[r.k.x] - r.shear.x * a[r.k.z];
-    let ay = a[r.k.y] - r.shear.y * a[r.k.z];
-    let bx = b[r.k.x] - r.shear.x * b[r.k.z];
-    let by = b[r.k.y] - r.shear.y * b[r.k.z];
-    let cx = c[r.k.x] - r.shear.x * c[r.k.z];
-    let cy = c[r.k.y] - r.shear.y * c[r.k.z];
+    let a = permute(tri.p0.xyz, r.kz, r.swap_xy) - r.origin;
+    let b = permute(tri.p1.xyz, r.kz, r.swap_xy) - r.origin;
+    let c = permute(tri.p2.xyz, r.kz, r.swap_xy) - r.origin;
+    let ax = a.x - r.shear.x * a.z;
+    let ay = a.y - r.shear.y * a.z;
+    let bx = b.x - r.shear.x * b.z;
+    let by = b.y - r.shear.y * b.z;
+    let cx = c.x - r.shear.x * c.z;
+    let cy = c.y - r.shear.y * c.z;
     let u = cx * by - cy * bx;
     let v = ax * cy - ay * cx;
     let w = bx * ay - by * ax;
     if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) { return; }
     let det = u + v + w;
     if det == 0.0 { return; }
-    let az = r.shear.z * a[r.k.z];
-    let bz = r.shear.z * b[r.k.z];
-    let cz = r.shear.z * c[r.k.z];
+    let az = r.shear.z * a.z;
+    let bz = r.shear.z * b.z;
+    let cz = r.shear.z * c.z;
     let t_scaled = u * az + v * bz + w * cz;
     // Compare t = t_scaled / det against (0, best.t) without dividing, sign-safely.
     let sign_det = select(1.0, -1.0, det < 0.0);
@@ -106,6 +114,7 @@ fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hi
     var best = Hit(t_max, NO_HIT, 0.0, 0.0);
     let r = shear_ray(origin, dir);
     let inv_dir = inverse_direction(dir);
+    let dir_negative = dir < vec3<f32>(0.0);
     var stack: array<u32, BVH_STACK>;
     var sp = 0u;
     var node = 0u;
@@ -121,7 +130,8 @@ fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hi
             } else {
                 // Visit the child on the near side of the split first.
                 let axis = n.count_axis & 3u;
-                if dir[axis] < 0.0 {
+                let negative = select(select(dir_negative.x, dir_negative.y, axis == 1u), dir_negative.z, axis == 2u);
+                if negative {
                     stack[sp] = node + 1u;
                     node = n.offset;
                 } else {

@@ -39,29 +39,16 @@ pub fn run(args: InfoArgs) -> Result<()> {
     let Some(path) = args.scene else {
         return Ok(());
     };
-    let scene = scene::load(
-        &path,
-        &LoadOptions {
-            camera: args.camera,
-        },
-    )?;
+    let scene = scene::load(&path, &LoadOptions { camera: args.camera })?;
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
     }
     let (lo, hi) = scene.bounds();
     println!("scene {}:", path.display());
-    println!(
-        "  triangles: {} ({} degenerate dropped)",
-        scene.triangles.len(),
-        scene.degenerate_triangles
-    );
+    println!("  triangles: {} ({} degenerate dropped)", scene.triangles.len(), scene.degenerate_triangles);
     println!("  materials: {}", scene.materials.len() - 1);
     println!("  emissive triangles: {}", scene.emissive_triangle_count());
-    println!(
-        "  bounds: {:?} .. {:?} (meters)",
-        lo.to_array(),
-        hi.to_array()
-    );
+    println!("  bounds: {:?} .. {:?} (meters)", lo.to_array(), hi.to_array());
     let c = &scene.camera;
     println!(
         "  camera '{}': position {:?}, forward {:?}, vertical fov {:.2} deg",

@@ -105,19 +105,13 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if args.time.is_none() && spp == 0 {
         bail!("--spp must be at least 1");
     }
-    let scene = scene::load(
-        &args.scene,
-        &LoadOptions {
-            camera: args.camera.clone(),
-        },
-    )?;
+    let scene = scene::load(&args.scene, &LoadOptions { camera: args.camera.clone() })?;
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", args.scene.display());
     }
     let (width, height) = image_size(&args, scene.camera.aspect)?;
     let ctx = Context::new(&DeviceChoice::from_arg_or_env(args.device.as_deref()))?;
-    let buffers =
-        SceneBuffers::upload(&ctx, &scene).context("cannot upload the scene to the GPU")?;
+    let buffers = SceneBuffers::upload(&ctx, &scene).context("cannot upload the scene to the GPU")?;
     let settings = FrameSettings {
         width,
         height,
@@ -155,8 +149,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 // Size the next pass to end near the deadline without overshooting it by much.
                 let left = t - elapsed;
                 let rate = n as f64 / pass_seconds.max(1e-6);
-                per_pass =
-                    ((rate * left.min(TARGET_PASS_SECONDS)).floor() as u32).clamp(1, 1 << 16);
+                per_pass = ((rate * left.min(TARGET_PASS_SECONDS)).floor() as u32).clamp(1, 1 << 16);
             }
             None => {
                 progress.set_position(pt.stats.samples as u64);
@@ -191,10 +184,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         eprintln!("note: the scene has no light, so the image is black");
     }
     if stats.guarded > 0 {
-        eprintln!(
-            "warning: {} samples had a NaN, infinite or negative radiance and were dropped",
-            stats.guarded
-        );
+        eprintln!("warning: {} samples had a NaN, infinite or negative radiance and were dropped", stats.guarded);
     }
     if !args.quiet {
         let samples = stats.samples as f64 * (width * height) as f64;
@@ -219,9 +209,7 @@ fn progress_bar(args: &RenderArgs, spp: u32) -> ProgressBar {
     };
     let bar = ProgressBar::new(len);
     let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}  {{msg}}  ETA {{eta}}");
-    bar.set_style(
-        ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    bar.set_style(ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()));
     bar.enable_steady_tick(Duration::from_millis(200));
     bar
 }

@@ -57,52 +57,33 @@ pub struct Buffer {
 impl Buffer {
     pub fn new(ctx: &Arc<Context>, desc: BufferDesc) -> GpuResult<Self> {
         let size = desc.size.max(4);
-        if desc.usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER)
-            && size > ctx.info.max_storage_buffer_range
-        {
+        if desc.usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER) && size > ctx.info.max_storage_buffer_range {
             return Err(GpuError::Limit(format!(
                 "buffer '{}' needs {} bytes, more than one storage binding may hold on {} ({} bytes)",
                 desc.name, size, ctx.info.name, ctx.info.max_storage_buffer_range
             )));
         }
-        let info = vk::BufferCreateInfo::default()
-            .size(size)
-            .usage(desc.usage)
-            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let info =
+            vk::BufferCreateInfo::default().size(size).usage(desc.usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         let raw = unsafe { ctx.device.create_buffer(&info, None)? };
         let requirements = unsafe { ctx.device.get_buffer_memory_requirements(raw) };
-        let allocation = ctx
-            .allocator
-            .lock()
-            .unwrap()
-            .allocate(&AllocationCreateDesc {
-                name: &desc.name,
-                requirements,
-                location: desc.location,
-                linear: true,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            });
+        let allocation = ctx.allocator.lock().unwrap().allocate(&AllocationCreateDesc {
+            name: &desc.name,
+            requirements,
+            location: desc.location,
+            linear: true,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        });
         let allocation = match allocation {
             Ok(a) => a,
             Err(source) => {
                 unsafe { ctx.device.destroy_buffer(raw, None) };
-                return Err(GpuError::Allocation {
-                    name: desc.name.clone(),
-                    source,
-                });
+                return Err(GpuError::Allocation { name: desc.name.clone(), source });
             }
         };
-        unsafe {
-            ctx.device
-                .bind_buffer_memory(raw, allocation.memory(), allocation.offset())?
-        };
+        unsafe { ctx.device.bind_buffer_memory(raw, allocation.memory(), allocation.offset())? };
         ctx.set_name(raw, &desc.name);
-        Ok(Buffer {
-            raw,
-            desc: BufferDesc { size, ..desc },
-            allocation: Some(allocation),
-            ctx: ctx.clone(),
-        })
+        Ok(Buffer { raw, desc: BufferDesc { size, ..desc }, allocation: Some(allocation), ctx: ctx.clone() })
     }
 
     /// A device-local storage buffer holding `data` (copied through a staging buffer).
@@ -122,9 +103,7 @@ impl Buffer {
             .allocation
             .as_mut()
             .and_then(|a| a.mapped_slice_mut())
-            .ok_or_else(|| {
-                GpuError::Limit(format!("buffer '{}' is not host-visible", self.desc.name))
-            })?;
+            .ok_or_else(|| GpuError::Limit(format!("buffer '{}' is not host-visible", self.desc.name)))?;
         slice[..data.len()].copy_from_slice(data);
         Ok(())
     }
@@ -134,9 +113,7 @@ impl Buffer {
             .allocation
             .as_ref()
             .and_then(|a| a.mapped_slice())
-            .ok_or_else(|| {
-                GpuError::Limit(format!("buffer '{}' is not host-visible", self.desc.name))
-            })?;
+            .ok_or_else(|| GpuError::Limit(format!("buffer '{}' is not host-visible", self.desc.name)))?;
         Ok(slice[..self.desc.size as usize].to_vec())
     }
 
@@ -146,24 +123,17 @@ impl Buffer {
             return Ok(());
         }
         let name = format!("{} (upload)", self.desc.name);
-        let mut staging = Buffer::new(
-            &self.ctx,
-            BufferDesc::staging(&name, data.len() as u64, MemoryLocation::CpuToGpu),
-        )?;
+        let mut staging =
+            Buffer::new(&self.ctx, BufferDesc::staging(&name, data.len() as u64, MemoryLocation::CpuToGpu))?;
         staging.write_mapped(data)?;
-        self.ctx
-            .run(&name, |rec| rec.copy(&staging, self, data.len() as u64))
+        self.ctx.run(&name, |rec| rec.copy(&staging, self, data.len() as u64))
     }
 
     /// Reads the whole buffer back to the host.
     pub fn download(&self) -> GpuResult<Vec<u8>> {
         let name = format!("{} (download)", self.desc.name);
-        let staging = Buffer::new(
-            &self.ctx,
-            BufferDesc::staging(&name, self.desc.size, MemoryLocation::GpuToCpu),
-        )?;
-        self.ctx
-            .run(&name, |rec| rec.copy(self, &staging, self.desc.size))?;
+        let staging = Buffer::new(&self.ctx, BufferDesc::staging(&name, self.desc.size, MemoryLocation::GpuToCpu))?;
+        self.ctx.run(&name, |rec| rec.copy(self, &staging, self.desc.size))?;
         staging.read_mapped()
     }
 }

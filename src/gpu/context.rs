@@ -69,10 +69,7 @@ pub struct DeviceChoice(pub Option<String>);
 impl DeviceChoice {
     /// The choice from `--device`, else from the environment variable `VKMLT_DEVICE`.
     pub fn from_arg_or_env(arg: Option<&str>) -> Self {
-        DeviceChoice(
-            arg.map(str::to_string)
-                .or_else(|| std::env::var("VKMLT_DEVICE").ok().filter(|s| !s.is_empty())),
-        )
+        DeviceChoice(arg.map(str::to_string).or_else(|| std::env::var("VKMLT_DEVICE").ok().filter(|s| !s.is_empty())))
     }
 }
 
@@ -86,9 +83,7 @@ pub fn validation_layer_available() -> bool {
         return false;
     };
     let layers = unsafe { entry.enumerate_instance_layer_properties() }.unwrap_or_default();
-    layers
-        .iter()
-        .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER))
+    layers.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER))
 }
 
 unsafe extern "system" fn debug_callback(
@@ -97,9 +92,7 @@ unsafe extern "system" fn debug_callback(
     data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
     _user: *mut c_void,
 ) -> vk::Bool32 {
-    let message = unsafe { (*data).message_as_c_str() }
-        .map(|m| m.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let message = unsafe { (*data).message_as_c_str() }.map(|m| m.to_string_lossy().into_owned()).unwrap_or_default();
     if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
         VALIDATION_ERRORS.fetch_add(1, Ordering::Relaxed);
         eprintln!("vulkan validation error: {message}");
@@ -110,20 +103,15 @@ unsafe extern "system" fn debug_callback(
 }
 
 fn create_instance(entry: &ash::Entry, validate: bool) -> GpuResult<ash::Instance> {
-    let app = vk::ApplicationInfo::default()
-        .application_name(c"vkmlt")
-        .api_version(vk::API_VERSION_1_2);
+    let app = vk::ApplicationInfo::default().application_name(c"vkmlt").api_version(vk::API_VERSION_1_2);
     let mut layers = Vec::new();
     let mut extensions = Vec::new();
     if validate {
         let available = unsafe { entry.enumerate_instance_layer_properties()? };
-        let found = available
-            .iter()
-            .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+        let found = available.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
         if !found {
             return Err(GpuError::NoDevice(
-                ": VKMLT_VALIDATE=1 but the validation layer is not installed (Debian: vulkan-validationlayers)"
-                    .into(),
+                ": VKMLT_VALIDATE=1 but the validation layer is not installed (Debian: vulkan-validationlayers)".into(),
             ));
         }
         layers.push(VALIDATION_LAYER.as_ptr());
@@ -147,17 +135,10 @@ fn compute_queue_family(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Opt
         .map(|i| i as u32)
 }
 
-fn device_info(
-    instance: &ash::Instance,
-    pd: vk::PhysicalDevice,
-    index: usize,
-    family: u32,
-) -> DeviceInfo {
+fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, family: u32) -> DeviceInfo {
     let mut driver = vk::PhysicalDeviceDriverProperties::default();
     let mut maint3 = vk::PhysicalDeviceMaintenance3Properties::default();
-    let mut props2 = vk::PhysicalDeviceProperties2::default()
-        .push_next(&mut driver)
-        .push_next(&mut maint3);
+    let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver).push_next(&mut maint3);
     unsafe { instance.get_physical_device_properties2(pd, &mut props2) };
     let props = props2.properties;
     let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
@@ -172,38 +153,21 @@ fn device_info(
     let v = props.api_version;
     DeviceInfo {
         index,
-        name: props
-            .device_name_as_c_str()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        name: props.device_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
         kind: props.device_type,
         driver: format!(
             "{} {}",
-            driver
-                .driver_name_as_c_str()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            driver
-                .driver_info_as_c_str()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
+            driver.driver_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            driver.driver_info_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
         )
         .trim()
         .to_string(),
-        api_version: (
-            vk::api_version_major(v),
-            vk::api_version_minor(v),
-            vk::api_version_patch(v),
-        ),
+        api_version: (vk::api_version_major(v), vk::api_version_minor(v), vk::api_version_patch(v)),
         max_storage_buffer_range: props.limits.max_storage_buffer_range as u64,
         max_allocation_size: maint3.max_memory_allocation_size,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
-        timestamp_period_ns: if has_timestamps {
-            props.limits.timestamp_period
-        } else {
-            0.0
-        },
+        timestamp_period_ns: if has_timestamps { props.limits.timestamp_period } else { 0.0 },
         device_local_bytes,
     }
 }
@@ -235,10 +199,7 @@ fn pick(
     candidates: Vec<(vk::PhysicalDevice, u32, DeviceInfo)>,
     choice: &DeviceChoice,
 ) -> GpuResult<(vk::PhysicalDevice, u32, DeviceInfo)> {
-    let names: Vec<String> = candidates
-        .iter()
-        .map(|c| format!("{}: {}", c.2.index, c.2.name))
-        .collect();
+    let names: Vec<String> = candidates.iter().map(|c| format!("{}: {}", c.2.index, c.2.name)).collect();
     if candidates.is_empty() {
         return Err(GpuError::NoDevice(String::new()));
     }
@@ -250,25 +211,15 @@ fn pick(
             vk::PhysicalDeviceType::CPU => 3,
             _ => 4,
         };
-        return Ok(candidates
-            .into_iter()
-            .min_by_key(|c| (rank(c.2.kind), c.2.index))
-            .unwrap());
+        return Ok(candidates.into_iter().min_by_key(|c| (rank(c.2.kind), c.2.index)).unwrap());
     };
     let found = if let Ok(index) = want.parse::<usize>() {
         candidates.into_iter().find(|c| c.2.index == index)
     } else {
         let lower = want.to_lowercase();
-        candidates
-            .into_iter()
-            .find(|c| c.2.name.to_lowercase().contains(&lower))
+        candidates.into_iter().find(|c| c.2.name.to_lowercase().contains(&lower))
     };
-    found.ok_or_else(|| {
-        GpuError::NoDevice(format!(
-            " matching '{want}' (devices: {})",
-            names.join(", ")
-        ))
-    })
+    found.ok_or_else(|| GpuError::NoDevice(format!(" matching '{want}' (devices: {})", names.join(", "))))
 }
 
 impl Context {
@@ -292,8 +243,7 @@ impl Context {
             let loader = ext::debug_utils::Instance::new(&entry, &instance);
             let create = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(
-                    vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
-                        | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+                    vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
                 )
                 .message_type(
                     vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -312,12 +262,9 @@ impl Context {
         // (core for the compute stage), push constants and timestamp queries.
         let features = vk::PhysicalDeviceFeatures::default();
         let priorities = [1.0];
-        let queues = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
-        let create = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queues)
-            .enabled_features(&features);
+        let queues =
+            [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
+        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queues).enabled_features(&features);
         let device = unsafe { instance.create_device(physical, &create, None)? };
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
         let allocator = Allocator::new(&AllocatorCreateDesc {
@@ -328,17 +275,12 @@ impl Context {
             buffer_device_address: false,
             allocation_sizes: Default::default(),
         })
-        .map_err(|source| GpuError::Allocation {
-            name: "allocator".into(),
-            source,
-        })?;
+        .map_err(|source| GpuError::Allocation { name: "allocator".into(), source })?;
         let pool_info = vk::CommandPoolCreateInfo::default()
             .queue_family_index(queue_family)
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         let command_pool = unsafe { device.create_command_pool(&pool_info, None)? };
-        let debug_device = debug
-            .as_ref()
-            .map(|_| ext::debug_utils::Device::new(&instance, &device));
+        let debug_device = debug.as_ref().map(|_| ext::debug_utils::Device::new(&instance, &device));
         Ok(Arc::new(Context {
             _entry: entry,
             instance,
@@ -357,9 +299,7 @@ impl Context {
     pub(crate) fn set_name<H: vk::Handle>(&self, handle: H, name: &str) {
         if let Some(d) = &self.debug_device {
             if let Ok(cname) = std::ffi::CString::new(name) {
-                let info = vk::DebugUtilsObjectNameInfoEXT::default()
-                    .object_handle(handle)
-                    .object_name(&cname);
+                let info = vk::DebugUtilsObjectNameInfoEXT::default().object_handle(handle).object_name(&cname);
                 let _ = unsafe { d.set_debug_utils_object_name(&info) };
             }
         }
@@ -373,8 +313,7 @@ impl Drop for Context {
             for (_, kernel) in self.kernels.get_mut().unwrap().drain() {
                 kernel.destroy(&self.device);
             }
-            self.device
-                .destroy_command_pool(*self.command_pool.get_mut().unwrap(), None);
+            self.device.destroy_command_pool(*self.command_pool.get_mut().unwrap(), None);
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_device(None);
             if let Some((loader, messenger)) = &self.debug {

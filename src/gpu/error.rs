@@ -15,10 +15,7 @@ pub enum GpuError {
     #[error("Vulkan call failed: {0}")]
     Vulkan(#[from] vk::Result),
     #[error("GPU memory allocation failed for '{name}': {source}")]
-    Allocation {
-        name: String,
-        source: gpu_allocator::AllocationError,
-    },
+    Allocation { name: String, source: gpu_allocator::AllocationError },
     #[error("shader '{0}' not found")]
     ShaderNotFound(String),
     /// A WGSL parse or validation error, already located at the file and line of its source.

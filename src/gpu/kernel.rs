@@ -43,28 +43,16 @@ impl Kernel {
 fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
     match kind {
         BindingKind::Uniform => vk::DescriptorType::UNIFORM_BUFFER,
-        BindingKind::StorageRead | BindingKind::StorageReadWrite => {
-            vk::DescriptorType::STORAGE_BUFFER
-        }
+        BindingKind::StorageRead | BindingKind::StorageReadWrite => vk::DescriptorType::STORAGE_BUFFER,
     }
 }
 
 impl Context {
     /// The pipeline for `name` with these override constants, compiled on first use.
-    pub fn kernel(
-        self: &Arc<Self>,
-        name: &str,
-        constants: &[(&str, f64)],
-    ) -> GpuResult<Arc<Kernel>> {
-        let mut sorted: Vec<(String, u64)> = constants
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_bits()))
-            .collect();
+    pub fn kernel(self: &Arc<Self>, name: &str, constants: &[(&str, f64)]) -> GpuResult<Arc<Kernel>> {
+        let mut sorted: Vec<(String, u64)> = constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect();
         sorted.sort();
-        let key = KernelKey {
-            name: name.into(),
-            constants: sorted,
-        };
+        let key = KernelKey { name: name.into(), constants: sorted };
         if let Some(k) = self.kernels.lock().unwrap().get(&key) {
             return Ok(k.clone());
         }
@@ -88,35 +76,24 @@ impl Context {
             })
             .collect();
         let set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&set_bindings),
-                None,
-            )?
+            d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&set_bindings), None)?
         };
-        let ranges = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            .size(compiled.immediate_size)];
+        let ranges =
+            [vk::PushConstantRange::default().stage_flags(vk::ShaderStageFlags::COMPUTE).size(compiled.immediate_size)];
         let set_layouts = [set_layout];
         let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         if compiled.immediate_size > 0 {
             layout_info = layout_info.push_constant_ranges(&ranges);
         }
         let layout = unsafe { d.create_pipeline_layout(&layout_info, None)? };
-        let module = unsafe {
-            d.create_shader_module(
-                &vk::ShaderModuleCreateInfo::default().code(&compiled.spirv),
-                None,
-            )?
-        };
+        let module =
+            unsafe { d.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&compiled.spirv), None)? };
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module)
             .name(c"main");
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(layout);
-        let result =
-            unsafe { d.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) };
+        let info = vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout);
+        let result = unsafe { d.create_compute_pipelines(vk::PipelineCache::null(), &[info], None) };
         unsafe { d.destroy_shader_module(module, None) };
         let pipeline = result.map_err(|(_, e)| e)?[0];
         self.set_name(pipeline, name);
@@ -142,15 +119,8 @@ pub struct Bindings {
 impl Bindings {
     /// Binds `buffers` by the names of the WGSL variables; each binding the kernel uses must be
     /// given, and nothing else.
-    pub fn new(
-        ctx: &Arc<Context>,
-        kernel: &Kernel,
-        buffers: &[(&str, &Buffer)],
-    ) -> GpuResult<Self> {
-        let err = |message: String| GpuError::Binding {
-            kernel: kernel.name.clone(),
-            message,
-        };
+    pub fn new(ctx: &Arc<Context>, kernel: &Kernel, buffers: &[(&str, &Buffer)]) -> GpuResult<Self> {
+        let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
         for (name, _) in buffers {
             if !kernel.bindings.iter().any(|b| b.name == *name) {
                 return Err(err(format!("has no binding named '{name}'")));
@@ -165,36 +135,21 @@ impl Bindings {
                 .ok_or_else(|| err(format!("binding '{}' was not given a buffer", b.name)))?;
             resolved.push((b, buffer));
         }
-        let sizes: Vec<_> = [
-            vk::DescriptorType::UNIFORM_BUFFER,
-            vk::DescriptorType::STORAGE_BUFFER,
-        ]
-        .into_iter()
-        .map(|ty| {
-            let n = resolved
-                .iter()
-                .filter(|(b, _)| descriptor_type(b.kind) == ty)
-                .count() as u32;
-            vk::DescriptorPoolSize::default()
-                .ty(ty)
-                .descriptor_count(n.max(1))
-        })
-        .collect();
+        let sizes: Vec<_> = [vk::DescriptorType::UNIFORM_BUFFER, vk::DescriptorType::STORAGE_BUFFER]
+            .into_iter()
+            .map(|ty| {
+                let n = resolved.iter().filter(|(b, _)| descriptor_type(b.kind) == ty).count() as u32;
+                vk::DescriptorPoolSize::default().ty(ty).descriptor_count(n.max(1))
+            })
+            .collect();
         let d = &ctx.device;
         let pool = unsafe {
-            d.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
-                    .pool_sizes(&sizes),
-                None,
-            )?
+            d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
         };
         let layouts = [kernel.set_layout];
         let set = unsafe {
             d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&layouts),
+                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&layouts),
             )
         };
         let set = match set {
@@ -206,12 +161,7 @@ impl Bindings {
         };
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = resolved
             .iter()
-            .map(|(_, buf)| {
-                [vk::DescriptorBufferInfo::default()
-                    .buffer(buf.raw)
-                    .offset(0)
-                    .range(vk::WHOLE_SIZE)]
-            })
+            .map(|(_, buf)| [vk::DescriptorBufferInfo::default().buffer(buf.raw).offset(0).range(vk::WHOLE_SIZE)])
             .collect();
         let writes: Vec<_> = resolved
             .iter()
@@ -225,11 +175,7 @@ impl Bindings {
             })
             .collect();
         unsafe { d.update_descriptor_sets(&writes, &[]) };
-        Ok(Bindings {
-            set,
-            pool,
-            ctx: ctx.clone(),
-        })
+        Ok(Bindings { set, pool, ctx: ctx.clone() })
     }
 }
 

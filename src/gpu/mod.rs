@@ -8,9 +8,7 @@ pub mod shader;
 mod submit;
 
 pub use buffer::{Buffer, BufferDesc};
-pub use context::{
-    list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, VALIDATION_ERRORS,
-};
+pub use context::{list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, VALIDATION_ERRORS};
 pub use error::{GpuError, GpuResult};
 pub use kernel::{Bindings, Kernel};
 pub use submit::Recorder;

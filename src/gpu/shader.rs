@@ -23,10 +23,7 @@ pub fn kernel_names() -> impl Iterator<Item = &'static str> {
 }
 
 fn embedded_source(name: &str) -> Option<String> {
-    embedded::FILES
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, s)| s.to_string())
+    embedded::FILES.iter().find(|(n, _)| *n == name).map(|(_, s)| s.to_string())
 }
 
 /// Where sources come from: a file name (relative to shaders/, no extension) to its text.
@@ -59,21 +56,13 @@ impl Preprocessed {
 }
 
 fn preprocess(name: &str, sources: Sources) -> GpuResult<Preprocessed> {
-    let mut out = Preprocessed {
-        text: String::new(),
-        origin: Vec::new(),
-    };
+    let mut out = Preprocessed { text: String::new(), origin: Vec::new() };
     let mut seen = HashSet::new();
     expand(name, sources, &mut out, &mut seen)?;
     Ok(out)
 }
 
-fn expand(
-    name: &str,
-    sources: Sources,
-    out: &mut Preprocessed,
-    seen: &mut HashSet<String>,
-) -> GpuResult<()> {
+fn expand(name: &str, sources: Sources, out: &mut Preprocessed, seen: &mut HashSet<String>) -> GpuResult<()> {
     let text = sources(name).ok_or_else(|| GpuError::ShaderNotFound(name.to_string()))?;
     if !seen.insert(name.to_string()) {
         return Ok(());
@@ -124,9 +113,7 @@ pub struct CompiledKernel {
 }
 
 /// Parses and validates a file of shaders/ with its imports (no override values applied).
-pub fn parse_and_validate(
-    name: &str,
-) -> GpuResult<(Preprocessed, naga::Module, naga::valid::ModuleInfo)> {
+pub fn parse_and_validate(name: &str) -> GpuResult<(Preprocessed, naga::Module, naga::valid::ModuleInfo)> {
     parse_and_validate_from(name, &embedded_source)
 }
 
@@ -139,19 +126,14 @@ pub fn parse_and_validate_from(
     let module = naga::front::wgsl::parse_str(&pre.text).map_err(|e| {
         let mut msg = String::new();
         let mut labels = e.labels().peekable();
-        let at = labels
-            .peek()
-            .map(|(span, _)| pre.locate(*span))
-            .unwrap_or_else(|| format!("shaders/{name}.wgsl"));
+        let at = labels.peek().map(|(span, _)| pre.locate(*span)).unwrap_or_else(|| format!("shaders/{name}.wgsl"));
         msg += &format!("{at}: error: {}", e.message());
         for (span, label) in labels {
             msg += &format!("\n  {}: {label}", pre.locate(span));
         }
         GpuError::Shader(msg)
     })?;
-    let info = validator()
-        .validate(&module)
-        .map_err(|e| GpuError::Shader(validation_message(&pre, name, &e)))?;
+    let info = validator().validate(&module).map_err(|e| GpuError::Shader(validation_message(&pre, name, &e)))?;
     Ok((pre, module, info))
 }
 
@@ -159,16 +141,8 @@ fn validator() -> Validator {
     Validator::new(ValidationFlags::all(), Capabilities::IMMEDIATES)
 }
 
-fn validation_message<E: std::error::Error>(
-    pre: &Preprocessed,
-    name: &str,
-    e: &naga::WithSpan<E>,
-) -> String {
-    let at = e
-        .spans()
-        .next()
-        .map(|(span, _)| pre.locate(*span))
-        .unwrap_or_else(|| format!("shaders/{name}.wgsl"));
+fn validation_message<E: std::error::Error>(pre: &Preprocessed, name: &str, e: &naga::WithSpan<E>) -> String {
+    let at = e.spans().next().map(|(span, _)| pre.locate(*span)).unwrap_or_else(|| format!("shaders/{name}.wgsl"));
     let mut msg = format!("{at}: validation error: {}", e.as_inner());
     let mut source = std::error::Error::source(e.as_inner());
     while let Some(s) = source {
@@ -185,11 +159,7 @@ fn validation_message<E: std::error::Error>(
 pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKernel> {
     let (pre, module, info) = parse_and_validate(name)?;
     // Constants the kernel does not declare are ignored: callers pass one feature set to all.
-    let declared: HashSet<&str> = module
-        .overrides
-        .iter()
-        .filter_map(|(_, o)| o.name.as_deref())
-        .collect();
+    let declared: HashSet<&str> = module.overrides.iter().filter_map(|(_, o)| o.name.as_deref()).collect();
     let mut values = naga::back::PipelineConstants::default();
     for (k, v) in constants.iter().filter(|(k, _)| declared.contains(k)) {
         values.insert(k.to_string(), *v);
@@ -206,17 +176,11 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
         .iter()
         .enumerate()
         .find(|(_, ep)| ep.name == "main" && ep.stage == naga::ShaderStage::Compute)
-        .ok_or_else(|| {
-            GpuError::Shader(format!(
-                "shaders/{name}.wgsl: no compute entry point 'main'"
-            ))
-        })?;
+        .ok_or_else(|| GpuError::Shader(format!("shaders/{name}.wgsl: no compute entry point 'main'")))?;
     let ep_info = info.get_entry_point(ep_index);
 
     let mut layouter = naga::proc::Layouter::default();
-    layouter
-        .update(module.to_ctx())
-        .map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: layout: {e}")))?;
+    layouter.update(module.to_ctx()).map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: layout: {e}")))?;
     let mut bindings = Vec::new();
     let mut immediate_size = 0;
     for (handle, var) in module.global_variables.iter() {
@@ -244,15 +208,11 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
             }
             _ => continue,
         };
-        let rb = var.binding.as_ref().ok_or_else(|| {
-            GpuError::Shader(format!("shaders/{name}.wgsl: '{var_name}' has no @binding"))
-        })?;
-        bindings.push(BindingInfo {
-            name: var_name,
-            group: rb.group,
-            binding: rb.binding,
-            kind,
-        });
+        let rb = var
+            .binding
+            .as_ref()
+            .ok_or_else(|| GpuError::Shader(format!("shaders/{name}.wgsl: '{var_name}' has no @binding")))?;
+        bindings.push(BindingInfo { name: var_name, group: rb.group, binding: rb.binding, kind });
     }
     if let Some(b) = bindings.iter().find(|b| b.group != 0) {
         return Err(GpuError::Shader(format!(
@@ -269,17 +229,10 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
         force_loop_bounding: false,
         ..Default::default()
     };
-    let pipeline = naga::back::spv::PipelineOptions {
-        shader_stage: naga::ShaderStage::Compute,
-        entry_point: "main".into(),
-    };
+    let pipeline =
+        naga::back::spv::PipelineOptions { shader_stage: naga::ShaderStage::Compute, entry_point: "main".into() };
     let spirv = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline))
         .map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: SPIR-V output: {e}")))?;
     drop(pre);
-    Ok(CompiledKernel {
-        spirv,
-        bindings,
-        immediate_size,
-        workgroup_size,
-    })
+    Ok(CompiledKernel { spirv, bindings, immediate_size, workgroup_size })
 }

@@ -18,13 +18,7 @@ pub struct Recorder<'a> {
 
 impl Recorder<'_> {
     /// Dispatches `groups` workgroups of `kernel` with `immediates` as its `var<immediate>` data.
-    pub fn dispatch(
-        &mut self,
-        kernel: &Kernel,
-        bindings: &Bindings,
-        immediates: &[u8],
-        groups: [u32; 3],
-    ) {
+    pub fn dispatch(&mut self, kernel: &Kernel, bindings: &Bindings, immediates: &[u8], groups: [u32; 3]) {
         let d = &self.ctx.device;
         unsafe {
             d.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::COMPUTE, kernel.pipeline);
@@ -37,13 +31,7 @@ impl Recorder<'_> {
                 &[],
             );
             if kernel.immediate_size > 0 {
-                d.cmd_push_constants(
-                    self.cmd,
-                    kernel.layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    immediates,
-                );
+                d.cmd_push_constants(self.cmd, kernel.layout, vk::ShaderStageFlags::COMPUTE, 0, immediates);
             }
             d.cmd_dispatch(self.cmd, groups[0], groups[1], groups[2]);
         }
@@ -75,20 +63,12 @@ impl Recorder<'_> {
 
     pub fn copy(&mut self, src: &Buffer, dst: &Buffer, bytes: u64) {
         let region = vk::BufferCopy::default().size(bytes);
-        unsafe {
-            self.ctx
-                .device
-                .cmd_copy_buffer(self.cmd, src.raw, dst.raw, &[region])
-        };
+        unsafe { self.ctx.device.cmd_copy_buffer(self.cmd, src.raw, dst.raw, &[region]) };
     }
 
     /// Fills a whole buffer with the 32-bit word `value`.
     pub fn fill(&mut self, buffer: &Buffer, value: u32) {
-        unsafe {
-            self.ctx
-                .device
-                .cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value)
-        };
+        unsafe { self.ctx.device.cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value) };
     }
 }
 
@@ -110,8 +90,7 @@ impl Context {
             unsafe {
                 d.begin_command_buffer(
                     cmd,
-                    &vk::CommandBufferBeginInfo::default()
-                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                    &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
                 )?
             };
             let mut rec = Recorder { ctx: self, cmd };
@@ -124,16 +103,12 @@ impl Context {
                 let queue = self.queue.lock().unwrap();
                 unsafe { d.queue_submit(*queue, &[submit], fence) }
             };
-            let waited = submitted.and_then(|_| unsafe {
-                d.wait_for_fences(&[fence], true, SUBMIT_TIMEOUT_S * 1_000_000_000)
-            });
+            let waited =
+                submitted.and_then(|_| unsafe { d.wait_for_fences(&[fence], true, SUBMIT_TIMEOUT_S * 1_000_000_000) });
             unsafe { d.destroy_fence(fence, None) };
             match waited {
                 Ok(()) => Ok(()),
-                Err(vk::Result::TIMEOUT) => Err(GpuError::Timeout {
-                    what: what.into(),
-                    seconds: SUBMIT_TIMEOUT_S,
-                }),
+                Err(vk::Result::TIMEOUT) => Err(GpuError::Timeout { what: what.into(), seconds: SUBMIT_TIMEOUT_S }),
                 Err(e) => Err(GpuError::while_running(e, what)),
             }
         })();

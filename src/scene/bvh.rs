@@ -35,10 +35,7 @@ struct Aabb {
 }
 
 impl Aabb {
-    const EMPTY: Aabb = Aabb {
-        lo: Vec3::splat(f32::INFINITY),
-        hi: Vec3::splat(f32::NEG_INFINITY),
-    };
+    const EMPTY: Aabb = Aabb { lo: Vec3::splat(f32::INFINITY), hi: Vec3::splat(f32::NEG_INFINITY) };
     fn grow(&mut self, other: &Aabb) {
         self.lo = self.lo.min(other.lo);
         self.hi = self.hi.max(other.hi);
@@ -99,17 +96,9 @@ impl Builder {
             bounds.grow(&self.bounds[t as usize]);
             cbounds.grow_point(self.centroids[t as usize]);
         }
-        self.nodes.push(BvhNode {
-            min: bounds.lo.into(),
-            max: bounds.hi.into(),
-            ..Default::default()
-        });
+        self.nodes.push(BvhNode { min: bounds.lo.into(), max: bounds.hi.into(), ..Default::default() });
         let n = end - start;
-        let split = if n > 1 && depth < MAX_DEPTH {
-            self.find_split(start, end, &bounds, &cbounds)
-        } else {
-            None
-        };
+        let split = if n > 1 && depth < MAX_DEPTH { self.find_split(start, end, &bounds, &cbounds) } else { None };
         let (axis, mid) = match split {
             Some((axis, mid, cost)) if n > MAX_LEAF || cost < n as f32 => (axis, mid),
             _ => {
@@ -128,13 +117,7 @@ impl Builder {
 
     /// The best binned-SAH split: (axis, partition point, cost in triangle tests). Falls back to
     /// a median split when all centroids coincide.
-    fn find_split(
-        &mut self,
-        start: usize,
-        end: usize,
-        bounds: &Aabb,
-        cbounds: &Aabb,
-    ) -> Option<(usize, usize, f32)> {
+    fn find_split(&mut self, start: usize, end: usize, bounds: &Aabb, cbounds: &Aabb) -> Option<(usize, usize, f32)> {
         let extent = cbounds.hi - cbounds.lo;
         let parent_area = bounds.half_area().max(f32::MIN_POSITIVE);
         let mut best: Option<(usize, usize, f32)> = None; // (axis, bin, cost)
@@ -166,8 +149,7 @@ impl Builder {
                 if count == 0 || count == end - start {
                     continue;
                 }
-                let cost = TRAVERSAL_COST
-                    + (acc.half_area() * count as f32 + right_cost[i + 1]) / parent_area;
+                let cost = TRAVERSAL_COST + (acc.half_area() * count as f32 + right_cost[i + 1]) / parent_area;
                 if best.is_none_or(|b| cost < b.2) {
                     best = Some((axis, i, cost));
                 }

@@ -10,8 +10,7 @@ pub struct Features {
 
 impl Features {
     pub fn detect(scene: &Scene) -> Self {
-        let used: std::collections::HashSet<u32> =
-            scene.triangles.iter().map(|t| t.material).collect();
+        let used: std::collections::HashSet<u32> = scene.triangles.iter().map(|t| t.material).collect();
         let specular = used.iter().any(|&i| {
             let m = &scene.materials[i as usize];
             m.metallic > 0.0 || m.specular > 0.0

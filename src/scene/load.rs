@@ -7,8 +7,7 @@ use gltf::mesh::Mode;
 use std::path::Path;
 
 /// Extensions this loader understands; any other listed in `extensionsRequired` is an error.
-const SUPPORTED_EXTENSIONS: &[&str] =
-    &["KHR_materials_specular", "KHR_materials_emissive_strength"];
+const SUPPORTED_EXTENSIONS: &[&str] = &["KHR_materials_specular", "KHR_materials_emissive_strength"];
 
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
@@ -17,15 +16,12 @@ pub struct LoadOptions {
 }
 
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
-    let bytes = std::fs::read(path)
-        .with_context(|| format!("cannot read scene file {}", path.display()))?;
-    load_bytes(path, &bytes, options)
-        .with_context(|| format!("cannot load scene {}", path.display()))
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read scene file {}", path.display()))?;
+    load_bytes(path, &bytes, options).with_context(|| format!("cannot load scene {}", path.display()))
 }
 
 fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene> {
-    let unvalidated =
-        gltf::Gltf::from_slice_without_validation(bytes).context("not a valid glTF 2.0 file")?;
+    let unvalidated = gltf::Gltf::from_slice_without_validation(bytes).context("not a valid glTF 2.0 file")?;
     for ext in unvalidated.extensions_required() {
         if !SUPPORTED_EXTENSIONS.contains(&ext) {
             bail!("requires the glTF extension {ext}, which vkmlt does not support");
@@ -40,27 +36,15 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let gltf::Gltf { document, blob } = unvalidated;
     let document = gltf::Document::from_json(document.into_json()).context("the glTF document is not valid")?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let buffers =
-        gltf::import_buffers(&document, Some(base), blob).context("cannot load buffers")?;
+    let buffers = gltf::import_buffers(&document, Some(base), blob).context("cannot load buffers")?;
 
     let materials = load_materials(&document, &mut warnings);
     let default_material = materials.len() as u32;
 
-    let scene = document
-        .default_scene()
-        .or_else(|| document.scenes().next())
-        .context("the file has no scene")?;
+    let scene = document.default_scene().or_else(|| document.scenes().next()).context("the file has no scene")?;
     let mut out = Collected::default();
     for node in scene.nodes() {
-        visit(
-            &node,
-            Mat4::IDENTITY,
-            &buffers,
-            default_material,
-            &mut out,
-            &mut warnings,
-            0,
-        )?;
+        visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, &mut warnings, 0)?;
     }
     let mut materials = materials;
     materials.push(Material::gltf_default());
@@ -68,11 +52,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         bail!("the scene has no triangles (meshes with triangle primitives in the default scene)");
     }
     let camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
-    if !out
-        .triangles
-        .iter()
-        .any(|t| materials[t.material as usize].is_emissive())
-    {
+    if !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
         warnings.push("the scene has no light (no emissive triangle): it renders black".into());
     }
     Ok(Scene {
@@ -98,18 +78,13 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
         .materials()
         .map(|m| {
             let pbr = m.pbr_metallic_roughness();
-            let name = m
-                .name()
-                .map(str::to_string)
-                .unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0)));
+            let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0)));
             let has_texture = pbr.base_color_texture().is_some()
                 || pbr.metallic_roughness_texture().is_some()
                 || m.emissive_texture().is_some()
                 || m.normal_texture().is_some();
             if has_texture {
-                warnings.push(format!(
-                    "material '{name}': textures are not supported yet; using its factors"
-                ));
+                warnings.push(format!("material '{name}': textures are not supported yet; using its factors"));
             }
             let (specular, specular_color) = m
                 .specular()
@@ -123,12 +98,8 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 roughness: finite_or(pbr.roughness_factor(), 1.0).clamp(0.0, 1.0),
                 specular: finite_or(specular, 1.0).clamp(0.0, 1.0),
                 specular_color: specular_color.clamp(Vec3::ZERO, Vec3::splat(f32::MAX)),
-                ior: m
-                    .ior()
-                    .filter(|i| i.is_finite() && *i >= 1.0)
-                    .unwrap_or(1.5),
-                emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0))
-                    .max(Vec3::ZERO),
+                ior: m.ior().filter(|i| i.is_finite() && *i >= 1.0).unwrap_or(1.5),
+                emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0)).max(Vec3::ZERO),
                 double_sided: m.double_sided(),
                 name,
             }
@@ -155,10 +126,7 @@ fn visit(
     depth: usize,
 ) -> Result<()> {
     if depth > MAX_NODE_DEPTH {
-        bail!(
-            "node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}",
-            node.index()
-        );
+        bail!("node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}", node.index());
     }
     let local = Mat4::from_cols_array_2d(&node.transform().matrix());
     let world = parent * local;
@@ -167,17 +135,8 @@ fn visit(
     }
     if let Some(mesh) = node.mesh() {
         for prim in mesh.primitives() {
-            let what = format!(
-                "mesh {} ('{}') primitive {}",
-                mesh.index(),
-                mesh.name().unwrap_or(""),
-                prim.index()
-            );
-            let material = prim
-                .material()
-                .index()
-                .map(|i| i as u32)
-                .unwrap_or(default_material);
+            let what = format!("mesh {} ('{}') primitive {}", mesh.index(), mesh.name().unwrap_or(""), prim.index());
+            let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
             add_primitive(&prim, &what, world, material, buffers, out, warnings)?;
         }
     }
@@ -199,22 +158,13 @@ fn visit(
                     aspect: p.aspect_ratio(),
                 });
             }
-            gltf::camera::Projection::Orthographic(_) => warnings.push(format!(
-                "camera {} is orthographic, which is not supported; ignored",
-                cam.index()
-            )),
+            gltf::camera::Projection::Orthographic(_) => {
+                warnings.push(format!("camera {} is orthographic, which is not supported; ignored", cam.index()))
+            }
         }
     }
     for child in node.children() {
-        visit(
-            &child,
-            world,
-            buffers,
-            default_material,
-            out,
-            warnings,
-            depth + 1,
-        )?;
+        visit(&child, world, buffers, default_material, out, warnings, depth + 1)?;
     }
     Ok(())
 }
@@ -223,14 +173,9 @@ fn visit(
 /// reading it cannot run past the data.
 fn check_accessor(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data], what: &str) -> Result<()> {
     if acc.sparse().is_some() {
-        bail!(
-            "{what}: accessor {} is sparse, which is not supported",
-            acc.index()
-        );
+        bail!("{what}: accessor {} is sparse, which is not supported", acc.index());
     }
-    let view = acc
-        .view()
-        .with_context(|| format!("{what}: accessor {} has no buffer view", acc.index()))?;
+    let view = acc.view().with_context(|| format!("{what}: accessor {} has no buffer view", acc.index()))?;
     let elem = acc.size();
     let stride = view.stride().unwrap_or(elem);
     let need = match acc.count() {
@@ -268,18 +213,11 @@ fn add_primitive(
     warnings: &mut Vec<String>,
 ) -> Result<()> {
     let mode = prim.mode();
-    if !matches!(
-        mode,
-        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-    ) {
-        warnings.push(format!(
-            "{what}: {mode:?} primitives are not triangles; skipped"
-        ));
+    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        warnings.push(format!("{what}: {mode:?} primitives are not triangles; skipped"));
         return Ok(());
     }
-    let pos_acc = prim
-        .get(&gltf::Semantic::Positions)
-        .with_context(|| format!("{what}: has no POSITION"))?;
+    let pos_acc = prim.get(&gltf::Semantic::Positions).with_context(|| format!("{what}: has no POSITION"))?;
     check_accessor(&pos_acc, buffers, what)?;
     let normal_acc = prim.get(&gltf::Semantic::Normals);
     if let Some(acc) = &normal_acc {
@@ -289,11 +227,8 @@ fn add_primitive(
         check_accessor(&acc, buffers, what)?;
     }
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
-    let positions: Vec<Vec3> = reader
-        .read_positions()
-        .with_context(|| format!("{what}: unreadable POSITION"))?
-        .map(Vec3::from)
-        .collect();
+    let positions: Vec<Vec3> =
+        reader.read_positions().with_context(|| format!("{what}: unreadable POSITION"))?.map(Vec3::from).collect();
     if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
         bail!("{what}: POSITION {i} is not finite ({:?})", positions[i]);
     }
@@ -303,16 +238,10 @@ fn add_primitive(
         None => (0..positions.len() as u32).collect(),
     };
     if let Some(&bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-        bail!(
-            "{what}: index {bad} is out of range (the primitive has {} vertices)",
-            positions.len()
-        );
+        bail!("{what}: index {bad} is out of range (the primitive has {} vertices)", positions.len());
     }
     let corners: Vec<[u32; 3]> = match mode {
-        Mode::Triangles => indices
-            .chunks_exact(3)
-            .map(|c| [c[0], c[1], c[2]])
-            .collect(),
+        Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
         // Strips alternate winding so that every triangle keeps the strip's front face.
         Mode::TriangleStrip => (2..indices.len())
             .map(|i| {
@@ -323,9 +252,7 @@ fn add_primitive(
                 }
             })
             .collect(),
-        _ => (2..indices.len())
-            .map(|i| [indices[0], indices[i - 1], indices[i]])
-            .collect(),
+        _ => (2..indices.len()).map(|i| [indices[0], indices[i - 1], indices[i]]).collect(),
     };
     let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
     // A mirroring transform turns counter-clockwise into clockwise: swap two corners to keep
@@ -363,27 +290,18 @@ fn choose_camera(
     warnings: &mut Vec<String>,
 ) -> Result<Camera> {
     if let Some(name) = &options.camera {
-        return cameras
-            .iter()
-            .find(|c| &c.name == name)
-            .cloned()
-            .with_context(|| {
-                let names: Vec<_> = cameras.iter().map(|c| format!("'{}'", c.name)).collect();
-                format!(
-                    "no camera named '{name}' (cameras: {})",
-                    if names.is_empty() {
-                        "none".into()
-                    } else {
-                        names.join(", ")
-                    }
-                )
-            });
+        return cameras.iter().find(|c| &c.name == name).cloned().with_context(|| {
+            let names: Vec<_> = cameras.iter().map(|c| format!("'{}'", c.name)).collect();
+            format!(
+                "no camera named '{name}' (cameras: {})",
+                if names.is_empty() { "none".into() } else { names.join(", ") }
+            )
+        });
     }
     if let Some(c) = cameras.first() {
         return Ok(c.clone());
     }
-    warnings
-        .push("the scene has no perspective camera: using one that frames the whole scene".into());
+    warnings.push("the scene has no perspective camera: using one that frames the whole scene".into());
     Ok(framing_camera(triangles))
 }
 

@@ -113,9 +113,6 @@ impl Scene {
     }
 
     pub fn emissive_triangle_count(&self) -> usize {
-        self.triangles
-            .iter()
-            .filter(|t| self.materials[t.material as usize].is_emissive())
-            .count()
+        self.triangles.iter().filter(|t| self.materials[t.material as usize].is_emissive()).count()
     }
 }

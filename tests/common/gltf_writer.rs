@@ -55,8 +55,7 @@ impl GltfWriter {
         while self.buffer.len() % 4 != 0 {
             self.buffer.push(0);
         }
-        let mut view =
-            json!({"buffer": 0, "byteOffset": self.buffer.len(), "byteLength": bytes.len()});
+        let mut view = json!({"buffer": 0, "byteOffset": self.buffer.len(), "byteLength": bytes.len()});
         if let Some(t) = target {
             view["target"] = json!(t);
         }
@@ -66,14 +65,9 @@ impl GltfWriter {
     }
 
     fn vec3_accessor(&mut self, data: &[[f32; 3]], with_bounds: bool) -> usize {
-        let bytes: Vec<u8> = data
-            .iter()
-            .flatten()
-            .flat_map(|f| f.to_le_bytes())
-            .collect();
+        let bytes: Vec<u8> = data.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
         let view = self.push_view(&bytes, Some(34962));
-        let mut acc =
-            json!({"bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC3"});
+        let mut acc = json!({"bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC3"});
         if with_bounds && !data.is_empty() {
             let mut lo = [f32::INFINITY; 3];
             let mut hi = [f32::NEG_INFINITY; 3];
@@ -102,10 +96,7 @@ impl GltfWriter {
         });
         let mut ext = serde_json::Map::new();
         if let Some(s) = m.specular {
-            ext.insert(
-                "KHR_materials_specular".into(),
-                json!({"specularFactor": s}),
-            );
+            ext.insert("KHR_materials_specular".into(), json!({"specularFactor": s}));
             self.use_extension("KHR_materials_specular");
         }
         let peak = m.emission.iter().cloned().fold(0.0f32, f32::max);
@@ -114,10 +105,7 @@ impl GltfWriter {
             let strength = peak.max(1.0);
             v["emissiveFactor"] = json!(m.emission.map(|c| c / strength));
             if strength > 1.0 {
-                ext.insert(
-                    "KHR_materials_emissive_strength".into(),
-                    json!({"emissiveStrength": strength}),
-                );
+                ext.insert("KHR_materials_emissive_strength".into(), json!({"emissiveStrength": strength}));
                 self.use_extension("KHR_materials_emissive_strength");
             }
         }
@@ -149,7 +137,8 @@ impl GltfWriter {
         }
         let bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_le_bytes()).collect();
         let view = self.push_view(&bytes, Some(34963));
-        self.accessors.push(json!({"bufferView": view, "componentType": 5125, "count": indices.len(), "type": "SCALAR"}));
+        self.accessors
+            .push(json!({"bufferView": view, "componentType": 5125, "count": indices.len(), "type": "SCALAR"}));
         let mut prim = json!({"attributes": attributes, "indices": self.accessors.len() - 1});
         if let Some(m) = material {
             prim["material"] = json!(m);
@@ -161,9 +150,7 @@ impl GltfWriter {
     /// Quads given by four corners each (wound as given), as one mesh.
     pub fn quads(&mut self, quads: &[[[f32; 3]; 4]], material: Option<usize>) -> usize {
         let positions: Vec<[f32; 3]> = quads.iter().flatten().copied().collect();
-        let indices: Vec<u32> = (0..quads.len() as u32)
-            .flat_map(|q| [0, 1, 2, 0, 2, 3].map(|i| 4 * q + i))
-            .collect();
+        let indices: Vec<u32> = (0..quads.len() as u32).flat_map(|q| [0, 1, 2, 0, 2, 3].map(|i| 4 * q + i)).collect();
         self.mesh(&positions, &indices, None, material)
     }
 
@@ -188,11 +175,7 @@ impl GltfWriter {
     ) -> usize {
         let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         let cross = |a: [f32; 3], b: [f32; 3]| {
-            [
-                a[1] * b[2] - a[2] * b[1],
-                a[2] * b[0] - a[0] * b[2],
-                a[0] * b[1] - a[1] * b[0],
-            ]
+            [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
         };
         let norm = |a: [f32; 3]| {
             let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
@@ -203,15 +186,14 @@ impl GltfWriter {
         let true_up = cross(right, forward);
         let back = forward.map(|c| -c);
         let matrix = [
-            right[0], right[1], right[2], 0.0, true_up[0], true_up[1], true_up[2], 0.0, back[0],
-            back[1], back[2], 0.0, eye[0], eye[1], eye[2], 1.0,
+            right[0], right[1], right[2], 0.0, true_up[0], true_up[1], true_up[2], 0.0, back[0], back[1], back[2], 0.0,
+            eye[0], eye[1], eye[2], 1.0,
         ];
         let mut persp = json!({"yfov": yfov, "znear": 0.001});
         if let Some(a) = aspect {
             persp["aspectRatio"] = json!(a);
         }
-        self.cameras
-            .push(json!({"name": name, "type": "perspective", "perspective": persp}));
+        self.cameras.push(json!({"name": name, "type": "perspective", "perspective": persp}));
         self.node(json!({"name": name, "camera": self.cameras.len() - 1, "matrix": matrix}))
     }
 
@@ -250,11 +232,7 @@ impl GltfWriter {
     }
 
     pub fn write_gltf(&self, path: &Path) {
-        std::fs::write(
-            path,
-            serde_json::to_string_pretty(&self.embedded_json()).unwrap(),
-        )
-        .unwrap();
+        std::fs::write(path, serde_json::to_string_pretty(&self.embedded_json()).unwrap()).unwrap();
     }
 
     pub fn write_glb(&self, path: &Path) {

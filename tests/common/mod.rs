@@ -31,10 +31,7 @@ pub fn ctx() -> Arc<Context> {
 /// Fails the test if the validation layer reported an error so far.
 pub fn assert_no_validation_errors() {
     let n = vkmlt::gpu::VALIDATION_ERRORS.load(Ordering::Relaxed);
-    assert_eq!(
-        n, 0,
-        "the Vulkan validation layer reported {n} errors (see stderr)"
-    );
+    assert_eq!(n, 0, "the Vulkan validation layer reported {n} errors (see stderr)");
 }
 
 /// A fresh directory under the system's temporary directory.
@@ -99,15 +96,7 @@ impl PtRender {
             seed: self.seed,
         };
         let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
-        let out = vkmlt::pt::render(
-            &ctx,
-            &buffers,
-            &frame,
-            &buffers.features,
-            self.spp,
-            self.per_pass,
-        )
-        .unwrap();
+        let out = vkmlt::pt::render(&ctx, &buffers, &frame, &buffers.features, self.spp, self.per_pass).unwrap();
         assert_no_validation_errors();
         out
     }

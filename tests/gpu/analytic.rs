@@ -29,14 +29,7 @@ fn emitting_enclosure(albedo: f32, emission: f32) -> GltfWriter {
     let faces = faces.map(facing_center);
     let mesh = g.quads(&faces, Some(m));
     g.mesh_node(mesh);
-    g.camera(
-        "inside",
-        [0.0, 0.0, 0.0],
-        [0.3, 0.1, -1.0],
-        [0.0, 1.0, 0.0],
-        1.6,
-        Some(1.0),
-    );
+    g.camera("inside", [0.0, 0.0, 0.0], [0.3, 0.1, -1.0], [0.0, 1.0, 0.0], 1.6, Some(1.0));
     g
 }
 
@@ -44,11 +37,7 @@ fn emitting_enclosure(albedo: f32, emission: f32) -> GltfWriter {
 fn facing_center(q: [[f32; 3]; 4]) -> [[f32; 3]; 4] {
     let e1 = [q[1][0] - q[0][0], q[1][1] - q[0][1], q[1][2] - q[0][2]];
     let e2 = [q[2][0] - q[0][0], q[2][1] - q[0][1], q[2][2] - q[0][2]];
-    let n = [
-        e1[1] * e2[2] - e1[2] * e2[1],
-        e1[2] * e2[0] - e1[0] * e2[2],
-        e1[0] * e2[1] - e1[1] * e2[0],
-    ];
+    let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
     let outward = n[0] * q[0][0] + n[1] * q[0][1] + n[2] * q[0][2] > 0.0;
     if outward {
         [q[0], q[3], q[2], q[1]]
@@ -64,10 +53,7 @@ fn assert_uniform_mean(img: &vkmlt::film::Image, expected: f64, what: &str) {
         let (mean, err) = common::mean_and_error(common::channel(img, c));
         // f32 accumulation of a few samples adds ~1e-6 relative error; 1e-5 covers it.
         let tol = SIGMAS * err + 1e-5 * expected;
-        assert!(
-            (mean - expected).abs() <= tol,
-            "{what}: channel {c} mean {mean}, expected {expected} +- {tol}"
-        );
+        assert!((mean - expected).abs() <= tol, "{what}: channel {c} mean {mean}, expected {expected} +- {tol}");
     }
 }
 
@@ -77,38 +63,21 @@ fn enclosure_radiance_is_the_geometric_series() {
     let scene = common::write_and_load(&emitting_enclosure(albedo, emission), "enclosure");
     // max depth D counts segments: radiance E (1 + a + ... + a^(D-1)).
     for depth in [1u32, 2, 3, 5] {
-        let expected = (0..depth)
-            .map(|k| (emission * albedo.powi(k as i32)) as f64)
-            .sum::<f64>();
-        let (img, stats) = PtRender {
-            max_depth: depth,
-            rr_depth: 0,
-            ..Default::default()
-        }
-        .run(&scene);
+        let expected = (0..depth).map(|k| (emission * albedo.powi(k as i32)) as f64).sum::<f64>();
+        let (img, stats) = PtRender { max_depth: depth, rr_depth: 0, ..Default::default() }.run(&scene);
         assert_eq!(stats.guarded, 0);
         if depth == 1 {
             // Emission alone has no variance: every pixel is exactly E.
             assert!(
-                img.pixels
-                    .iter()
-                    .all(|p| p.iter().all(|&v| (v - emission).abs() < 1e-6)),
+                img.pixels.iter().all(|p| p.iter().all(|&v| (v - emission).abs() < 1e-6)),
                 "depth 1 must be exactly E"
             );
         }
         assert_uniform_mean(&img, expected, &format!("max depth {depth}"));
     }
     // Unbounded depth with Russian roulette: E / (1 - a).
-    let (img, _) = PtRender {
-        spp: 32,
-        ..Default::default()
-    }
-    .run(&scene);
-    assert_uniform_mean(
-        &img,
-        (emission / (1.0 - albedo)) as f64,
-        "default depth with Russian roulette",
-    );
+    let (img, _) = PtRender { spp: 32, ..Default::default() }.run(&scene);
+    assert_uniform_mean(&img, (emission / (1.0 - albedo)) as f64, "default depth with Russian roulette");
 }
 
 /// Irradiance at the origin (normal +y) from a square of side `side` centered at height h above
@@ -124,15 +93,9 @@ fn square_irradiance(x: f64, z: f64, side: f64, h: f64, radiance: f64) -> f64 {
     let mut sum = 0.0;
     for i in 0..4 {
         let (a, b) = (corners[i], corners[(i + 1) % 4]);
-        let cross = [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ];
+        let cross = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
         let len = (cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]).sqrt();
-        let angle = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
-            .clamp(-1.0, 1.0)
-            .acos();
+        let angle = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).clamp(-1.0, 1.0).acos();
         sum += angle * cross[1] / len;
     }
     (radiance / 2.0 * sum).abs()
@@ -145,42 +108,16 @@ fn floor_under_a_square_light_matches_lamberts_formula() {
     let floor = g.material(&MaterialDesc::diffuse("floor", [albedo; 3]));
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([radiance; 3]));
     let big = 50.0;
-    let floor_mesh = g.quads(
-        &[[
-            [-big, 0.0, -big],
-            [-big, 0.0, big],
-            [big, 0.0, big],
-            [big, 0.0, -big],
-        ]],
-        Some(floor),
-    );
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
     let s = side / 2.0;
     // Wound to face down (-y): only its lower face emits.
-    let light_mesh = g.quads(
-        &[[
-            [-s, height, -s],
-            [s, height, -s],
-            [s, height, s],
-            [-s, height, s],
-        ]],
-        Some(light),
-    );
+    let light_mesh = g.quads(&[[[-s, height, -s], [s, height, -s], [s, height, s], [-s, height, s]]], Some(light));
     g.mesh_node(floor_mesh);
     g.mesh_node(light_mesh);
     let (cam_height, yfov) = (0.5f32, 0.2f32);
-    g.camera(
-        "down",
-        [0.0, cam_height, 0.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0],
-        yfov,
-        Some(1.0),
-    );
+    g.camera("down", [0.0, cam_height, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], yfov, Some(1.0));
     let scene = common::write_and_load(&g, "square-light");
-    let r = PtRender {
-        spp: 16,
-        ..Default::default()
-    };
+    let r = PtRender { spp: 16, ..Default::default() };
     let (img, stats) = r.run(&scene);
     assert_eq!(stats.guarded, 0);
     // Expected radiance at each pixel center: albedo / pi * E(x); pixel footprints are small
@@ -198,17 +135,9 @@ fn floor_under_a_square_light_matches_lamberts_formula() {
         }
     }
     // Pixel-wise residuals are independent with mean 0 if the renderer is right.
-    let (mean, err) = common::mean_and_error(
-        img.pixels
-            .iter()
-            .zip(&expected)
-            .map(|(p, e)| p[1] as f64 - e),
-    );
+    let (mean, err) = common::mean_and_error(img.pixels.iter().zip(&expected).map(|(p, e)| p[1] as f64 - e));
     let level = expected.iter().sum::<f64>() / expected.len() as f64;
-    assert!(
-        mean.abs() <= SIGMAS * err + 1e-5 * level,
-        "residual {mean} (+- {err}) against radiance {level}"
-    );
+    assert!(mean.abs() <= SIGMAS * err + 1e-5 * level, "residual {mean} (+- {err}) against radiance {level}");
     // And the level itself is what the formula says (guards against a test that fits anything).
     assert!((level - 1.5).abs() < 0.5, "analytic level {level}");
 }
@@ -218,16 +147,8 @@ fn a_scene_without_light_renders_black_and_says_so() {
     let mut g = emitting_enclosure(0.5, 0.0);
     g.materials[0]["emissiveFactor"] = json!([0.0, 0.0, 0.0]);
     let scene = common::write_and_load(&g, "dark");
-    assert!(
-        scene.warnings.iter().any(|w| w.contains("no light")),
-        "{:?}",
-        scene.warnings
-    );
-    let (img, stats) = PtRender {
-        spp: 2,
-        ..Default::default()
-    }
-    .run(&scene);
+    assert!(scene.warnings.iter().any(|w| w.contains("no light")), "{:?}", scene.warnings);
+    let (img, stats) = PtRender { spp: 2, ..Default::default() }.run(&scene);
     assert!(img.pixels.iter().all(|p| *p == [0.0; 3]));
     assert_eq!(stats.guarded, 0);
 }

@@ -47,9 +47,8 @@ impl Rng {
 }
 
 fn scene_of(triangles: Vec<Triangle>) -> Scene {
-    let materials = (0..=triangles.iter().map(|t| t.material).max().unwrap_or(0))
-        .map(|_| Material::gltf_default())
-        .collect();
+    let materials =
+        (0..=triangles.iter().map(|t| t.material).max().unwrap_or(0)).map(|_| Material::gltf_default()).collect();
     Scene {
         path: "test".into(),
         triangles,
@@ -70,11 +69,7 @@ fn scene_of(triangles: Vec<Triangle>) -> Scene {
 
 fn tri(p: [Vec3; 3]) -> Triangle {
     let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
-    Triangle {
-        p,
-        n: [n; 3],
-        material: 0,
-    }
+    Triangle { p, n: [n; 3], material: 0 }
 }
 
 fn random_soup(rng: &mut Rng, count: usize) -> Vec<Triangle> {
@@ -82,11 +77,7 @@ fn random_soup(rng: &mut Rng, count: usize) -> Vec<Triangle> {
         .map(|_| {
             let c = rng.in_box(Vec3::splat(-1.0), Vec3::splat(1.0));
             let s = 0.05 + 0.3 * rng.next();
-            tri([
-                c + rng.direction() * s,
-                c + rng.direction() * s,
-                c + rng.direction() * s,
-            ])
+            tri([c + rng.direction() * s, c + rng.direction() * s, c + rng.direction() * s])
         })
         .collect()
 }
@@ -96,21 +87,12 @@ fn sphere(rings: usize, segments: usize) -> Vec<Triangle> {
     let point = |i: usize, j: usize| {
         let theta = std::f32::consts::PI * i as f32 / rings as f32;
         let phi = 2.0 * std::f32::consts::PI * (j % segments) as f32 / segments as f32;
-        Vec3::new(
-            theta.sin() * phi.cos(),
-            theta.cos(),
-            theta.sin() * phi.sin(),
-        )
+        Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin())
     };
     let mut out = Vec::new();
     for i in 0..rings {
         for j in 0..segments {
-            let (a, b, c, d) = (
-                point(i, j),
-                point(i + 1, j),
-                point(i + 1, j + 1),
-                point(i, j + 1),
-            );
+            let (a, b, c, d) = (point(i, j), point(i + 1, j), point(i + 1, j + 1), point(i, j + 1));
             if i > 0 {
                 out.push(tri([a, c, d]));
             }
@@ -124,13 +106,7 @@ fn sphere(rings: usize, segments: usize) -> Vec<Triangle> {
 
 /// A finely tessellated plane (many shared edges) at y = 0.
 fn grid(n: usize) -> Vec<Triangle> {
-    let p = |i: usize, j: usize| {
-        Vec3::new(
-            i as f32 / n as f32 * 2.0 - 1.0,
-            0.0,
-            j as f32 / n as f32 * 2.0 - 1.0,
-        )
-    };
+    let p = |i: usize, j: usize| Vec3::new(i as f32 / n as f32 * 2.0 - 1.0, 0.0, j as f32 / n as f32 * 2.0 - 1.0);
     let mut out = Vec::new();
     for i in 0..n {
         for j in 0..n {
@@ -188,9 +164,7 @@ fn brute_force(o: Vec3, d: Vec3, t_max: f32, tris: &[Triangle]) -> Option<(f32, 
 
 /// How close (in barycentric units) the ray passes to an edge of triangle `t`.
 fn edge_distance(o: Vec3, d: Vec3, t: &Triangle) -> f32 {
-    crossing(o, d, t).map_or(0.0, |(_, b)| {
-        b.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min)
-    })
+    crossing(o, d, t).map_or(0.0, |(_, b)| b.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min))
 }
 
 /// Traces `rays` on the GPU; returns hits with triangle indices of the input order.
@@ -199,40 +173,24 @@ fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> Vec<Option<(f32, usiz
     let scene = scene_of(tris.to_vec());
     let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
     let kernel = ctx.kernel("trace_rays", &[]).unwrap();
-    let gpu_rays: Vec<Ray> = rays
-        .iter()
-        .map(|(o, d, t)| Ray {
-            origin: [o.x, o.y, o.z, 0.0],
-            dir: [d.x, d.y, d.z, *t],
-        })
-        .collect();
+    let gpu_rays: Vec<Ray> =
+        rays.iter().map(|(o, d, t)| Ray { origin: [o.x, o.y, o.z, 0.0], dir: [d.x, d.y, d.z, *t] }).collect();
     let ray_buf = Buffer::with_data(&ctx, "rays", bytemuck::cast_slice(&gpu_rays)).unwrap();
-    let hit_buf =
-        Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
+    let hit_buf = Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
     let bindings = Bindings::new(
         &ctx,
         &kernel,
-        &[
-            ("bvh_nodes", &buffers.nodes),
-            ("triangles", &buffers.triangles),
-            ("rays", &ray_buf),
-            ("hits", &hit_buf),
-        ],
+        &[("bvh_nodes", &buffers.nodes), ("triangles", &buffers.triangles), ("rays", &ray_buf), ("hits", &hit_buf)],
     )
     .unwrap();
     let groups = vkmlt::gpu::groups_for(rays.len() as u32, 64, ctx.info.max_workgroup_count[0]);
-    ctx.run("trace test rays", |rec| {
-        rec.dispatch(&kernel, &bindings, &[], groups)
-    })
-    .unwrap();
+    ctx.run("trace test rays", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();
     let bytes = hit_buf.download().unwrap();
     let hits: &[RayHit] = bytemuck::cast_slice(&bytes);
     hits[..rays.len()]
         .iter()
-        .map(|h| {
-            (h.triangle != u32::MAX).then(|| (h.t, buffers.bvh.order[h.triangle as usize] as usize))
-        })
+        .map(|h| (h.triangle != u32::MAX).then(|| (h.t, buffers.bvh.order[h.triangle as usize] as usize)))
         .collect()
 }
 
@@ -254,10 +212,7 @@ fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
         match (c, *g) {
             (None, None) => {}
             (Some((tc, ic)), Some((tg, ig))) if ic == ig => {
-                assert!(
-                    close(tc, tg),
-                    "{name} ray {i}: same triangle {ic}, t {tc} (host) vs {tg} (GPU)"
-                );
+                assert!(close(tc, tg), "{name} ray {i}: same triangle {ic}, t {tc} (host) vs {tg} (GPU)");
             }
             (Some((tc, ic)), Some((tg, ig)))
                 if close(tc, tg)
@@ -266,21 +221,13 @@ fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
             {
                 explained += 1;
             }
-            (Some((_, ic)), None) if edge_distance(*o, *d, &tris[ic]) < EDGE_TOLERANCE => {
-                explained += 1
-            }
-            (None, Some((_, ig))) if edge_distance(*o, *d, &tris[ig]) < EDGE_TOLERANCE => {
-                explained += 1
-            }
+            (Some((_, ic)), None) if edge_distance(*o, *d, &tris[ic]) < EDGE_TOLERANCE => explained += 1,
+            (None, Some((_, ig))) if edge_distance(*o, *d, &tris[ig]) < EDGE_TOLERANCE => explained += 1,
             (c, g) => panic!("{name} ray {i} from {o} along {d}: host {c:?}, GPU {g:?}"),
         }
     }
     // Edge-grazing rays are rare: at most 0.1% of the rays.
-    assert!(
-        explained * 1000 <= rays.len(),
-        "{name}: {explained} of {} rays disagree at edges or ties",
-        rays.len()
-    );
+    assert!(explained * 1000 <= rays.len(), "{name}: {explained} of {} rays disagree at edges or ties", rays.len());
     explained
 }
 
@@ -303,9 +250,7 @@ fn traversal_matches_brute_force_on_random_triangles() {
 fn traversal_is_watertight_inside_a_closed_sphere() {
     let mut rng = Rng(2);
     let tris = sphere(24, 48);
-    let rays: Vec<_> = (0..3000)
-        .map(|_| (rng.direction() * 0.9 * rng.next(), rng.direction(), 3.0e38))
-        .collect();
+    let rays: Vec<_> = (0..3000).map(|_| (rng.direction() * 0.9 * rng.next(), rng.direction(), 3.0e38)).collect();
     compare("sphere", &tris, &rays);
     let gpu = trace(&tris, &rays);
     let misses = gpu.iter().filter(|h| h.is_none()).count();
@@ -328,8 +273,6 @@ fn traversal_matches_brute_force_on_a_grid_and_the_cornell_box() {
 
     let cornell = common::load(&common::repo_path("scenes/cornell-box.gltf"));
     let (lo, hi) = cornell.bounds();
-    let rays: Vec<_> = (0..2000)
-        .map(|_| (rng.in_box(lo, hi), rng.direction(), 3.0e38))
-        .collect();
+    let rays: Vec<_> = (0..2000).map(|_| (rng.in_box(lo, hi), rng.direction(), 3.0e38)).collect();
     compare("cornell", &cornell.triangles, &rays);
 }

@@ -17,16 +17,9 @@ fn every_wgsl_file_validates() {
         covered.extend(pre.files().into_iter().map(str::to_string));
     }
     let all: Vec<_> = shader::all_files().collect();
-    assert!(
-        all.len() >= 8,
-        "expected the shaders/ tree, found {} files",
-        all.len()
-    );
+    assert!(all.len() >= 8, "expected the shaders/ tree, found {} files", all.len());
     for name in all {
-        assert!(
-            covered.contains(name),
-            "shaders/{name}.wgsl is imported by no kernel, so never validated"
-        );
+        assert!(covered.contains(name), "shaders/{name}.wgsl is imported by no kernel, so never validated");
     }
 }
 
@@ -34,14 +27,9 @@ fn every_wgsl_file_validates() {
 fn every_kernel_builds_a_pipeline_with_all_features() {
     let ctx = common::ctx();
     for name in shader::kernel_names() {
-        let kernel = ctx
-            .kernel(name, &vkmlt::scene::features::Features::all().constants())
-            .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            kernel.workgroup_size,
-            [64, 1, 1],
-            "{name}: host dispatch code assumes 64x1x1"
-        );
+        let kernel =
+            ctx.kernel(name, &vkmlt::scene::features::Features::all().constants()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(kernel.workgroup_size, [64, 1, 1], "{name}: host dispatch code assumes 64x1x1");
     }
     common::assert_no_validation_errors();
 }
@@ -55,13 +43,8 @@ fn wgsl_layout(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
         .iter()
         .find(|(_, t)| t.name.as_deref() == Some(name))
         .unwrap_or_else(|| panic!("no WGSL struct {name}"));
-    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-        panic!("{name} is not a struct")
-    };
-    let list = members
-        .iter()
-        .map(|m| (m.name.clone().unwrap(), m.offset))
-        .collect();
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else { panic!("{name} is not a struct") };
+    let list = members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect();
     (list, layouter[handle].size)
 }
 
@@ -69,10 +52,7 @@ fn wgsl_layout(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
 /// and that every non-padding WGSL member is named.
 fn check(module: &naga::Module, wgsl: &str, rust_size: usize, fields: &[(&str, usize)]) {
     let (members, size) = wgsl_layout(module, wgsl);
-    assert_eq!(
-        size as usize, rust_size,
-        "{wgsl}: WGSL size {size}, Rust size {rust_size}"
-    );
+    assert_eq!(size as usize, rust_size, "{wgsl}: WGSL size {size}, Rust size {rust_size}");
     for (name, offset) in &members {
         if name.starts_with('_') {
             continue;
@@ -81,17 +61,10 @@ fn check(module: &naga::Module, wgsl: &str, rust_size: usize, fields: &[(&str, u
             .iter()
             .find(|(n, _)| n == name)
             .unwrap_or_else(|| panic!("{wgsl}.{name} has no Rust counterpart in this test"));
-        assert_eq!(
-            *offset as usize, rust.1,
-            "{wgsl}.{name}: WGSL offset {offset}, Rust offset {}",
-            rust.1
-        );
+        assert_eq!(*offset as usize, rust.1, "{wgsl}.{name}: WGSL offset {offset}, Rust offset {}", rust.1);
     }
     for (name, _) in fields {
-        assert!(
-            members.iter().any(|(m, _)| m == name),
-            "{wgsl} has no member {name}"
-        );
+        assert!(members.iter().any(|(m, _)| m == name), "{wgsl} has no member {name}");
     }
 }
 
@@ -174,20 +147,14 @@ fn layout_matches_wgsl() {
         &module,
         "Light",
         size_of::<GpuLight>(),
-        &[
-            ("triangle", offset_of!(GpuLight, triangle)),
-            ("cdf", offset_of!(GpuLight, cdf)),
-        ],
+        &[("triangle", offset_of!(GpuLight, triangle)), ("cdf", offset_of!(GpuLight, cdf))],
     );
 }
 
 #[test]
 fn shader_errors_name_the_file_and_line() {
     // An unknown kernel and a broken import are reported by name, not as a panic.
-    let e = shader::compile("no_such_kernel", &[])
-        .err()
-        .unwrap()
-        .to_string();
+    let e = shader::compile("no_such_kernel", &[]).err().unwrap().to_string();
     assert!(e.contains("no_such_kernel"), "{e}");
 }
 
@@ -200,19 +167,9 @@ fn naga_errors_point_at_the_file_and_line_written() {
             _ => None,
         }
     };
-    let e = shader::parse_and_validate_from("k", &files)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = shader::parse_and_validate_from("k", &files).err().unwrap().to_string();
     assert!(e.starts_with("shaders/shared/helper.wgsl:3:"), "{e}");
-    let missing =
-        |name: &str| -> Option<String> { (name == "k").then(|| "#import nothing\n".into()) };
-    let e = shader::parse_and_validate_from("k", &missing)
-        .err()
-        .unwrap()
-        .to_string();
-    assert!(
-        e.contains("shaders/k.wgsl:1") && e.contains("'nothing'"),
-        "{e}"
-    );
+    let missing = |name: &str| -> Option<String> { (name == "k").then(|| "#import nothing\n".into()) };
+    let e = shader::parse_and_validate_from("k", &missing).err().unwrap().to_string();
+    assert!(e.contains("shaders/k.wgsl:1") && e.contains("'nothing'"), "{e}");
 }

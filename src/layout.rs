@@ -106,3 +106,46 @@ pub struct GpuFrame {
     pub scene_extent: f32,
     pub _pad2: [u32; 3],
 }
+
+/// Metropolis settings on the GPU (uniform, 64 bytes); see `mlt::MltSettings`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuMltParams {
+    pub chains: u32,
+    /// Primary-sample dimensions stored per chain.
+    pub state_dims: u32,
+    pub bootstrap_count: u32,
+    /// Probability of a large step.
+    pub large_step: f32,
+    /// Kelemen's small-step sizes, in [0,1) units of a primary sample.
+    pub small_lo: f32,
+    pub small_hi: f32,
+    /// ln(small_hi / small_lo), and the same for the film's x and y steps.
+    pub small_log_ratio: f32,
+    pub film_log_ratio_x: f32,
+    pub film_log_ratio_y: f32,
+    /// Small-step sizes of the film dimensions (a pixel scale, in [0,1) units of the film).
+    pub film_lo_x: f32,
+    pub film_hi_x: f32,
+    pub film_lo_y: f32,
+    pub film_hi_y: f32,
+    pub _pad: u32,
+}
+
+/// One Metropolis chain's current path and counters (48 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuChain {
+    /// Film position of the current path, [0,1)^2.
+    pub film_x: f32,
+    pub film_y: f32,
+    /// Luminance of F (the scalar contribution I); 0 when the path carries nothing.
+    pub lum: f32,
+    pub iteration: u32,
+    /// F, linear RGB; w unused.
+    pub f: [f32; 4],
+    pub accepted: u32,
+    pub rejected_run: u32,
+    pub longest_rejected_run: u32,
+    pub large_accepted: u32,
+}

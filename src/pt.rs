@@ -24,21 +24,33 @@ pub struct PathTracer {
     film: Buffer,
     counters: Buffer,
     _frame: Buffer,
+    _scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
     pub stats: PtStats,
 }
 
+/// An image side must lie in 1..=the device's largest 2D image side.
+pub fn check_image_size(ctx: &Context, frame: &GpuFrame) -> GpuResult<()> {
+    let limit = ctx.info.max_image_dimension_2d;
+    if frame.width == 0 || frame.height == 0 || frame.width > limit || frame.height > limit {
+        return Err(GpuError::Limit(format!(
+            "image size {}x{} is outside 1..={limit} pixels per side, the limit of {}",
+            frame.width, frame.height, ctx.info.name
+        )));
+    }
+    Ok(())
+}
+
 impl PathTracer {
-    pub fn new(ctx: &Arc<Context>, scene: &SceneBuffers, frame: &GpuFrame, features: &Features) -> GpuResult<Self> {
+    pub fn new(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+    ) -> GpuResult<Self> {
+        check_image_size(ctx, frame)?;
         let pixels = frame.width as u64 * frame.height as u64;
-        let limit = ctx.info.max_image_dimension_2d;
-        if frame.width == 0 || frame.height == 0 || frame.width > limit || frame.height > limit {
-            return Err(GpuError::Limit(format!(
-                "image size {}x{} is outside 1..={limit} pixels per side, the limit of {}",
-                frame.width, frame.height, ctx.info.name
-            )));
-        }
         let kernel = ctx.kernel("pt", &features.constants())?;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("pt film", pixels * 16))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("pt counters", 8))?;
@@ -58,6 +70,7 @@ impl PathTracer {
             film,
             counters,
             _frame: frame_buf,
+            _scene: scene.clone(),
             width: frame.width,
             height: frame.height,
             stats: PtStats::default(),
@@ -97,7 +110,7 @@ impl PathTracer {
 /// on the split).
 pub fn render(
     ctx: &Arc<Context>,
-    scene: &SceneBuffers,
+    scene: &Arc<SceneBuffers>,
     frame: &GpuFrame,
     features: &Features,
     spp: u32,

@@ -53,7 +53,9 @@ fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
 }
 
 impl SceneBuffers {
-    pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Self> {
+    /// Builds the BVH and uploads everything; shared, since every integrator bound to these
+    /// buffers keeps them alive.
+    pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Arc<Self>> {
         let bvh = bvh::build(&scene.triangles);
         let (table, area_pdf) = light_table(scene, &bvh.order);
         let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
@@ -89,7 +91,7 @@ impl SceneBuffers {
         let (lo, hi) = scene.bounds();
         let light_count = table.len() as u32;
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
-        Ok(SceneBuffers {
+        Ok(Arc::new(SceneBuffers {
             nodes: Buffer::with_data(ctx, "bvh_nodes", bytemuck::cast_slice(&bvh.nodes))?,
             triangles: Buffer::with_data(ctx, "triangles", bytemuck::cast_slice(&tris))?,
             shading: Buffer::with_data(ctx, "shading", bytemuck::cast_slice(&shading))?,
@@ -99,7 +101,7 @@ impl SceneBuffers {
             bvh,
             features: Features::detect(scene),
             extent: (hi - lo).length(),
-        })
+        }))
     }
 
     /// The scene's bindings, by the names kernels give them.

@@ -138,3 +138,95 @@ fn info_describes_devices_and_the_scene() {
     assert!(out.contains("BVH:") && out.contains("bytes/triangle"), "{out}");
     assert!(out.contains("features: lambertian"), "{out}");
 }
+
+#[test]
+fn metropolis_render_reports_and_records_its_statistics() {
+    let dir = common::temp_dir("cli-mlt");
+    let exr = dir.join("mlt.exr");
+    let o = vkmlt(&[
+        "render",
+        &cornell(),
+        "-o",
+        exr.to_str().unwrap(),
+        "--integrator",
+        "mlt",
+        "--mutations-per-pixel",
+        "4",
+        "--chains",
+        "1024",
+        "--bootstrap",
+        "4096",
+        "--width",
+        "32",
+        "--height",
+        "32",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    for s in ["mutations/s", "acceptance", "b ", "4.096k mutations (1024 chains x 4)"] {
+        assert!(out.contains(s), "'{s}' in summary: {out}");
+    }
+    let meta = vkmlt::film::Image::read_exr_metadata(&exr).unwrap();
+    let get =
+        |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap_or_else(|| panic!("no {k}"));
+    assert_eq!(get("integrator"), "mlt");
+    assert_eq!(get("chains"), "1024");
+    assert_eq!(get("mutations"), "4096");
+    assert_eq!(get("guarded_samples"), "0");
+    assert!(get("b").parse::<f64>().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_metropolis_arguments_fail_clearly() {
+    let dir = common::temp_dir("cli-mlt-bad");
+    let exr = dir.join("out.exr");
+    let base = ["render", &cornell(), "-o", exr.to_str().unwrap(), "--integrator", "mlt"];
+    let with = |extra: &[&str]| vkmlt(&[&base[..], extra].concat());
+    assert_fails_with(&with(&["--chains", "0"]), "--chains must be at least 1");
+    assert_fails_with(&with(&["--large-step", "1.5"]), "--large-step must lie in [0, 1]");
+    assert_fails_with(&with(&["--large-step", "-0.5"]), "--large-step must lie in [0, 1]");
+    assert_fails_with(&with(&["--mutation-size", "0.1,0.01"]), "--mutation-size");
+    assert_fails_with(&with(&["--chains", "4000000000", "--width", "8"]), "fits at most");
+    assert_fails_with(&with(&["--spp", "4"]), "--mutations-per-pixel");
+    assert!(!exr.exists());
+}
+
+#[test]
+fn checkpoints_write_whole_images_during_the_render() {
+    let dir = common::temp_dir("cli-checkpoint");
+    let exr = dir.join("ckpt.exr");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vkmlt"))
+        .args([
+            "render",
+            &cornell(),
+            "-o",
+            exr.to_str().unwrap(),
+            "--integrator",
+            "mlt",
+            "--chains",
+            "1024",
+            "--bootstrap",
+            "4096",
+        ])
+        .args(["--width", "32", "--height", "32", "--time", "6", "--checkpoint", "0.5", "--quiet"])
+        .spawn()
+        .unwrap();
+    // The checkpoint appears while the render still runs, and reads as a whole image.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let mut seen_while_running = false;
+    while std::time::Instant::now() < deadline {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if exr.exists() {
+            let img = vkmlt::film::Image::read_exr(&exr).unwrap();
+            assert_eq!((img.width, img.height), (32, 32));
+            seen_while_running = true;
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    assert!(seen_while_running, "no checkpoint appeared during a 6 s render with --checkpoint 0.5");
+}

@@ -5,20 +5,30 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use vkmlt::film::Image;
 use vkmlt::gpu::{Context, DeviceChoice};
-use vkmlt::pt::PathTracer;
+use vkmlt::integrator::Integrator;
+use vkmlt::mlt::{settings, MltSettings};
 use vkmlt::scene::{self, LoadOptions};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
-/// Samples per pixel when neither --spp nor --time is given.
-const DEFAULT_SPP: u32 = 64;
+/// Samples (pt) or mutations (mlt) per pixel when neither a count nor --time is given.
+const DEFAULT_PER_PIXEL: u32 = 64;
+
+fn parse_pair(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("expected LO,HI, got '{s}'"))?;
+    let parse = |x: &str| x.trim().parse::<f32>().map_err(|e| format!("'{x}': {e}"));
+    Ok((parse(a)?, parse(b)?))
+}
 /// Passes are sized to take about this long, so progress and --time stay responsive.
 const TARGET_PASS_SECONDS: f64 = 0.5;
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum Integrator {
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorArg {
     /// Path tracing with light sampling and multiple importance sampling.
     Pt,
+    /// Primary-sample-space Metropolis light transport, many chains in parallel.
+    Mlt,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -35,10 +45,13 @@ pub struct RenderArgs {
     #[arg(short, long)]
     pub output: PathBuf,
     #[arg(long, value_enum, default_value = "pt")]
-    pub integrator: Integrator,
-    /// Samples per pixel [default: 64].
-    #[arg(long, conflicts_with = "time")]
+    pub integrator: IntegratorArg,
+    /// Samples per pixel (pt) [default: 64].
+    #[arg(long, conflicts_with_all = ["time", "mutations_per_pixel"])]
     pub spp: Option<u32>,
+    /// Mutations per pixel (mlt): chains x iterations / pixels [default: 64].
+    #[arg(long, conflicts_with = "time")]
+    pub mutations_per_pixel: Option<u32>,
     /// Render for this many seconds instead of a fixed sample count.
     #[arg(long)]
     pub time: Option<f64>,
@@ -71,6 +84,21 @@ pub struct RenderArgs {
     /// Exposure of the PNG preview, in stops.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
+    /// Metropolis chains run in parallel.
+    #[arg(long, default_value_t = settings::DEFAULT_CHAINS)]
+    pub chains: u32,
+    /// Probability of a large step (fresh samples) per mutation.
+    #[arg(long, default_value_t = settings::DEFAULT_LARGE_STEP, allow_negative_numbers = true)]
+    pub large_step: f32,
+    /// Kelemen's small-step sizes LO,HI (exponentially distributed between them).
+    #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625")]
+    pub mutation_size: (f32, f32),
+    /// Independent paths that estimate b and seed the chains.
+    #[arg(long, default_value_t = settings::DEFAULT_BOOTSTRAP)]
+    pub bootstrap: u32,
+    /// Write the image so far (atomically) every this many seconds.
+    #[arg(long)]
+    pub checkpoint: Option<f64>,
     /// No progress bar and no summary line.
     #[arg(long)]
     pub quiet: bool,
@@ -98,12 +126,34 @@ pub fn run(args: RenderArgs) -> Result<()> {
             bail!("--time must be a positive number of seconds, not {t}");
         }
     }
+    if let Some(c) = args.checkpoint {
+        if !(c.is_finite() && c > 0.0) {
+            bail!("--checkpoint must be a positive number of seconds, not {c}");
+        }
+    }
     if args.max_depth == 0 {
         bail!("--max-depth must be at least 1 (1 renders the emitters seen directly)");
     }
-    let spp = args.spp.unwrap_or(DEFAULT_SPP);
-    if args.time.is_none() && spp == 0 {
-        bail!("--spp must be at least 1");
+    let mlt = args.integrator == IntegratorArg::Mlt;
+    if !mlt && args.mutations_per_pixel.is_some() {
+        bail!("--mutations-per-pixel is for --integrator mlt; the path tracer takes --spp");
+    }
+    if mlt && args.spp.is_some() {
+        bail!("--spp is for --integrator pt; Metropolis takes --mutations-per-pixel");
+    }
+    let per_pixel = args.spp.or(args.mutations_per_pixel).unwrap_or(DEFAULT_PER_PIXEL);
+    if args.time.is_none() && per_pixel == 0 {
+        bail!("the sample count (--spp or --mutations-per-pixel) must be at least 1");
+    }
+    let mlt_settings = MltSettings {
+        chains: args.chains,
+        bootstrap: args.bootstrap,
+        large_step: args.large_step,
+        mutation_size: args.mutation_size,
+        ..Default::default()
+    };
+    if mlt {
+        mlt_settings.validate().map_err(anyhow::Error::msg)?;
     }
     let scene = scene::load(&args.scene, &LoadOptions { camera: args.camera.clone() })?;
     for w in &scene.warnings {
@@ -123,89 +173,128 @@ pub fn run(args: RenderArgs) -> Result<()> {
         seed: args.seed,
     };
     let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
-    let mut pt = PathTracer::new(&ctx, &buffers, &frame, &buffers.features)?;
-
-    let progress = progress_bar(&args, spp);
+    let pixels = width as u64 * height as u64;
     let start = Instant::now();
+    let mut integrator = if mlt {
+        Integrator::metropolis(&ctx, &buffers, &frame, &mlt_settings)?
+    } else {
+        Integrator::path_tracer(&ctx, &buffers, &frame)?
+    };
+    if let Integrator::Mlt(m) = &integrator {
+        if m.b == 0.0 {
+            eprintln!("note: the bootstrap found no light (b = 0): the image is black");
+        }
+    }
+    // Steps: samples per pixel (pt) or iterations per chain (mlt).
+    let target_steps = (per_pixel as u64 * pixels).div_ceil(integrator.paths_per_step(pixels)).max(1);
+
+    let progress = progress_bar(&args, target_steps);
+    let render_start = Instant::now();
+    let mut last_checkpoint = Instant::now();
+    let metadata = |integrator: &Integrator, seconds: f64| {
+        let mut m = vec![
+            ("scene".to_string(), args.scene.display().to_string()),
+            ("seed".into(), args.seed.to_string()),
+            ("seconds".into(), format!("{seconds:.3}")),
+            ("device".into(), ctx.info.name.clone()),
+            ("max_depth".into(), args.max_depth.to_string()),
+            ("width".into(), width.to_string()),
+            ("height".into(), height.to_string()),
+            ("version".into(), env!("CARGO_PKG_VERSION").into()),
+        ];
+        m.extend(integrator.metadata());
+        m
+    };
     let mut per_pass = 1u32;
     loop {
-        let remaining = match args.time {
+        let n = match args.time {
             Some(_) => per_pass,
-            None => spp - pt.stats.samples,
+            None => per_pass.min((target_steps - integrator.steps()) as u32),
         };
-        let n = per_pass.min(remaining);
         let pass_start = Instant::now();
-        pt.pass(n)?;
+        integrator.advance(n)?;
         let pass_seconds = pass_start.elapsed().as_secs_f64();
-        let elapsed = start.elapsed().as_secs_f64();
-        let samples_per_s = pt.stats.samples as f64 * (width * height) as f64 / elapsed;
-        progress.set_message(format!("{} samples/s", si(samples_per_s)));
-        match args.time {
+        let elapsed = render_start.elapsed().as_secs_f64();
+        let paths = integrator.steps() * integrator.paths_per_step(pixels);
+        progress.set_message(format!("{} paths/s", si(paths as f64 / elapsed)));
+        let rate = n as f64 / pass_seconds.max(1e-6);
+        let done = match args.time {
             Some(t) => {
                 progress.set_position((elapsed * 1000.0).min(t * 1000.0) as u64);
-                if elapsed >= t {
-                    break;
-                }
                 // Size the next pass to end near the deadline without overshooting it by much.
-                let left = t - elapsed;
-                let rate = n as f64 / pass_seconds.max(1e-6);
-                per_pass = ((rate * left.min(TARGET_PASS_SECONDS)).floor() as u32).clamp(1, 1 << 16);
+                per_pass = ((rate * (t - elapsed).min(TARGET_PASS_SECONDS)).floor() as u32).clamp(1, 1 << 16);
+                elapsed >= t
             }
             None => {
-                progress.set_position(pt.stats.samples as u64);
-                if pt.stats.samples >= spp {
-                    break;
-                }
-                let rate = n as f64 / pass_seconds.max(1e-6);
+                progress.set_position(integrator.steps());
                 per_pass = ((rate * TARGET_PASS_SECONDS).floor() as u32).clamp(1, 1 << 16);
+                integrator.steps() >= target_steps
+            }
+        };
+        if done {
+            break;
+        }
+        if let Some(c) = args.checkpoint {
+            if last_checkpoint.elapsed().as_secs_f64() >= c {
+                write_outputs(&args, &integrator.image()?, &metadata(&integrator, start.elapsed().as_secs_f64()))?;
+                last_checkpoint = Instant::now();
             }
         }
     }
+    let render_seconds = render_start.elapsed().as_secs_f64();
     let seconds = start.elapsed().as_secs_f64();
     progress.finish_and_clear();
-    let image = pt.image()?;
-    let stats = pt.stats;
-    let metadata = vec![
-        ("scene".to_string(), args.scene.display().to_string()),
-        ("integrator".into(), "pt".into()),
-        ("samples_per_pixel".into(), stats.samples.to_string()),
-        ("seed".into(), args.seed.to_string()),
-        ("seconds".into(), format!("{seconds:.3}")),
-        ("device".into(), ctx.info.name.clone()),
-        ("max_depth".into(), args.max_depth.to_string()),
-        ("guarded_samples".into(), stats.guarded.to_string()),
-        ("version".into(), env!("CARGO_PKG_VERSION").into()),
-    ];
-    image.write_exr(&args.output, &metadata)?;
-    if let Some(png) = &args.png {
-        image.write_png(png, args.exposure)?;
-    }
+    write_outputs(&args, &integrator.image()?, &metadata(&integrator, seconds))?;
     if scene.emissive_triangle_count() == 0 {
         eprintln!("note: the scene has no light, so the image is black");
     }
-    if stats.guarded > 0 {
-        eprintln!("warning: {} samples had a NaN, infinite or negative radiance and were dropped", stats.guarded);
+    let guarded = integrator.guarded();
+    if guarded > 0 {
+        eprintln!("warning: {guarded} paths had a NaN, infinite or negative radiance and were dropped");
     }
     if !args.quiet {
-        let samples = stats.samples as f64 * (width * height) as f64;
-        println!(
-            "{} spp ({} samples) at {width}x{height} in {seconds:.2} s: {} samples/s, {} rays/s",
-            stats.samples,
-            si(samples),
-            si(samples / seconds),
-            si(stats.rays as f64 / seconds)
-        );
+        let paths = (integrator.steps() * integrator.paths_per_step(pixels)) as f64;
+        let rays = si(integrator.rays() as f64 / seconds);
+        match &integrator {
+            Integrator::Pt(p) => println!(
+                "{} spp ({} samples) at {width}x{height} in {seconds:.2} s: {} samples/s, {rays} rays/s, {guarded} guarded",
+                p.stats.samples,
+                si(paths),
+                si(paths / render_seconds),
+            ),
+            Integrator::Mlt(m) => println!(
+                "{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): {} mutations/s, \
+                 {rays} rays/s, acceptance {:.3}, b {:.5} +- {:.5}, {guarded} guarded",
+                si(paths),
+                m.chain_count,
+                m.stats.iterations,
+                m.stats.bootstrap_seconds,
+                si(paths / render_seconds),
+                m.stats.acceptance(),
+                m.b,
+                m.b_error,
+            ),
+        }
     }
     Ok(())
 }
 
-fn progress_bar(args: &RenderArgs, spp: u32) -> ProgressBar {
+/// Writes the EXR and, if asked, the PNG; each file whole or not at all.
+fn write_outputs(args: &RenderArgs, image: &Image, metadata: &[(String, String)]) -> Result<()> {
+    image.write_exr(&args.output, metadata)?;
+    if let Some(png) = &args.png {
+        image.write_png(png, args.exposure)?;
+    }
+    Ok(())
+}
+
+fn progress_bar(args: &RenderArgs, steps: u64) -> ProgressBar {
     if args.quiet {
         return ProgressBar::hidden();
     }
     let (len, unit) = match args.time {
         Some(t) => ((t * 1000.0) as u64, "ms"),
-        None => (spp as u64, "spp"),
+        None => (steps, if args.integrator == IntegratorArg::Mlt { "iterations" } else { "spp" }),
     };
     let bar = ProgressBar::new(len);
     let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}  {{msg}}  ETA {{eta}}");

@@ -120,12 +120,21 @@ impl Bindings {
     /// Binds `buffers` by the names of the WGSL variables; each binding the kernel uses must be
     /// given, and nothing else.
     pub fn new(ctx: &Arc<Context>, kernel: &Kernel, buffers: &[(&str, &Buffer)]) -> GpuResult<Self> {
-        let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
         for (name, _) in buffers {
             if !kernel.bindings.iter().any(|b| b.name == *name) {
-                return Err(err(format!("has no binding named '{name}'")));
+                return Err(GpuError::Binding {
+                    kernel: kernel.name.clone(),
+                    message: format!("has no binding named '{name}'"),
+                });
             }
         }
+        Self::from_available(ctx, kernel, buffers)
+    }
+
+    /// Binds, by name, those of `available` that the kernel uses; each binding it uses must be there.
+    pub fn from_available(ctx: &Arc<Context>, kernel: &Kernel, available: &[(&str, &Buffer)]) -> GpuResult<Self> {
+        let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
+        let buffers = available;
         let mut resolved = Vec::new();
         for b in &kernel.bindings {
             let buffer = buffers

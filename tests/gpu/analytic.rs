@@ -14,7 +14,7 @@ const SIGMAS: f64 = 5.0;
 
 /// A closed unit cube seen from its center, every face Lambertian with albedo `albedo` and
 /// emitting radiance `emission` from its inner (front) face.
-fn emitting_enclosure(albedo: f32, emission: f32) -> GltfWriter {
+pub fn emitting_enclosure(albedo: f32, emission: f32) -> GltfWriter {
     let mut g = GltfWriter::default();
     let m = g.material(&MaterialDesc::diffuse("wall", [albedo; 3]).emitting([emission; 3]));
     let c = |x: f32, y: f32, z: f32| [x - 0.5, y - 0.5, z - 0.5];

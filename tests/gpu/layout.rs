@@ -29,7 +29,10 @@ fn every_kernel_builds_a_pipeline_with_all_features() {
     for name in shader::kernel_names() {
         let kernel =
             ctx.kernel(name, &vkmlt::scene::features::Features::all().constants()).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(kernel.workgroup_size, [64, 1, 1], "{name}: host dispatch code assumes 64x1x1");
+        // Kernels over items flatten their id with 64 invocations per group (`groups.x * 64u`);
+        // the scan runs as one group of 256.
+        let width = if name == "mlt_scan" { 256 } else { 64 };
+        assert_eq!(kernel.workgroup_size, [width, 1, 1], "{name}: the WGSL and the host assume {width}x1x1");
     }
     common::assert_no_validation_errors();
 }

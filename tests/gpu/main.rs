@@ -8,3 +8,4 @@ mod analytic;
 mod bvh_traversal;
 mod cornell;
 mod layout;
+mod metropolis;

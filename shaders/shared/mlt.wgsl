@@ -1,0 +1,104 @@
+// Primary-sample-space Metropolis (Kelemen et al. 2002): the chain state, the target, Kelemen's
+// mutations and the fixed-point film. Binding 6.
+//
+// Two override constants exist for tests of the Metropolis machinery itself (they are compiled
+// out of renders): TARGET_1D replaces the path sampler by the seed lecture's 1D function
+// f(x) = (x - 0.5)^2 on the film's x axis; SMALL_STEP_UNIFORM replaces Kelemen's exponential
+// small step by the lecture's uniform one, x + hi (xi - 0.5).
+
+#import rng
+#import path
+
+override TARGET_1D: bool = false;
+override SMALL_STEP_UNIFORM: bool = false;
+
+struct MltParams {
+    chains: u32,
+    state_dims: u32,          // dimensions stored per chain; later ones are drawn fresh per proposal
+    bootstrap_count: u32,
+    large_step: f32,          // probability of a large step
+    small_lo: f32,            // Kelemen's s1: smallest small-step size, in [0,1) units
+    small_hi: f32,            // Kelemen's s2: largest
+    small_log_ratio: f32,     // ln(s2 / s1)
+    film_log_ratio_x: f32,    // ln(hi / lo) of the film's x steps
+    film_log_ratio_y: f32,
+    film_lo_x: f32,           // small-step sizes of the two film dimensions (pixel scale)
+    film_hi_x: f32,
+    film_lo_y: f32,
+    film_hi_y: f32,
+    _pad0: u32,
+}
+
+// One chain's current path (48 bytes). Its primary samples are in `chain_u`.
+struct Chain {
+    film_x: f32,              // film position of the current path, [0,1)
+    film_y: f32,
+    lum: f32,                 // I = luminance(F) of the current path; 0: no contribution
+    iteration: u32,           // iterations done
+    f: vec4<f32>,             // F, linear RGB; w unused
+    accepted: u32,            // proposals accepted
+    rejected_run: u32,        // proposals rejected since the last acceptance
+    longest_rejected_run: u32,
+    large_accepted: u32,      // large-step proposals accepted
+}
+
+@group(0) @binding(6) var<uniform> mlt: MltParams;
+
+// 2^24: the fixed-point scale of the film. A splat's channel is at most 1 / 0.0722 (F/I of pure
+// blue) times a weight in [0,1], so one splat is below 2^28 and never overflows a u32 word.
+const FILM_SCALE: f32 = 16777216.0;
+
+// Salts that separate the uses of one iteration's random numbers.
+const SALT_LARGE: u32 = 0x1a2b3c4du;
+const SALT_ACCEPT: u32 = 0x5e6f7081u;
+const SALT_BOOTSTRAP: u32 = 0xb0075eedu;
+const SALT_CHAIN: u32 = 0xc4a1c4a1u;
+
+// The random stream of bootstrap path i: replayed exactly when a chain starts from it.
+fn bootstrap_key(i: u32) -> u32 {
+    return pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_BOOTSTRAP));
+}
+
+fn stream_value(key: u32, dim: u32) -> f32 {
+    return to_unit(pcg_hash(key + pcg_hash(dim)));
+}
+
+// The key of chain c's proposal at iteration n.
+fn proposal_key(c: u32, n: u32) -> u32 {
+    return pcg_hash(pcg_hash(frame.seed ^ pcg_hash(c ^ SALT_CHAIN)) ^ pcg_hash(n));
+}
+
+// Kelemen's small step of dimension `dim` from value u: a perturbation of size
+// hi exp(-ln(hi/lo) xi) in [lo, hi] with a random sign, wrapped around [0,1). Symmetric.
+fn small_step(u: f32, dim: u32, key: u32) -> f32 {
+    let h = pcg_hash(key + pcg_hash(dim));
+    var hi = mlt.small_hi;
+    var log_ratio = mlt.small_log_ratio;
+    if dim == 0u { hi = mlt.film_hi_x; log_ratio = mlt.film_log_ratio_x; }
+    if dim == 1u { hi = mlt.film_hi_y; log_ratio = mlt.film_log_ratio_y; }
+    var v: f32;
+    if SMALL_STEP_UNIFORM {
+        v = u + hi * (to_unit(h) - 0.5);
+    } else {
+        let size = hi * exp(-log_ratio * to_unit(h));
+        v = u + select(size, -size, (h & 1u) == 1u);
+    }
+    v = v - floor(v);
+    return select(v, 0.0, v >= 1.0);   // -tiny wraps to 1 - tiny, which may round to 1
+}
+
+// The function the chains sample: a light path from the primary samples, or the 1D test target.
+fn evaluate() -> PathSample {
+    if TARGET_1D {
+        let x = primary_sample(0u);
+        let f = (x - 0.5) * (x - 0.5);
+        return PathSample(vec2<f32>(x, 0.5), vec3<f32>(f), 0u);
+    }
+    return sample_path();
+}
+
+fn film_pixel(film: vec2<f32>) -> u32 {
+    let x = min(u32(film.x * f32(frame.width)), frame.width - 1u);
+    let y = min(u32(film.y * f32(frame.height)), frame.height - 1u);
+    return y * frame.width + x;
+}

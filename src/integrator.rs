@@ -1,0 +1,103 @@
+//! The integrators behind one progressive interface, as the command line and the viewer use them.
+
+use crate::film::Image;
+use crate::gpu::{Context, GpuResult};
+use crate::layout::GpuFrame;
+use crate::mlt::{Mlt, MltSettings};
+use crate::pt::PathTracer;
+use crate::scene_gpu::SceneBuffers;
+use std::sync::Arc;
+
+pub enum Integrator {
+    Pt(Box<PathTracer>),
+    Mlt(Box<Mlt>),
+}
+
+impl Integrator {
+    pub fn path_tracer(ctx: &Arc<Context>, scene: &Arc<SceneBuffers>, frame: &GpuFrame) -> GpuResult<Self> {
+        Ok(Integrator::Pt(Box::new(PathTracer::new(ctx, scene, frame, &scene.features)?)))
+    }
+
+    pub fn metropolis(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        s: &MltSettings,
+    ) -> GpuResult<Self> {
+        Ok(Integrator::Mlt(Box::new(Mlt::new(ctx, scene, frame, &scene.features, s)?)))
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Integrator::Pt(_) => "pt",
+            Integrator::Mlt(_) => "mlt",
+        }
+    }
+
+    /// Advances by `steps`: samples per pixel (pt) or iterations of every chain (mlt).
+    pub fn advance(&mut self, steps: u32) -> GpuResult<()> {
+        match self {
+            Integrator::Pt(p) => p.pass(steps),
+            Integrator::Mlt(m) => m.iterate(steps),
+        }
+    }
+
+    /// Steps done so far.
+    pub fn steps(&self) -> u64 {
+        match self {
+            Integrator::Pt(p) => p.stats.samples as u64,
+            Integrator::Mlt(m) => m.stats.iterations as u64,
+        }
+    }
+
+    /// Paths traced per step: one per pixel (pt) or per chain (mlt).
+    pub fn paths_per_step(&self, pixels: u64) -> u64 {
+        match self {
+            Integrator::Pt(_) => pixels,
+            Integrator::Mlt(m) => m.chain_count as u64,
+        }
+    }
+
+    pub fn rays(&self) -> u64 {
+        match self {
+            Integrator::Pt(p) => p.stats.rays,
+            Integrator::Mlt(m) => m.stats.rays,
+        }
+    }
+
+    pub fn guarded(&self) -> u64 {
+        match self {
+            Integrator::Pt(p) => p.stats.guarded,
+            Integrator::Mlt(m) => m.stats.guarded + m.stats.bootstrap_guarded,
+        }
+    }
+
+    pub fn image(&self) -> GpuResult<Image> {
+        match self {
+            Integrator::Pt(p) => p.image(),
+            Integrator::Mlt(m) => m.image(),
+        }
+    }
+
+    /// What the EXR header records of this integrator's state.
+    pub fn metadata(&self) -> Vec<(String, String)> {
+        let mut out = vec![("integrator".to_string(), self.name().to_string())];
+        match self {
+            Integrator::Pt(p) => out.push(("samples_per_pixel".into(), p.stats.samples.to_string())),
+            Integrator::Mlt(m) => {
+                let s = &m.stats;
+                out.extend([
+                    ("chains".into(), m.chain_count.to_string()),
+                    ("iterations_per_chain".into(), s.iterations.to_string()),
+                    ("mutations".into(), s.mutations.to_string()),
+                    ("acceptance".into(), format!("{:.4}", s.acceptance())),
+                    ("b".into(), format!("{:.6e}", m.b)),
+                    ("b_standard_error".into(), format!("{:.3e}", m.b_error)),
+                    ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
+                ]);
+            }
+        }
+        out.push(("guarded_samples".into(), self.guarded().to_string()));
+        out
+    }
+}

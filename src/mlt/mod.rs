@@ -1,0 +1,268 @@
+//! Primary-sample-space Metropolis light transport (Kelemen et al. 2002) with many chains in
+//! parallel, started from a resampled bootstrap so that even short chains are unbiased.
+//!
+//! Schedule: bootstrap (N independent paths, I = luminance(F) each) -> prefix sum -> every chain
+//! picks a path in proportion to I and replays it -> iterations (mutate, trace, accept, splat).
+//! The image is sum(splats) * b * pixels / mutations with b = mean(I).
+
+pub mod settings;
+
+use crate::film::Image;
+use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
+use crate::layout::{GpuChain, GpuFrame, GpuMltParams};
+use crate::scene::features::Features;
+use crate::scene_gpu::SceneBuffers;
+pub use settings::MltSettings;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Fixed-point scale of the film (shaders/shared/mlt.wgsl FILM_SCALE).
+pub const FILM_SCALE: f64 = 16777216.0;
+/// Bootstrap paths per dispatch, so that no single dispatch runs long.
+const BOOTSTRAP_BATCH: u32 = 1 << 16;
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MltStats {
+    /// Iterations each chain has run.
+    pub iterations: u32,
+    pub mutations: u64,
+    pub accepted: u64,
+    pub rays: u64,
+    /// Proposals the guard dropped for a NaN, infinite or negative radiance.
+    pub guarded: u64,
+    /// Bootstrap paths the guard dropped.
+    pub bootstrap_guarded: u64,
+    pub bootstrap_seconds: f64,
+}
+
+impl MltStats {
+    pub fn acceptance(&self) -> f64 {
+        self.accepted as f64 / self.mutations.max(1) as f64
+    }
+}
+
+pub struct Mlt {
+    ctx: Arc<Context>,
+    step: Arc<Kernel>,
+    step_bindings: Option<Bindings>,
+    film: Buffer,
+    counters: Buffer,
+    chains: Buffer,
+    chain_u: Buffer,
+    _frame: Buffer,
+    _params: Buffer,
+    _scene: Arc<SceneBuffers>,
+    width: u32,
+    height: u32,
+    pub chain_count: u32,
+    pub state_dims: u32,
+    /// b = mean(I) over the bootstrap: the image's mean luminance.
+    pub b: f64,
+    /// Standard error of b.
+    pub b_error: f64,
+    pub stats: MltStats,
+}
+
+/// The largest chain count whose state fits one storage binding and a quarter of device memory.
+pub fn max_chains(ctx: &Context, state_dims: u32) -> u64 {
+    let per_binding = ctx.info.max_storage_buffer_range / (state_dims as u64 * 4).max(1);
+    let by_memory = (ctx.info.device_local_bytes / 4) / settings::bytes_per_chain(state_dims);
+    per_binding.min(by_memory).min(u32::MAX as u64)
+}
+
+fn uniform<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuResult<Buffer> {
+    let mut b = Buffer::new(ctx, BufferDesc::uniform(name, std::mem::size_of::<T>() as u64))?;
+    b.write_mapped(bytemuck::bytes_of(value))?;
+    Ok(b)
+}
+
+impl Mlt {
+    /// Runs the bootstrap and starts the chains.
+    pub fn new(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+        settings: &MltSettings,
+    ) -> GpuResult<Self> {
+        settings.validate().map_err(GpuError::Limit)?;
+        crate::pt::check_image_size(ctx, frame)?;
+        let state_dims = settings.state_dims(frame.max_depth);
+        let fits = max_chains(ctx, state_dims);
+        if settings.chains as u64 > fits {
+            return Err(GpuError::Limit(format!(
+                "{} chains need {} MiB of chain state ({} bytes per chain); {} fits at most {fits} chains",
+                settings.chains,
+                (settings.chains as u64 * settings::bytes_per_chain(state_dims)) >> 20,
+                settings::bytes_per_chain(state_dims),
+                ctx.info.name
+            )));
+        }
+        let mut constants = features.constants();
+        constants.extend_from_slice(&settings.kernel_constants);
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        let film = |px: f32, side: f32| (px / side).min(0.5);
+        let (lo_x, hi_x) = (film(settings.film_step_pixels.0, w), film(settings.film_step_pixels.1, w));
+        let (lo_y, hi_y) = (film(settings.film_step_pixels.0, h), film(settings.film_step_pixels.1, h));
+        let params = GpuMltParams {
+            chains: settings.chains,
+            state_dims,
+            bootstrap_count: settings.bootstrap,
+            large_step: settings.large_step,
+            small_lo: settings.mutation_size.0,
+            small_hi: settings.mutation_size.1,
+            small_log_ratio: (settings.mutation_size.1 / settings.mutation_size.0).ln(),
+            film_log_ratio_x: (hi_x / lo_x).ln(),
+            film_log_ratio_y: (hi_y / lo_y).ln(),
+            film_lo_x: lo_x,
+            film_hi_x: hi_x,
+            film_lo_y: lo_y,
+            film_hi_y: hi_y,
+            _pad: 0,
+        };
+        let frame_buf = uniform(ctx, "frame", frame)?;
+        let params_buf = uniform(ctx, "mlt params", &params)?;
+        let pixels = frame.width as u64 * frame.height as u64;
+        let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;
+        let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", 12))?;
+        let chains = Buffer::new(ctx, BufferDesc::gpu_only("chains", settings.chains as u64 * 48))?;
+        let chain_u =
+            Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
+        let contributions =
+            Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions", settings.bootstrap as u64 * 4))?;
+        let cdf = Buffer::new(ctx, BufferDesc::gpu_only("bootstrap cdf", settings.bootstrap as u64 * 4))?;
+
+        let mut all: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
+        all.extend([
+            ("frame", &frame_buf),
+            ("mlt", &params_buf),
+            ("contributions", &contributions),
+            ("cdf", &cdf),
+            ("counters", &counters),
+            ("film", &film),
+            ("chains", &chains),
+            ("chain_u", &chain_u),
+        ]);
+
+        // Bootstrap.
+        let start = Instant::now();
+        let bootstrap = ctx.kernel("mlt_bootstrap", &constants)?;
+        let bootstrap_bindings = Bindings::from_available(ctx, &bootstrap, &all)?;
+        ctx.run("clear mlt buffers", |rec| {
+            rec.fill(&film, 0);
+            rec.fill(&counters, 0);
+        })?;
+        let mut rays = 0u64;
+        let mut first = 0;
+        while first < settings.bootstrap {
+            let count = BOOTSTRAP_BATCH.min(settings.bootstrap - first);
+            let groups = groups_for(count, bootstrap.group_width(), ctx.info.max_workgroup_count[0]);
+            ctx.run(&format!("bootstrap paths {first}..{}", first + count), |rec| {
+                rec.fill(&counters, 0);
+                rec.barrier();
+                rec.dispatch(&bootstrap, &bootstrap_bindings, bytemuck::bytes_of(&[first, count]), groups);
+            })?;
+            let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
+            rays += c[0] as u64;
+            first += count;
+        }
+        let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
+        let bootstrap_guarded = c[1] as u64;
+        let contrib: Vec<f32> = bytemuck::cast_slice(&contributions.download()?).to_vec();
+        let n = contrib.len() as f64;
+        let b = contrib.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = contrib.iter().map(|&x| (x as f64 - b).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        let b_error = (var / n).sqrt();
+
+        let step = ctx.kernel("mlt_step", &constants)?;
+        let mut step_bindings = None;
+        if b > 0.0 {
+            // Resampled starts.
+            let scan = ctx.kernel("mlt_scan", &constants)?;
+            let init = ctx.kernel("mlt_init", &constants)?;
+            let scan_bindings = Bindings::from_available(ctx, &scan, &all)?;
+            let init_bindings = Bindings::from_available(ctx, &init, &all)?;
+            let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
+            ctx.run("start chains", |rec| {
+                rec.dispatch(&scan, &scan_bindings, bytemuck::bytes_of(&settings.bootstrap), [1, 1, 1]);
+                rec.barrier();
+                rec.dispatch(&init, &init_bindings, &[], groups);
+            })?;
+            step_bindings = Some(Bindings::from_available(ctx, &step, &all)?);
+        }
+        let stats = MltStats {
+            rays,
+            bootstrap_guarded,
+            bootstrap_seconds: start.elapsed().as_secs_f64(),
+            ..Default::default()
+        };
+        Ok(Mlt {
+            ctx: ctx.clone(),
+            step,
+            step_bindings,
+            film,
+            counters,
+            chains,
+            chain_u,
+            _frame: frame_buf,
+            _params: params_buf,
+            _scene: scene.clone(),
+            width: frame.width,
+            height: frame.height,
+            chain_count: settings.chains,
+            state_dims,
+            b,
+            b_error,
+            stats,
+        })
+    }
+
+    /// Runs `iterations` Metropolis iterations on every chain.
+    pub fn iterate(&mut self, iterations: u32) -> GpuResult<()> {
+        self.stats.iterations += iterations;
+        self.stats.mutations += iterations as u64 * self.chain_count as u64;
+        // Without light (b = 0) there is nothing to sample: the image stays black.
+        let Some(bindings) = &self.step_bindings else { return Ok(()) };
+        let groups = groups_for(self.chain_count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
+        let what = format!("Metropolis iterations {}..{}", self.stats.iterations - iterations, self.stats.iterations);
+        self.ctx.run(&what, |rec| {
+            rec.fill(&self.counters, 0);
+            rec.barrier();
+            rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&iterations), groups);
+        })?;
+        let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
+        self.stats.rays += c[0] as u64;
+        self.stats.guarded += c[1] as u64;
+        self.stats.accepted += c[2] as u64;
+        Ok(())
+    }
+
+    /// The image so far: splat sums * b * pixels / mutations.
+    pub fn image(&self) -> GpuResult<Image> {
+        let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
+        let pixels = self.width as f64 * self.height as f64;
+        let scale =
+            if self.stats.mutations > 0 { self.b * pixels / (self.stats.mutations as f64 * FILM_SCALE) } else { 0.0 };
+        let value = |i: usize| ((words[2 * i + 1] as u64) << 32 | words[2 * i] as u64) as f64 * scale;
+        let pixels = (0..(self.width * self.height) as usize)
+            .map(|p| [value(3 * p) as f32, value(3 * p + 1) as f32, value(3 * p + 2) as f32])
+            .collect();
+        Ok(Image { width: self.width, height: self.height, pixels })
+    }
+
+    /// Replaces every chain's state: its record and its stored samples (dimension-major:
+    /// `samples[d * chains + c]`). Tests use it to start chains from a chosen state.
+    pub fn set_chains(&mut self, records: &[GpuChain], samples: &[f32]) -> GpuResult<()> {
+        let (n, dims) = (self.chain_count as usize, self.state_dims as usize);
+        if records.len() != n || samples.len() != n * dims {
+            return Err(GpuError::Limit(format!("set_chains needs {n} records and {} samples", n * dims)));
+        }
+        self.chains.upload(bytemuck::cast_slice(records))?;
+        self.chain_u.upload(bytemuck::cast_slice(samples))
+    }
+
+    /// The chains' current records (for diagnostics).
+    pub fn chain_records(&self) -> GpuResult<Vec<GpuChain>> {
+        Ok(bytemuck::cast_slice(&self.chains.download()?).to_vec())
+    }
+}

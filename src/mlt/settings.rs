@@ -1,0 +1,89 @@
+//! Metropolis settings, with their defaults and units in one place.
+
+/// Defaults of `MltSettings`.
+pub const DEFAULT_CHAINS: u32 = 65536;
+pub const DEFAULT_BOOTSTRAP: u32 = 1 << 18;
+pub const DEFAULT_LARGE_STEP: f32 = 0.3;
+pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
+/// Small steps of the film position, in pixels.
+pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
+/// Path segments whose primary samples a chain stores.
+pub const DEFAULT_STATE_DEPTH: u32 = 16;
+
+#[derive(Clone, Debug)]
+pub struct MltSettings {
+    /// Chains run in parallel, one per GPU invocation.
+    pub chains: u32,
+    /// Independent paths of the bootstrap that estimates b and seeds the chains.
+    pub bootstrap: u32,
+    /// Probability in [0,1] that a proposal is a large step (all samples fresh).
+    pub large_step: f32,
+    /// Kelemen's smallest and largest small-step size, in units of a primary sample ([0,1)).
+    pub mutation_size: (f32, f32),
+    /// Smallest and largest small step of the film position, in pixels.
+    pub film_step_pixels: (f32, f32),
+    /// A chain stores the primary samples of its paths' first `state_depth` segments; the
+    /// samples of later segments are drawn fresh for every proposal (an independence proposal
+    /// for those dimensions, which keeps the mutation symmetric). Bounds the memory per chain.
+    pub state_depth: u32,
+    /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
+    /// set TARGET_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty for renders.
+    pub kernel_constants: Vec<(&'static str, f64)>,
+}
+
+impl Default for MltSettings {
+    fn default() -> Self {
+        MltSettings {
+            chains: DEFAULT_CHAINS,
+            bootstrap: DEFAULT_BOOTSTRAP,
+            large_step: DEFAULT_LARGE_STEP,
+            mutation_size: DEFAULT_MUTATION_SIZE,
+            film_step_pixels: DEFAULT_FILM_STEP_PIXELS,
+            state_depth: DEFAULT_STATE_DEPTH,
+            kernel_constants: Vec::new(),
+        }
+    }
+}
+
+/// Primary-sample dimensions of a path of `segments` segments (see shaders/shared/path.wgsl):
+/// two for the film, seven per surface vertex.
+pub fn dims_for_depth(segments: u32) -> u32 {
+    2 + 7 * segments.saturating_sub(1)
+}
+
+impl MltSettings {
+    /// Checks the settings; the message says which one is wrong and why.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.chains == 0 {
+            return Err("--chains must be at least 1".into());
+        }
+        if self.bootstrap == 0 {
+            return Err("--bootstrap must be at least 1".into());
+        }
+        if !(0.0..=1.0).contains(&self.large_step) {
+            return Err(format!("--large-step must lie in [0, 1], not {}", self.large_step));
+        }
+        let (lo, hi) = self.mutation_size;
+        if !(lo > 0.0 && lo <= hi && hi < 1.0) {
+            return Err(format!("--mutation-size LO,HI needs 0 < LO <= HI < 1, not {lo},{hi}"));
+        }
+        let (lo, hi) = self.film_step_pixels;
+        if !(lo > 0.0 && lo <= hi) {
+            return Err(format!("film step sizes need 0 < LO <= HI pixels, not {lo},{hi}"));
+        }
+        if self.state_depth == 0 {
+            return Err("the state depth must be at least 1 segment".into());
+        }
+        Ok(())
+    }
+
+    /// Dimensions each chain stores for paths of at most `max_depth` segments.
+    pub fn state_dims(&self, max_depth: u32) -> u32 {
+        dims_for_depth(self.state_depth.min(max_depth))
+    }
+}
+
+/// Bytes of GPU memory per chain: the stored samples and the chain record.
+pub fn bytes_per_chain(state_dims: u32) -> u64 {
+    state_dims as u64 * 4 + std::mem::size_of::<crate::layout::GpuChain>() as u64
+}

@@ -1,0 +1,294 @@
+//! The Metropolis machinery on the GPU: the seed lecture's 1D example, start-up bias, agreement
+//! with the path tracer, determinism and bad settings. All through the render kernels; the 1D
+//! tests swap the path sampler for f(x) = (x - 0.5)^2 with the TARGET_1D override.
+
+use crate::common::{self, PtRender};
+use glam::Vec3;
+use vkmlt::film::Image;
+use vkmlt::layout::GpuChain;
+use vkmlt::mlt::{Mlt, MltSettings};
+use vkmlt::scene::{Camera, Material, Scene, Triangle};
+use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+
+/// Histogram bins of the 1D tests (the film is BINS x 1 pixels).
+const BINS: u32 = 16;
+
+/// A one-triangle scene: the 1D kernels bind a scene they never trace.
+fn dummy_scene() -> Scene {
+    let p = [Vec3::ZERO, Vec3::X, Vec3::Y];
+    Scene {
+        path: "dummy".into(),
+        triangles: vec![Triangle { p, n: [Vec3::Z; 3], material: 0 }],
+        materials: vec![Material::gltf_default()],
+        camera: Camera {
+            name: String::new(),
+            position: Vec3::Z,
+            forward: Vec3::NEG_Z,
+            up: Vec3::Y,
+            right: Vec3::X,
+            yfov: 1.0,
+            aspect: None,
+        },
+        warnings: vec![],
+        degenerate_triangles: 0,
+    }
+}
+
+struct OneD {
+    large_step: f32,
+    /// The lecture's mutation 2 (x + 0.1 (xi - 0.5)) as the small step, instead of Kelemen's.
+    uniform_small: bool,
+    chains: u32,
+    bootstrap: u32,
+}
+
+impl OneD {
+    fn start(&self, seed: u32) -> Mlt {
+        let ctx = common::ctx();
+        let scene = dummy_scene();
+        let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+        let frame = scene_gpu::gpu_frame(
+            &scene,
+            &buffers,
+            &FrameSettings { width: BINS, height: 1, max_depth: 1, rr_depth: 0, seed },
+        );
+        let width = 0.1 * BINS as f32; // the lecture's mutation 2 spans 0.1 of [0,1], in pixels
+        let settings = MltSettings {
+            chains: self.chains,
+            bootstrap: self.bootstrap,
+            large_step: self.large_step,
+            film_step_pixels: if self.uniform_small {
+                (width, width)
+            } else {
+                (BINS as f32 / 1024.0, BINS as f32 / 64.0)
+            },
+            kernel_constants: vec![
+                ("TARGET_1D", 1.0),
+                ("SMALL_STEP_UNIFORM", if self.uniform_small { 1.0 } else { 0.0 }),
+            ],
+            ..Default::default()
+        };
+        Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap()
+    }
+}
+
+/// Integral of (x - 0.5)^2 over [a, b].
+fn integral(a: f64, b: f64) -> f64 {
+    ((b - 0.5).powi(3) - (a - 0.5).powi(3)) / 3.0
+}
+
+/// Chi-square of the chains' current states against the density 12 (x - 0.5)^2 in BINS bins.
+fn chi_square(records: &[GpuChain]) -> f64 {
+    let mut counts = [0f64; BINS as usize];
+    for r in records {
+        counts[((r.film_x * BINS as f32) as usize).min(BINS as usize - 1)] += 1.0;
+    }
+    let n = records.len() as f64;
+    (0..BINS as usize)
+        .map(|i| {
+            let expected = n * 12.0 * integral(i as f64 / BINS as f64, (i + 1) as f64 / BINS as f64);
+            (counts[i] - expected).powi(2) / expected
+        })
+        .sum()
+}
+
+/// The chi-square quantile at significance 0.001 for BINS - 1 = 15 degrees of freedom: a correct
+/// sampler exceeds it once in a thousand runs.
+const CHI2_15_P001: f64 = 37.70;
+
+fn check_1d(config: OneD, what: &str) {
+    // The states: 16384 chains after 64 iterations, one state each (the smallest expected bin
+    // count is 16384 * 12 * integral over [7/16, 1/2] = 16, enough for the chi-square test).
+    let mut mlt = config.start(1);
+    mlt.iterate(64).unwrap();
+    let chi2 = chi_square(&mlt.chain_records().unwrap());
+    assert!(chi2 < CHI2_15_P001, "{what}: chain states, chi-square {chi2:.1} >= {CHI2_15_P001}");
+    common::assert_no_validation_errors();
+
+    // The expected-value splats: each bin's image value estimates 16 x the integral of f over
+    // the bin; 8 seeds give its mean and standard error.
+    let seeds = 8;
+    let images: Vec<Image> = (0..seeds)
+        .map(|s| {
+            let mut m = config.start(100 + s);
+            m.iterate(32).unwrap();
+            m.image().unwrap()
+        })
+        .collect();
+    for i in 0..BINS as usize {
+        let expected = BINS as f64 * integral(i as f64 / BINS as f64, (i + 1) as f64 / BINS as f64);
+        let (mean, err) = common::mean_and_error(images.iter().map(|img| img.pixels[i][0] as f64));
+        // 5 standard errors (16 bins: a correct sampler fails with probability ~1e-5), plus the
+        // fixed-point film's rounding (2^-24 per splat, far below).
+        assert!(
+            (mean - expected).abs() <= 5.0 * err + 1e-6,
+            "{what}: bin {i} splats {mean:.5} +- {err:.5}, expected {expected:.5}"
+        );
+    }
+}
+
+#[test]
+fn lecture_1d_example_with_uniform_mutations_only() {
+    check_1d(OneD { large_step: 1.0, uniform_small: true, chains: 16384, bootstrap: 1 << 16 }, "mutation 1 only");
+}
+
+#[test]
+fn lecture_1d_example_with_the_10_90_mix() {
+    check_1d(
+        OneD { large_step: 0.1, uniform_small: true, chains: 16384, bootstrap: 1 << 16 },
+        "10% mutation 1, 90% mutation 2",
+    );
+}
+
+#[test]
+fn lecture_1d_example_with_kelemen_small_steps() {
+    check_1d(OneD { large_step: 0.3, uniform_small: false, chains: 16384, bootstrap: 1 << 16 }, "Kelemen mutations");
+}
+
+/// The estimate of the integral of f over [0, 1/4] from a run of `length` iterations: the sum of
+/// the first BINS/4 bins over BINS.
+fn quarter_estimate(mlt: &mut Mlt, length: u32) -> f64 {
+    mlt.iterate(length).unwrap();
+    let img = mlt.image().unwrap();
+    (0..BINS as usize / 4).map(|i| img.pixels[i][0] as f64).sum::<f64>() / BINS as f64
+}
+
+#[test]
+fn resampled_starts_remove_startup_bias_and_a_fixed_start_does_not() {
+    let truth = integral(0.0, 0.25);
+    let config = OneD { large_step: 0.1, uniform_small: true, chains: 512, bootstrap: 4096 };
+    let seeds = 48;
+    for length in [1u32, 2, 10] {
+        let resampled: Vec<f64> = (0..seeds).map(|s| quarter_estimate(&mut config.start(s), length)).collect();
+        let (mean, err) = common::mean_and_error(resampled.into_iter());
+        // Three lengths: 4 standard errors keeps a false failure below 2e-4.
+        assert!(
+            (mean - truth).abs() <= 4.0 * err,
+            "length {length}, resampled starts: {mean:.5} +- {err:.5}, truth {truth:.5}"
+        );
+
+        // Every chain at x = 0.1 (inside the quarter), the same b: the splats stay near the start.
+        let fixed: Vec<f64> = (0..seeds)
+            .map(|s| {
+                let mut mlt = config.start(s);
+                let x0 = 0.1f32;
+                let f = (x0 - 0.5) * (x0 - 0.5);
+                let n = config.chains as usize;
+                let record = GpuChain { film_x: x0, film_y: 0.5, lum: f, f: [f, f, f, 0.0], ..Default::default() };
+                let samples: Vec<f32> = [vec![x0; n], vec![0.5; n]].concat();
+                mlt.set_chains(&vec![record; n], &samples).unwrap();
+                quarter_estimate(&mut mlt, length)
+            })
+            .collect();
+        let (fixed_mean, fixed_err) = common::mean_and_error(fixed.into_iter());
+        assert!(
+            (fixed_mean - truth).abs() > 10.0 * fixed_err.max(err),
+            "length {length}: a fixed start should be visibly biased: {fixed_mean:.5} +- {fixed_err:.5}, truth {truth:.5}"
+        );
+        eprintln!("length {length}: resampled {mean:.5} +- {err:.5}, fixed start {fixed_mean:.5} +- {fixed_err:.5}, truth {truth:.5}");
+    }
+}
+
+fn mlt_render(
+    scene: &Scene,
+    width: u32,
+    height: u32,
+    mutations_per_pixel: u32,
+    seed: u32,
+    settings: MltSettings,
+) -> (Image, Mlt) {
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, scene).unwrap();
+    let fs = FrameSettings {
+        width,
+        height,
+        max_depth: scene_gpu::DEFAULT_MAX_DEPTH,
+        rr_depth: scene_gpu::DEFAULT_RR_DEPTH,
+        seed,
+    };
+    let frame = scene_gpu::gpu_frame(scene, &buffers, &fs);
+    let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+    let iterations = (mutations_per_pixel as u64 * (width * height) as u64).div_ceil(settings.chains as u64) as u32;
+    mlt.iterate(iterations).unwrap();
+    let img = mlt.image().unwrap();
+    common::assert_no_validation_errors();
+    (img, mlt)
+}
+
+/// relMSE as pbrt's imgtool and issue 5 define it: mean of (x - r)^2 / (r^2 + 0.01).
+fn relmse(a: &Image, reference: &Image) -> f64 {
+    let mut sum = 0.0;
+    for (p, r) in a.pixels.iter().zip(&reference.pixels) {
+        for c in 0..3 {
+            let (x, r) = (p[c] as f64, r[c] as f64);
+            sum += (x - r) * (x - r) / (r * r + 0.01);
+        }
+    }
+    sum / (3 * a.pixels.len()) as f64
+}
+
+#[test]
+fn metropolis_agrees_with_the_path_tracer_on_the_cornell_box() {
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let (w, h) = (32, 32);
+    let (reference, _) = PtRender { width: w, height: h, spp: 512, per_pass: 64, ..Default::default() }.run(&scene);
+    let (pt_mean, pt_err) = common::mean_and_error(reference.pixels.iter().map(|p| vkmlt::film::luminance(*p)));
+    let settings = || MltSettings { chains: 4096, bootstrap: 1 << 16, ..Default::default() };
+    let (short, mlt) = mlt_render(&scene, w, h, 16, 3, settings());
+    let (long, _) = mlt_render(&scene, w, h, 128, 3, settings());
+    assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0);
+    // The Metropolis image's mean luminance is b; b and the path tracer's mean each carry a
+    // standard error (bootstrap, pixels), combined here; 5 of them.
+    let mlt_mean = long.mean_luminance();
+    assert!((mlt_mean - mlt.b).abs() < 1e-4 * mlt.b, "image mean {mlt_mean} must equal b {}", mlt.b);
+    let tol = 5.0 * (mlt.b_error.powi(2) + pt_err.powi(2)).sqrt();
+    assert!((mlt.b - pt_mean).abs() <= tol, "b {} vs path-traced mean {pt_mean} (tolerance {tol})", mlt.b);
+    // More mutations, less error against the reference: 8x the mutations should cut relMSE by
+    // far more than the factor 2 asserted here (the reference's own noise sets a floor).
+    let (e_short, e_long) = (relmse(&short, &reference), relmse(&long, &reference));
+    assert!(e_long < 0.5 * e_short, "relMSE {e_short:.4} at 16 mutations/pixel, {e_long:.4} at 128");
+    assert!(0.1 < mlt.stats.acceptance() && mlt.stats.acceptance() < 0.95, "acceptance {}", mlt.stats.acceptance());
+}
+
+#[test]
+fn metropolis_matches_the_analytic_enclosure() {
+    // The emitting enclosure of albedo 1/2 and radiance 1: every path's expected luminance is 2.
+    let scene = common::write_and_load(&crate::analytic::emitting_enclosure(0.5, 1.0), "mlt-enclosure");
+    let (img, mlt) =
+        mlt_render(&scene, 16, 16, 32, 1, MltSettings { chains: 2048, bootstrap: 1 << 16, ..Default::default() });
+    assert!((mlt.b - 2.0).abs() <= 5.0 * mlt.b_error, "b {} +- {}", mlt.b, mlt.b_error);
+    assert!(img.is_finite());
+    // Every pixel sees the same radiance; chains spread over the whole film (no pixel empty).
+    assert!(img.pixels.iter().all(|p| p[0] > 0.0));
+}
+
+#[test]
+fn metropolis_renders_are_deterministic() {
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let settings = || MltSettings { chains: 1024, bootstrap: 1 << 14, ..Default::default() };
+    let (a, _) = mlt_render(&scene, 24, 24, 8, 5, settings());
+    let (b, _) = mlt_render(&scene, 24, 24, 8, 5, settings());
+    let (c, _) = mlt_render(&scene, 24, 24, 8, 6, settings());
+    assert!(a.pixels == b.pixels, "the same seed must give the same image bit for bit");
+    assert!(a.pixels != c.pixels, "another seed must give another image");
+}
+
+#[test]
+fn bad_metropolis_settings_are_clear_errors() {
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let frame = scene_gpu::gpu_frame(
+        &scene,
+        &buffers,
+        &FrameSettings { width: 8, height: 8, max_depth: 64, rr_depth: 5, seed: 0 },
+    );
+    let err = |s: MltSettings| {
+        Mlt::new(&ctx, &buffers, &frame, &buffers.features, &s).err().map(|e| e.to_string()).unwrap_or_default()
+    };
+    assert!(err(MltSettings { chains: 0, ..Default::default() }).contains("--chains"));
+    assert!(err(MltSettings { large_step: 1.5, ..Default::default() }).contains("--large-step"));
+    assert!(err(MltSettings { large_step: -0.1, ..Default::default() }).contains("--large-step"));
+    let e = err(MltSettings { chains: 4_000_000_000, ..Default::default() });
+    assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
+}

@@ -96,6 +96,10 @@ pub struct RenderArgs {
     /// Independent paths that estimate b and seed the chains.
     #[arg(long, default_value_t = settings::DEFAULT_BOOTSTRAP)]
     pub bootstrap: u32,
+    /// Path segments whose primary samples each chain stores (later ones are drawn fresh for
+    /// every proposal); bounds the memory per chain.
+    #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH)]
+    pub state_depth: u32,
     /// Write the image so far (atomically) every this many seconds.
     #[arg(long)]
     pub checkpoint: Option<f64>,
@@ -150,6 +154,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         bootstrap: args.bootstrap,
         large_step: args.large_step,
         mutation_size: args.mutation_size,
+        state_depth: args.state_depth,
         ..Default::default()
     };
     if mlt {
@@ -262,18 +267,31 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 si(paths),
                 si(paths / render_seconds),
             ),
-            Integrator::Mlt(m) => println!(
-                "{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): {} mutations/s, \
-                 {rays} rays/s, acceptance {:.3}, b {:.5} +- {:.5}, {guarded} guarded",
-                si(paths),
-                m.chain_count,
-                m.stats.iterations,
-                m.stats.bootstrap_seconds,
-                si(paths / render_seconds),
-                m.stats.acceptance(),
-                m.b,
-                m.b_error,
-            ),
+            Integrator::Mlt(m) => {
+                println!(
+                    "{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): \
+                     {} mutations/s, {rays} rays/s, acceptance {:.3}, b {:.5} +- {:.5}, {guarded} guarded",
+                    si(paths),
+                    m.chain_count,
+                    m.stats.iterations,
+                    m.stats.bootstrap_seconds,
+                    si(paths / render_seconds),
+                    m.stats.acceptance(),
+                    m.b,
+                    m.b_error,
+                );
+                let g = m.stats.gpu;
+                println!(
+                    "GPU time: bootstrap {:.3} s, prefix sum {:.4} s, chain starts {:.3} s, iterations {:.3} s; \
+                     chain state {} bytes/chain ({} MiB)",
+                    g.bootstrap,
+                    g.scan,
+                    g.init,
+                    g.step,
+                    m.bytes_per_chain(),
+                    (m.bytes_per_chain() * m.chain_count as u64) >> 20
+                );
+            }
         }
     }
     Ok(())

@@ -14,9 +14,30 @@ pub const SUBMIT_TIMEOUT_S: u64 = 600;
 pub struct Recorder<'a> {
     ctx: &'a Context,
     pub(crate) cmd: vk::CommandBuffer,
+    /// Timestamp queries of this submission, and how many were written.
+    timestamps: Option<(vk::QueryPool, u32)>,
+    written: u32,
 }
 
 impl Recorder<'_> {
+    /// Records the time at which all earlier commands have finished (no-op without timestamps:
+    /// see [`Context::run_timed`]).
+    pub fn timestamp(&mut self) {
+        if let Some((pool, capacity)) = self.timestamps {
+            if self.written < capacity {
+                unsafe {
+                    self.ctx.device.cmd_write_timestamp(
+                        self.cmd,
+                        vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                        pool,
+                        self.written,
+                    )
+                };
+                self.written += 1;
+            }
+        }
+    }
+
     /// Dispatches `groups` workgroups of `kernel` with `immediates` as its `var<immediate>` data.
     pub fn dispatch(&mut self, kernel: &Kernel, bindings: &Bindings, immediates: &[u8], groups: [u32; 3]) {
         let d = &self.ctx.device;
@@ -76,6 +97,47 @@ impl Context {
     /// Records `record` into a command buffer, submits it and waits until it has finished.
     /// `what` names the work in errors (a lost device says what was running).
     pub fn run(self: &Arc<Self>, what: &str, record: impl FnOnce(&mut Recorder)) -> GpuResult<()> {
+        self.submit(what, None, record).map(|_| ())
+    }
+
+    /// As [`Context::run`], with up to `timestamps` calls of [`Recorder::timestamp`] allowed;
+    /// returns the seconds between consecutive timestamps (empty where the queue has none).
+    pub fn run_timed(
+        self: &Arc<Self>,
+        what: &str,
+        timestamps: u32,
+        record: impl FnOnce(&mut Recorder),
+    ) -> GpuResult<Vec<f64>> {
+        if self.info.timestamp_period_ns == 0.0 || timestamps < 2 {
+            return self.run(what, record).map(|_| Vec::new());
+        }
+        let info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(timestamps);
+        let pool = unsafe { self.device.create_query_pool(&info, None)? };
+        let result = self.submit(what, Some((pool, timestamps)), record).and_then(|written| {
+            let mut ticks = vec![0u64; written as usize];
+            if written > 0 {
+                unsafe {
+                    self.device.get_query_pool_results(
+                        pool,
+                        0,
+                        &mut ticks,
+                        vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                    )?
+                };
+            }
+            let period = self.info.timestamp_period_ns as f64 * 1e-9;
+            Ok(ticks.windows(2).map(|w| w[1].wrapping_sub(w[0]) as f64 * period).collect())
+        });
+        unsafe { self.device.destroy_query_pool(pool, None) };
+        result
+    }
+
+    fn submit(
+        self: &Arc<Self>,
+        what: &str,
+        timestamps: Option<(vk::QueryPool, u32)>,
+        record: impl FnOnce(&mut Recorder),
+    ) -> GpuResult<u32> {
         let d = &self.device;
         let pool = self.command_pool.lock().unwrap();
         let cmd = unsafe {
@@ -93,8 +155,12 @@ impl Context {
                     &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
                 )?
             };
-            let mut rec = Recorder { ctx: self, cmd };
+            if let Some((pool, count)) = timestamps {
+                unsafe { d.cmd_reset_query_pool(cmd, pool, 0, count) };
+            }
+            let mut rec = Recorder { ctx: self, cmd, timestamps, written: 0 };
             record(&mut rec);
+            let written = rec.written;
             unsafe { d.end_command_buffer(cmd)? };
             let fence = unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None)? };
             let cmds = [cmd];
@@ -107,7 +173,7 @@ impl Context {
                 submitted.and_then(|_| unsafe { d.wait_for_fences(&[fence], true, SUBMIT_TIMEOUT_S * 1_000_000_000) });
             unsafe { d.destroy_fence(fence, None) };
             match waited {
-                Ok(()) => Ok(()),
+                Ok(()) => Ok(written),
                 Err(vk::Result::TIMEOUT) => Err(GpuError::Timeout { what: what.into(), seconds: SUBMIT_TIMEOUT_S }),
                 Err(e) => Err(GpuError::while_running(e, what)),
             }

@@ -33,6 +33,17 @@ pub struct MltStats {
     /// Bootstrap paths the guard dropped.
     pub bootstrap_guarded: u64,
     pub bootstrap_seconds: f64,
+    /// GPU time of each kernel (timestamp queries), seconds; zero where the queue has none.
+    pub gpu: KernelSeconds,
+}
+
+/// GPU seconds per Metropolis kernel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct KernelSeconds {
+    pub bootstrap: f64,
+    pub scan: f64,
+    pub init: f64,
+    pub step: f64,
 }
 
 impl MltStats {
@@ -153,15 +164,19 @@ impl Mlt {
             rec.fill(&counters, 0);
         })?;
         let mut rays = 0u64;
+        let mut gpu = KernelSeconds::default();
         let mut first = 0;
         while first < settings.bootstrap {
             let count = BOOTSTRAP_BATCH.min(settings.bootstrap - first);
             let groups = groups_for(count, bootstrap.group_width(), ctx.info.max_workgroup_count[0]);
-            ctx.run(&format!("bootstrap paths {first}..{}", first + count), |rec| {
+            let t = ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
                 rec.fill(&counters, 0);
                 rec.barrier();
+                rec.timestamp();
                 rec.dispatch(&bootstrap, &bootstrap_bindings, bytemuck::bytes_of(&[first, count]), groups);
+                rec.timestamp();
             })?;
+            gpu.bootstrap += t.iter().sum::<f64>();
             let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
             rays += c[0] as u64;
             first += count;
@@ -183,17 +198,25 @@ impl Mlt {
             let scan_bindings = Bindings::from_available(ctx, &scan, &all)?;
             let init_bindings = Bindings::from_available(ctx, &init, &all)?;
             let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
-            ctx.run("start chains", |rec| {
+            let t = ctx.run_timed("start chains", 3, |rec| {
+                rec.timestamp();
                 rec.dispatch(&scan, &scan_bindings, bytemuck::bytes_of(&settings.bootstrap), [1, 1, 1]);
                 rec.barrier();
+                rec.timestamp();
                 rec.dispatch(&init, &init_bindings, &[], groups);
+                rec.timestamp();
             })?;
+            if let [scan, init] = t[..] {
+                gpu.scan = scan;
+                gpu.init = init;
+            }
             step_bindings = Some(Bindings::from_available(ctx, &step, &all)?);
         }
         let stats = MltStats {
             rays,
             bootstrap_guarded,
             bootstrap_seconds: start.elapsed().as_secs_f64(),
+            gpu,
             ..Default::default()
         };
         Ok(Mlt {
@@ -217,6 +240,11 @@ impl Mlt {
         })
     }
 
+    /// GPU memory each chain takes, bytes.
+    pub fn bytes_per_chain(&self) -> u64 {
+        settings::bytes_per_chain(self.state_dims)
+    }
+
     /// Runs `iterations` Metropolis iterations on every chain.
     pub fn iterate(&mut self, iterations: u32) -> GpuResult<()> {
         self.stats.iterations += iterations;
@@ -225,11 +253,14 @@ impl Mlt {
         let Some(bindings) = &self.step_bindings else { return Ok(()) };
         let groups = groups_for(self.chain_count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
         let what = format!("Metropolis iterations {}..{}", self.stats.iterations - iterations, self.stats.iterations);
-        self.ctx.run(&what, |rec| {
+        let t = self.ctx.run_timed(&what, 2, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
+            rec.timestamp();
             rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&iterations), groups);
+            rec.timestamp();
         })?;
+        self.stats.gpu.step += t.iter().sum::<f64>();
         let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
         self.stats.rays += c[0] as u64;
         self.stats.guarded += c[1] as u64;

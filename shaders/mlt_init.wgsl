@@ -41,7 +41,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         lum = 0.0;
         f = vec3<f32>(0.0);
     }
-    chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u);
+    chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, 0u);
     for (var d = 0u; d < mlt.state_dims; d++) {
         chain_u[d * mlt.chains + c] = stream_value(stream_key, d);
     }

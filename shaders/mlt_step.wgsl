@@ -74,6 +74,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         if lum > 0.0 && a > 0.0 {
             splat(film_pixel(p.film), f * (a / lum));
         }
+        let lum_before = chain.lum;
         if to_unit(pcg_hash(proposal_key_value ^ SALT_ACCEPT)) < a {
             for (var d = 0u; d < mlt.state_dims; d++) {
                 chain_u[d * mlt.chains + c] = proposal_sample(d);
@@ -91,6 +92,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
             chain.longest_rejected_run = max(chain.longest_rejected_run, chain.rejected_run);
         }
         chain.iteration++;
+        // For the effective-sample-size estimate of I along the chain.
+        chain.lum_sum += chain.lum;
+        chain.lum_sq_sum += chain.lum * chain.lum;
+        chain.lum_lag_sum += chain.lum * lum_before;
     }
     chains[c] = chain;
     atomicAdd(&counters[0], rays);

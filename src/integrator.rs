@@ -79,8 +79,9 @@ impl Integrator {
         }
     }
 
-    /// What the EXR header records of this integrator's state.
-    pub fn metadata(&self) -> Vec<(String, String)> {
+    /// What the EXR header records of this integrator's state (reads the chains back for the
+    /// Metropolis diagnostics).
+    pub fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
         let mut out = vec![("integrator".to_string(), self.name().to_string())];
         match self {
             Integrator::Pt(p) => out.push(("samples_per_pixel".into(), p.stats.samples.to_string())),
@@ -94,10 +95,12 @@ impl Integrator {
                     ("b".into(), format!("{:.6e}", m.b)),
                     ("b_standard_error".into(), format!("{:.3e}", m.b_error)),
                     ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
+                    ("bytes_per_chain".into(), m.bytes_per_chain().to_string()),
                 ]);
+                out.extend(m.diagnostics()?.metadata());
             }
         }
         out.push(("guarded_samples".into(), self.guarded().to_string()));
-        out
+        Ok(out)
     }
 }

@@ -132,7 +132,7 @@ pub struct GpuMltParams {
     pub _pad: u32,
 }
 
-/// One Metropolis chain's current path and counters (48 bytes).
+/// One Metropolis chain's current path and counters (64 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuChain {
@@ -148,4 +148,9 @@ pub struct GpuChain {
     pub rejected_run: u32,
     pub longest_rejected_run: u32,
     pub large_accepted: u32,
+    /// Sums over iterations of I after the iteration, of I^2, and of I after times I before.
+    pub lum_sum: f32,
+    pub lum_sq_sum: f32,
+    pub lum_lag_sum: f32,
+    pub _pad: u32,
 }

@@ -18,6 +18,10 @@ enum Command {
     Render(commands::render::RenderArgs),
     /// List Vulkan devices; with a scene, its statistics, BVH build figures and features.
     Info(commands::info::InfoArgs),
+    /// Error against a reference over time, for each integrator, as a table, CSV and plot.
+    Bench(commands::bench::BenchArgs),
+    /// Metropolis throughput and error against the number of chains.
+    Scale(commands::scale::ScaleArgs),
 }
 
 fn main() -> ExitCode {
@@ -25,6 +29,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => commands::render::run(args),
         Command::Info(args) => commands::info::run(args),
+        Command::Bench(args) => commands::bench::run(args),
+        Command::Scale(args) => commands::scale::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -104,6 +104,11 @@ impl SceneBuffers {
         }))
     }
 
+    /// GPU memory of the scene's buffers, bytes.
+    pub fn bytes(&self) -> u64 {
+        [&self.nodes, &self.triangles, &self.shading, &self.materials, &self.lights].iter().map(|b| b.size()).sum()
+    }
+
     /// The scene's bindings, by the names kernels give them.
     pub fn bindings(&self) -> [(&'static str, &Buffer); 5] {
         [

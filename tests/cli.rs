@@ -230,3 +230,135 @@ fn checkpoints_write_whole_images_during_the_render() {
     assert!(status.success());
     assert!(seen_while_running, "no checkpoint appeared during a 6 s render with --checkpoint 0.5");
 }
+
+/// A 16x16 path-traced reference of the Cornell box (256 spp).
+fn small_reference(dir: &Path) -> std::path::PathBuf {
+    let reference = dir.join("reference.exr");
+    let o = vkmlt(&[
+        "render",
+        &cornell(),
+        "-o",
+        reference.to_str().unwrap(),
+        "--spp",
+        "256",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    reference
+}
+
+fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+    (header, lines.map(|l| l.split(',').map(str::to_string).collect()).collect())
+}
+
+#[test]
+fn bench_writes_its_table_csv_and_plot() {
+    let dir = common::temp_dir("cli-bench");
+    let reference = small_reference(&dir);
+    let (csv, plot) = (dir.join("bench.csv"), dir.join("bench.png"));
+    let o = vkmlt(&[
+        "bench",
+        &cornell(),
+        "--reference",
+        reference.to_str().unwrap(),
+        "--time",
+        "1.5",
+        "--points",
+        "4",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+        "--chains",
+        "256",
+        "--bootstrap",
+        "4096",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("relmse"), "table: {out}");
+    let (header, rows) = csv_rows(&csv);
+    assert_eq!(
+        header.join(","),
+        "integrator,point,seconds,samples_per_pixel,rmse,relmse,mrse,mean_luminance,luminance_difference"
+    );
+    assert_eq!(rows.len(), 8, "4 points for each of pt and mlt");
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for integrator in ["pt", "mlt"] {
+        let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == integrator).collect();
+        let seconds: Vec<f64> = mine.iter().map(|r| r[col("seconds")].parse().unwrap()).collect();
+        assert!(seconds.windows(2).all(|w| w[1] >= w[0]), "{integrator}: time must not go back: {seconds:?}");
+        if integrator == "pt" {
+            let first: f64 = mine[0][col("relmse")].parse().unwrap();
+            let last: f64 = mine[3][col("relmse")].parse().unwrap();
+            assert!(last < first, "pt error must fall from the first row ({first}) to the last ({last})");
+        }
+    }
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&plot).unwrap()));
+    assert!(decoder.read_info().unwrap().info().width > 0);
+}
+
+#[test]
+fn scale_reports_each_chain_count() {
+    let dir = common::temp_dir("cli-scale");
+    let reference = small_reference(&dir);
+    let csv = dir.join("scale.csv");
+    let o = vkmlt(&[
+        "scale",
+        &cornell(),
+        "--chains",
+        "256,1k,4000M",
+        "--mutations-per-pixel",
+        "4",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--bootstrap",
+        "4096",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("does not fit"), "{out}");
+    let (header, rows) = csv_rows(&csv);
+    assert_eq!(rows.len(), 3);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!((rows[0][0].as_str(), rows[1][0].as_str()), ("256", "1024"));
+    for r in &rows[..2] {
+        assert_eq!(r[col("fits")], "true");
+        assert_eq!(r[col("mutations")].parse::<u64>().unwrap(), 4 * 256, "4 mutations per pixel of 16x16");
+        assert!(r[col("mutations_per_second")].parse::<f64>().unwrap() > 0.0);
+        assert!(r[col("relmse_equal_mutations")].parse::<f64>().unwrap() > 0.0);
+        assert!(r[col("relmse_equal_time")].parse::<f64>().unwrap() > 0.0);
+    }
+    assert_eq!(rows[2][col("fits")], "false");
+}
+
+#[test]
+fn a_reference_of_another_size_is_a_clear_error() {
+    let dir = common::temp_dir("cli-bench-size");
+    let reference = small_reference(&dir);
+    let o = vkmlt(&[
+        "bench",
+        &cornell(),
+        "--reference",
+        reference.to_str().unwrap(),
+        "--width",
+        "20",
+        "--height",
+        "16",
+        "--time",
+        "1",
+    ]);
+    assert_fails_with(&o, "the reference is 16x16 but the render is 20x16");
+    let o =
+        vkmlt(&["scale", &cornell(), "--reference", reference.to_str().unwrap(), "--width", "8", "--chains", "256"]);
+    assert_fails_with(&o, "the reference is 16x16");
+}

@@ -29,7 +29,7 @@ struct MltParams {
     _pad0: u32,
 }
 
-// One chain's current path (48 bytes). Its primary samples are in `chain_u`.
+// One chain's current path (64 bytes). Its primary samples are in `chain_u`.
 struct Chain {
     film_x: f32,              // film position of the current path, [0,1)
     film_y: f32,
@@ -40,6 +40,10 @@ struct Chain {
     rejected_run: u32,        // proposals rejected since the last acceptance
     longest_rejected_run: u32,
     large_accepted: u32,      // large-step proposals accepted
+    lum_sum: f32,             // sum over iterations of the state's I after the iteration
+    lum_sq_sum: f32,          // sum of I^2
+    lum_lag_sum: f32,         // sum of I after times I before the iteration (lag-1 products)
+    _pad: u32,
 }
 
 @group(0) @binding(6) var<uniform> mlt: MltParams;

@@ -1,2 +1,5 @@
+pub mod bench;
+pub mod common;
 pub mod info;
 pub mod render;
+pub mod scale;

@@ -5,6 +5,7 @@
 //! picks a path in proportion to I and replays it -> iterations (mutate, trace, accept, splat).
 //! The image is sum(splats) * b * pixels / mutations with b = mean(I).
 
+pub mod diagnostics;
 pub mod settings;
 
 use crate::film::Image;
@@ -136,7 +137,10 @@ impl Mlt {
         let pixels = frame.width as u64 * frame.height as u64;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", 12))?;
-        let chains = Buffer::new(ctx, BufferDesc::gpu_only("chains", settings.chains as u64 * 48))?;
+        let chains = Buffer::new(
+            ctx,
+            BufferDesc::gpu_only("chains", settings.chains as u64 * std::mem::size_of::<GpuChain>() as u64),
+        )?;
         let chain_u =
             Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
         let contributions =

@@ -152,6 +152,46 @@ fn layout_matches_wgsl() {
         size_of::<GpuLight>(),
         &[("triangle", offset_of!(GpuLight, triangle)), ("cdf", offset_of!(GpuLight, cdf))],
     );
+    let (_, mlt, _) = shader::parse_and_validate("mlt_step").unwrap();
+    check(
+        &mlt,
+        "Chain",
+        size_of::<GpuChain>(),
+        &[
+            ("film_x", offset_of!(GpuChain, film_x)),
+            ("film_y", offset_of!(GpuChain, film_y)),
+            ("lum", offset_of!(GpuChain, lum)),
+            ("iteration", offset_of!(GpuChain, iteration)),
+            ("f", offset_of!(GpuChain, f)),
+            ("accepted", offset_of!(GpuChain, accepted)),
+            ("rejected_run", offset_of!(GpuChain, rejected_run)),
+            ("longest_rejected_run", offset_of!(GpuChain, longest_rejected_run)),
+            ("large_accepted", offset_of!(GpuChain, large_accepted)),
+            ("lum_sum", offset_of!(GpuChain, lum_sum)),
+            ("lum_sq_sum", offset_of!(GpuChain, lum_sq_sum)),
+            ("lum_lag_sum", offset_of!(GpuChain, lum_lag_sum)),
+        ],
+    );
+    check(
+        &mlt,
+        "MltParams",
+        size_of::<GpuMltParams>(),
+        &[
+            ("chains", offset_of!(GpuMltParams, chains)),
+            ("state_dims", offset_of!(GpuMltParams, state_dims)),
+            ("bootstrap_count", offset_of!(GpuMltParams, bootstrap_count)),
+            ("large_step", offset_of!(GpuMltParams, large_step)),
+            ("small_lo", offset_of!(GpuMltParams, small_lo)),
+            ("small_hi", offset_of!(GpuMltParams, small_hi)),
+            ("small_log_ratio", offset_of!(GpuMltParams, small_log_ratio)),
+            ("film_log_ratio_x", offset_of!(GpuMltParams, film_log_ratio_x)),
+            ("film_log_ratio_y", offset_of!(GpuMltParams, film_log_ratio_y)),
+            ("film_lo_x", offset_of!(GpuMltParams, film_lo_x)),
+            ("film_hi_x", offset_of!(GpuMltParams, film_hi_x)),
+            ("film_lo_y", offset_of!(GpuMltParams, film_lo_y)),
+            ("film_hi_y", offset_of!(GpuMltParams, film_hi_y)),
+        ],
+    );
 }
 
 #[test]

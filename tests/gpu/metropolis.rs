@@ -215,16 +215,8 @@ fn mlt_render(
     (img, mlt)
 }
 
-/// relMSE as pbrt's imgtool and issue 5 define it: mean of (x - r)^2 / (r^2 + 0.01).
 fn relmse(a: &Image, reference: &Image) -> f64 {
-    let mut sum = 0.0;
-    for (p, r) in a.pixels.iter().zip(&reference.pixels) {
-        for c in 0..3 {
-            let (x, r) = (p[c] as f64, r[c] as f64);
-            sum += (x - r) * (x - r) / (r * r + 0.01);
-        }
-    }
-    sum / (3 * a.pixels.len()) as f64
+    vkmlt::metrics::compare(a, reference).unwrap().relmse
 }
 
 #[test]

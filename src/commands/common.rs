@@ -1,0 +1,236 @@
+//! What the render, bench and scale commands share: scene and Metropolis options, opening a
+//! scene on a device, and advancing an integrator toward a sample or time budget.
+
+use anyhow::{bail, Context as _, Result};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+use vkmlt::gpu::{Context, DeviceChoice};
+use vkmlt::integrator::Integrator;
+use vkmlt::layout::GpuFrame;
+use vkmlt::mlt::{settings, MltSettings};
+use vkmlt::scene::{self, LoadOptions, Scene};
+use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+
+/// Passes are sized to take about this long, so progress and time budgets stay responsive.
+const TARGET_PASS_SECONDS: f64 = 0.5;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorArg {
+    /// Path tracing with light sampling and multiple importance sampling.
+    Pt,
+    /// Primary-sample-space Metropolis light transport, many chains in parallel.
+    Mlt,
+}
+
+impl IntegratorArg {
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorArg::Pt => "pt",
+            IntegratorArg::Mlt => "mlt",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum RussianRoulette {
+    On,
+    Off,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct SceneArgs {
+    /// The glTF 2.0 scene (.gltf or .glb).
+    pub scene: PathBuf,
+    /// Image width in pixels [default: from the camera's aspect, 512 on the long side].
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Most path segments, the camera segment included (1: emitters only; 2: direct lighting).
+    #[arg(long, default_value_t = scene_gpu::DEFAULT_MAX_DEPTH)]
+    pub max_depth: u32,
+    /// Russian roulette on paths longer than --rr-depth segments.
+    #[arg(long, value_enum, default_value = "on")]
+    pub rr: RussianRoulette,
+    /// Path length (segments) from which Russian roulette applies.
+    #[arg(long, default_value_t = scene_gpu::DEFAULT_RR_DEPTH)]
+    pub rr_depth: u32,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// Vulkan device: an index or part of its name (see `vkmlt info`); env VKMLT_DEVICE.
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Camera to render, by name [default: the first one].
+    #[arg(long)]
+    pub camera: Option<String>,
+}
+
+fn parse_pair(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("expected LO,HI, got '{s}'"))?;
+    let parse = |x: &str| x.trim().parse::<f32>().map_err(|e| format!("'{x}': {e}"));
+    Ok((parse(a)?, parse(b)?))
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct MltArgs {
+    /// Probability of a large step (fresh samples) per mutation.
+    #[arg(long, default_value_t = settings::DEFAULT_LARGE_STEP, allow_negative_numbers = true)]
+    pub large_step: f32,
+    /// Kelemen's small-step sizes LO,HI (exponentially distributed between them).
+    #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625")]
+    pub mutation_size: (f32, f32),
+    /// Independent paths that estimate b and seed the chains.
+    #[arg(long, default_value_t = settings::DEFAULT_BOOTSTRAP)]
+    pub bootstrap: u32,
+    /// Path segments whose primary samples each chain stores (later ones are drawn fresh for
+    /// every proposal); bounds the memory per chain.
+    #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH)]
+    pub state_depth: u32,
+}
+
+impl MltArgs {
+    pub fn settings(&self, chains: u32) -> Result<MltSettings> {
+        let s = MltSettings {
+            chains,
+            bootstrap: self.bootstrap,
+            large_step: self.large_step,
+            mutation_size: self.mutation_size,
+            state_depth: self.state_depth,
+            ..Default::default()
+        };
+        s.validate().map_err(anyhow::Error::msg)?;
+        Ok(s)
+    }
+}
+
+/// A scene loaded and uploaded to the chosen device, with the frame constants of a render.
+pub struct Session {
+    pub scene: Scene,
+    pub ctx: Arc<Context>,
+    pub buffers: Arc<SceneBuffers>,
+    pub frame: GpuFrame,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Session {
+    pub fn open(args: &SceneArgs) -> Result<Self> {
+        if args.max_depth == 0 {
+            bail!("--max-depth must be at least 1 (1 renders the emitters seen directly)");
+        }
+        let scene = scene::load(&args.scene, &LoadOptions { camera: args.camera.clone() })?;
+        for w in &scene.warnings {
+            eprintln!("warning: {}: {w}", args.scene.display());
+        }
+        let (width, height) = image_size(args.width, args.height, scene.camera.aspect)?;
+        let ctx = Context::new(&DeviceChoice::from_arg_or_env(args.device.as_deref()))?;
+        let buffers = SceneBuffers::upload(&ctx, &scene).context("cannot upload the scene to the GPU")?;
+        let settings = FrameSettings {
+            width,
+            height,
+            max_depth: args.max_depth,
+            rr_depth: match args.rr {
+                RussianRoulette::On => args.rr_depth,
+                RussianRoulette::Off => 0,
+            },
+            seed: args.seed,
+        };
+        let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
+        Ok(Session { scene, ctx, buffers, frame, width, height })
+    }
+
+    pub fn pixels(&self) -> u64 {
+        self.width as u64 * self.height as u64
+    }
+
+    pub fn integrator(&self, kind: IntegratorArg, mlt: &MltSettings) -> Result<Integrator> {
+        Ok(match kind {
+            IntegratorArg::Pt => Integrator::path_tracer(&self.ctx, &self.buffers, &self.frame)?,
+            IntegratorArg::Mlt => Integrator::metropolis(&self.ctx, &self.buffers, &self.frame, mlt)?,
+        })
+    }
+}
+
+/// Image size from the arguments and the camera: 512 pixels on the long side by default.
+pub fn image_size(width: Option<u32>, height: Option<u32>, aspect: Option<f32>) -> Result<(u32, u32)> {
+    let aspect = aspect.filter(|a| a.is_finite() && *a > 0.0).unwrap_or(1.0);
+    let (w, h) = match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, ((w as f32 / aspect).round() as u32).max(1)),
+        (None, Some(h)) => (((h as f32 * aspect).round() as u32).max(1), h),
+        (None, None) if aspect >= 1.0 => (512, ((512.0 / aspect).round() as u32).max(1)),
+        (None, None) => (((512.0 * aspect).round() as u32).max(1), 512),
+    };
+    if w == 0 || h == 0 {
+        bail!("image size {w}x{h}: width and height must be at least 1 pixel");
+    }
+    Ok((w, h))
+}
+
+/// How far to advance.
+#[derive(Clone, Copy, Debug)]
+pub enum Budget {
+    /// Until the integrator has done this many steps (samples per pixel, or iterations).
+    Steps(u64),
+    /// Until this many seconds of rendering have passed in total.
+    Seconds(f64),
+}
+
+/// Advances an integrator in passes, keeping the seconds spent in it.
+pub struct Driver {
+    /// Seconds spent advancing so far (what happens between calls is not counted).
+    pub seconds: f64,
+    per_pass: u32,
+}
+
+impl Driver {
+    pub fn new() -> Self {
+        Driver { seconds: 0.0, per_pass: 1 }
+    }
+
+    /// Runs one pass toward `budget`; returns false once the budget is met (nothing is run then).
+    pub fn pass(&mut self, integrator: &mut Integrator, budget: Budget) -> Result<bool> {
+        let n = match budget {
+            Budget::Steps(total) if integrator.steps() >= total => return Ok(false),
+            Budget::Steps(total) => self.per_pass.min((total - integrator.steps()) as u32),
+            Budget::Seconds(t) if self.seconds >= t => return Ok(false),
+            Budget::Seconds(_) => self.per_pass,
+        };
+        let start = Instant::now();
+        integrator.advance(n)?;
+        let seconds = start.elapsed().as_secs_f64();
+        self.seconds += seconds;
+        let rate = n as f64 / seconds.max(1e-6);
+        let next = match budget {
+            // End near the deadline without overshooting it by much.
+            Budget::Seconds(t) => rate * (t - self.seconds).min(TARGET_PASS_SECONDS),
+            Budget::Steps(_) => rate * TARGET_PASS_SECONDS,
+        };
+        self.per_pass = (next.floor() as u32).clamp(1, 1 << 16);
+        Ok(true)
+    }
+}
+
+/// A number with an SI prefix: 1234567 -> "1.235M".
+pub fn si(x: f64) -> String {
+    let (v, p) = match x.abs() {
+        a if a >= 1e9 => (x / 1e9, "G"),
+        a if a >= 1e6 => (x / 1e6, "M"),
+        a if a >= 1e3 => (x / 1e3, "k"),
+        _ => (x, ""),
+    };
+    format!("{v:.3}{p}")
+}
+
+/// Checks an optional time budget.
+pub fn check_seconds(name: &str, value: Option<f64>) -> Result<()> {
+    if let Some(t) = value {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("{name} must be a positive number of seconds, not {t}");
+        }
+    }
+    Ok(())
+}

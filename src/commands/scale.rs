@@ -1,0 +1,211 @@
+//! `vkmlt scale`: throughput and error of the Metropolis integrator against the chain count.
+
+use super::common::{check_seconds, si, Budget, Driver, IntegratorArg, MltArgs, SceneArgs, Session};
+use anyhow::{bail, Result};
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Instant;
+use vkmlt::film::Image;
+use vkmlt::integrator::Integrator;
+use vkmlt::metrics;
+use vkmlt::mlt::{self, settings};
+use vkmlt::plot::{self, Panel};
+
+#[derive(Args, Debug)]
+pub struct ScaleArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Chain counts; k = 1024, M = 1024^2 (1k,4k,16k,64k,256k).
+    #[arg(long = "chains", value_delimiter = ',', value_parser = parse_count, default_value = "1k,4k,16k,64k,256k")]
+    pub counts: Vec<u32>,
+    /// Mutations per pixel of each run (equal total mutations across chain counts).
+    #[arg(long, default_value_t = 16)]
+    pub mutations_per_pixel: u32,
+    /// Reference image: adds relMSE at equal mutations and at equal time.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Seconds of the equal-time runs [default: the shortest equal-mutation run].
+    #[arg(long)]
+    pub equal_time: Option<f64>,
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Throughput and error against chain count.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub mlt: MltArgs,
+}
+
+fn parse_count(s: &str) -> Result<u32, String> {
+    let s = s.trim();
+    let (digits, scale) = match s.chars().last() {
+        Some('k' | 'K') => (&s[..s.len() - 1], 1u64 << 10),
+        Some('m' | 'M') => (&s[..s.len() - 1], 1u64 << 20),
+        _ => (s, 1),
+    };
+    let n: u64 = digits.parse().map_err(|e| format!("'{s}': {e}"))?;
+    u32::try_from(n * scale).map_err(|_| format!("'{s}' is more than {} chains", u32::MAX))
+}
+
+pub const CSV_HEADER: &str = "chains,fits,mutations,bootstrap_seconds,iteration_seconds,mutations_per_second,\
+bytes_per_chain,gpu_bytes,acceptance,relmse_equal_mutations,equal_time_seconds,relmse_equal_time";
+
+#[derive(Default)]
+struct Row {
+    chains: u32,
+    fits: bool,
+    mutations: u64,
+    bootstrap_seconds: f64,
+    iteration_seconds: f64,
+    bytes_per_chain: u64,
+    gpu_bytes: u64,
+    acceptance: f64,
+    relmse_mutations: Option<f64>,
+    relmse_time: Option<f64>,
+}
+
+fn relmse(integrator: &Integrator, reference: Option<&Image>) -> Result<Option<f64>> {
+    reference.map(|r| Ok(metrics::compare(&integrator.image()?, r)?.relmse)).transpose()
+}
+
+pub fn run(mut args: ScaleArgs) -> Result<()> {
+    check_seconds("--equal-time", args.equal_time)?;
+    if args.counts.is_empty() || args.counts.contains(&0) {
+        bail!("--chains needs counts of at least 1");
+    }
+    if args.mutations_per_pixel == 0 {
+        bail!("--mutations-per-pixel must be at least 1");
+    }
+    let reference = args.reference.as_ref().map(|p| Image::read_exr(p)).transpose()?;
+    if let (Some(r), None, None) = (&reference, args.scene.width, args.scene.height) {
+        args.scene.width = Some(r.width);
+        args.scene.height = Some(r.height);
+    }
+    let session = Session::open(&args.scene)?;
+    if let (Some(r), Some(p)) = (&reference, &args.reference) {
+        metrics::check_reference(r, session.width, session.height)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    }
+    let total = args.mutations_per_pixel as u64 * session.pixels();
+    let state_dims = args.mlt.settings(1)?.state_dims(args.scene.max_depth);
+    let fits = mlt::max_chains(&session.ctx, state_dims);
+
+    println!(
+        "{:>8} {:>11} {:>10} {:>10} {:>13} {:>9} {:>10} {:>8} {:>10}",
+        "chains", "mutations", "bootstrap", "iterate", "mutations/s", "B/chain", "GPU MiB", "accept", "relMSE"
+    );
+    let mut rows = Vec::new();
+    for &chains in &args.counts {
+        let bytes_per_chain = settings::bytes_per_chain(state_dims);
+        if chains as u64 > fits {
+            println!(
+                "{chains:>8} does not fit: {} holds at most {fits} chains of {bytes_per_chain} bytes",
+                session.ctx.info.name
+            );
+            rows.push(Row { chains, bytes_per_chain, ..Default::default() });
+            continue;
+        }
+        let settings = args.mlt.settings(chains)?;
+        let start = Instant::now();
+        let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
+        let bootstrap_seconds = start.elapsed().as_secs_f64();
+        let mut driver = Driver::new();
+        while driver.pass(&mut integrator, Budget::Steps(total.div_ceil(chains as u64)))? {}
+        let Integrator::Mlt(m) = &integrator else { unreachable!() };
+        let row = Row {
+            chains,
+            fits: true,
+            mutations: m.stats.mutations,
+            bootstrap_seconds,
+            iteration_seconds: driver.seconds,
+            bytes_per_chain,
+            gpu_bytes: chains as u64 * bytes_per_chain
+                + session.pixels() * 24
+                + settings.bootstrap as u64 * 8
+                + session.buffers.bytes(),
+            acceptance: m.stats.acceptance(),
+            relmse_mutations: relmse(&integrator, reference.as_ref())?,
+            relmse_time: None,
+        };
+        println!(
+            "{:>8} {:>11} {:>9.2}s {:>9.2}s {:>13} {:>9} {:>10.1} {:>8.3} {:>10}",
+            row.chains,
+            si(row.mutations as f64),
+            row.bootstrap_seconds,
+            row.iteration_seconds,
+            si(row.mutations as f64 / row.iteration_seconds),
+            row.bytes_per_chain,
+            row.gpu_bytes as f64 / (1 << 20) as f64,
+            row.acceptance,
+            row.relmse_mutations.map(|e| format!("{e:.4e}")).unwrap_or_default()
+        );
+        rows.push(row);
+    }
+
+    // Equal time: every count again, for the same seconds (bootstrap included).
+    let equal_time = args.equal_time.unwrap_or_else(|| {
+        rows.iter().filter(|r| r.fits).map(|r| r.bootstrap_seconds + r.iteration_seconds).fold(f64::INFINITY, f64::min)
+    });
+    if reference.is_some() && equal_time.is_finite() {
+        println!("equal time, {equal_time:.2} s each:");
+        for row in rows.iter_mut().filter(|r| r.fits) {
+            let settings = args.mlt.settings(row.chains)?;
+            let start = Instant::now();
+            let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
+            let setup = start.elapsed().as_secs_f64();
+            let mut driver = Driver::new();
+            // At least one iteration, even when the bootstrap alone used up the time.
+            while driver.pass(&mut integrator, Budget::Seconds((equal_time - setup).max(1e-9)))? {}
+            row.relmse_time = relmse(&integrator, reference.as_ref())?;
+            println!("{:>8} relMSE {}", row.chains, row.relmse_time.map(|e| format!("{e:.4e}")).unwrap_or_default());
+        }
+    }
+
+    if let Some(path) = &args.csv {
+        let mut text = String::from(CSV_HEADER);
+        text.push('\n');
+        let opt = |v: Option<f64>| v.map(|e| format!("{e:.6e}")).unwrap_or_default();
+        for r in &rows {
+            let rate = if r.fits { r.mutations as f64 / r.iteration_seconds } else { 0.0 };
+            text += &format!(
+                "{},{},{},{:.4},{:.4},{:.1},{},{},{:.4},{},{},{}\n",
+                r.chains,
+                r.fits,
+                r.mutations,
+                r.bootstrap_seconds,
+                r.iteration_seconds,
+                rate,
+                r.bytes_per_chain,
+                r.gpu_bytes,
+                r.acceptance,
+                opt(r.relmse_mutations),
+                if r.relmse_time.is_some() { format!("{equal_time:.4}") } else { String::new() },
+                opt(r.relmse_time)
+            );
+        }
+        vkmlt::film::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
+    }
+    if let Some(path) = &args.plot {
+        let fitted: Vec<&Row> = rows.iter().filter(|r| r.fits).collect();
+        let throughput = Panel {
+            title: "throughput".into(),
+            x_label: "chains".into(),
+            y_label: "mutations per second".into(),
+            series: vec![(
+                "mlt".into(),
+                fitted.iter().map(|r| (r.chains as f64, r.mutations as f64 / r.iteration_seconds)).collect(),
+            )],
+        };
+        let mut series = Vec::new();
+        let by = |f: fn(&Row) -> Option<f64>| {
+            fitted.iter().filter_map(|r| f(r).map(|e| (r.chains as f64, e))).collect::<Vec<_>>()
+        };
+        if reference.is_some() {
+            series.push(("equal mutations".to_string(), by(|r| r.relmse_mutations)));
+            series.push((format!("equal time ({equal_time:.1} s)"), by(|r| r.relmse_time)));
+        }
+        let error = Panel { title: "error".into(), x_label: "chains".into(), y_label: "relMSE".into(), series };
+        plot::write_png(path, &[throughput, error])?;
+    }
+    Ok(())
+}

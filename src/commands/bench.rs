@@ -133,8 +133,12 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             .integrators
             .iter()
             .map(|k| {
-                let points =
-                    rows.iter().filter(|r| r.integrator == k.name()).map(|r| (r.seconds, r.errors.relmse)).collect();
+                // Moments before the first sample (during the bootstrap) have no image to plot.
+                let points = rows
+                    .iter()
+                    .filter(|r| r.integrator == k.name() && r.per_pixel > 0.0)
+                    .map(|r| (r.seconds, r.errors.relmse))
+                    .collect();
                 (k.name().to_string(), points)
             })
             .collect();

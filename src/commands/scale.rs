@@ -61,7 +61,10 @@ struct Row {
     gpu_bytes: u64,
     acceptance: f64,
     relmse_mutations: Option<f64>,
+    /// relMSE of the equal-time run, and the seconds it took: whole iterations of every chain,
+    /// so it ends up to one iteration past the budget.
     relmse_time: Option<f64>,
+    equal_time_seconds: f64,
 }
 
 fn relmse(integrator: &Integrator, reference: Option<&Image>) -> Result<Option<f64>> {
@@ -126,6 +129,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
             acceptance: m.stats.acceptance(),
             relmse_mutations: relmse(&integrator, reference.as_ref())?,
             relmse_time: None,
+            equal_time_seconds: 0.0,
         };
         println!(
             "{:>8} {:>11} {:>9.2}s {:>9.2}s {:>13} {:>9} {:>10.1} {:>8.3} {:>10}",
@@ -157,7 +161,13 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
             // At least one iteration, even when the bootstrap alone used up the time.
             while driver.pass(&mut integrator, Budget::Seconds((equal_time - setup).max(1e-9)))? {}
             row.relmse_time = relmse(&integrator, reference.as_ref())?;
-            println!("{:>8} relMSE {}", row.chains, row.relmse_time.map(|e| format!("{e:.4e}")).unwrap_or_default());
+            row.equal_time_seconds = setup + driver.seconds;
+            println!(
+                "{:>8} relMSE {} in {:.2} s",
+                row.chains,
+                row.relmse_time.map(|e| format!("{e:.4e}")).unwrap_or_default(),
+                row.equal_time_seconds
+            );
         }
     }
 
@@ -179,7 +189,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
                 r.gpu_bytes,
                 r.acceptance,
                 opt(r.relmse_mutations),
-                if r.relmse_time.is_some() { format!("{equal_time:.4}") } else { String::new() },
+                if r.relmse_time.is_some() { format!("{:.4}", r.equal_time_seconds) } else { String::new() },
                 opt(r.relmse_time)
             );
         }

@@ -50,6 +50,29 @@ pub fn repo_path(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// A scene of these triangles with default materials (as many as their indices need) and a
+/// camera that no test looks through.
+pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
+    use glam::Vec3;
+    let count = triangles.iter().map(|t| t.material).max().unwrap_or(0) + 1;
+    Scene {
+        path: "test".into(),
+        triangles,
+        materials: (0..count).map(|_| vkmlt::scene::Material::gltf_default()).collect(),
+        camera: vkmlt::scene::Camera {
+            name: String::new(),
+            position: Vec3::Z,
+            forward: Vec3::NEG_Z,
+            up: Vec3::Y,
+            right: Vec3::X,
+            yfov: 1.0,
+            aspect: None,
+        },
+        warnings: vec![],
+        degenerate_triangles: 0,
+    }
+}
+
 pub fn load(path: &Path) -> Scene {
     scene::load(path, &LoadOptions::default()).unwrap()
 }

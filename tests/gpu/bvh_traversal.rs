@@ -4,7 +4,7 @@ use crate::common;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
-use vkmlt::scene::{Camera, Material, Scene, Triangle};
+use vkmlt::scene::Triangle;
 use vkmlt::scene_gpu::SceneBuffers;
 
 #[repr(C)]
@@ -43,27 +43,6 @@ impl Rng {
                 return v.normalize();
             }
         }
-    }
-}
-
-fn scene_of(triangles: Vec<Triangle>) -> Scene {
-    let materials =
-        (0..=triangles.iter().map(|t| t.material).max().unwrap_or(0)).map(|_| Material::gltf_default()).collect();
-    Scene {
-        path: "test".into(),
-        triangles,
-        materials,
-        camera: Camera {
-            name: String::new(),
-            position: Vec3::ZERO,
-            forward: Vec3::NEG_Z,
-            up: Vec3::Y,
-            right: Vec3::X,
-            yfov: 1.0,
-            aspect: None,
-        },
-        warnings: vec![],
-        degenerate_triangles: 0,
     }
 }
 
@@ -170,7 +149,7 @@ fn edge_distance(o: Vec3, d: Vec3, t: &Triangle) -> f32 {
 /// Traces `rays` on the GPU; returns hits with triangle indices of the input order.
 fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> Vec<Option<(f32, usize)>> {
     let ctx = common::ctx();
-    let scene = scene_of(tris.to_vec());
+    let scene = common::scene_of(tris.to_vec());
     let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
     let kernel = ctx.kernel("trace_rays", &[]).unwrap();
     let gpu_rays: Vec<Ray> =

@@ -7,7 +7,7 @@ use glam::Vec3;
 use vkmlt::film::Image;
 use vkmlt::layout::GpuChain;
 use vkmlt::mlt::{Mlt, MltSettings};
-use vkmlt::scene::{Camera, Material, Scene, Triangle};
+use vkmlt::scene::{Scene, Triangle};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
 /// Histogram bins of the 1D tests (the film is BINS x 1 pixels).
@@ -15,23 +15,7 @@ const BINS: u32 = 16;
 
 /// A one-triangle scene: the 1D kernels bind a scene they never trace.
 fn dummy_scene() -> Scene {
-    let p = [Vec3::ZERO, Vec3::X, Vec3::Y];
-    Scene {
-        path: "dummy".into(),
-        triangles: vec![Triangle { p, n: [Vec3::Z; 3], material: 0 }],
-        materials: vec![Material::gltf_default()],
-        camera: Camera {
-            name: String::new(),
-            position: Vec3::Z,
-            forward: Vec3::NEG_Z,
-            up: Vec3::Y,
-            right: Vec3::X,
-            yfov: 1.0,
-            aspect: None,
-        },
-        warnings: vec![],
-        degenerate_triangles: 0,
-    }
+    common::scene_of(vec![Triangle { p: [Vec3::ZERO, Vec3::X, Vec3::Y], n: [Vec3::Z; 3], material: 0 }])
 }
 
 struct OneD {

@@ -59,8 +59,47 @@ fn cornell_box(path: &Path) {
     g.write_gltf(path);
 }
 
+/// A glass sphere (IOR 1.5) on a diffuse floor before a wall, lit by a small square light above
+/// and behind it, so the caustic under the sphere is in view.
+fn caustic_sphere(path: &Path) {
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.6, 0.6, 0.6]));
+    let wall = g.material(&MaterialDesc::diffuse("wall", [0.5, 0.45, 0.4]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([400.0, 380.0, 340.0]));
+    let mut glass_desc = MaterialDesc::diffuse("glass", [1.0; 3]);
+    glass_desc.roughness = 0.0;
+    glass_desc.specular = None;
+    let glass = g.material(&glass_desc);
+    g.materials[glass]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_ior": {"ior": 1.5}});
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    let s = 2.0;
+    let floor_mesh = g.quads(&[[[-s, 0.0, -s], [-s, 0.0, s], [s, 0.0, s], [s, 0.0, -s]]], Some(floor));
+    let wall_mesh = g.quads(&[[[-s, 0.0, -1.0], [s, 0.0, -1.0], [s, 2.0, -1.0], [-s, 2.0, -1.0]]], Some(wall));
+    // 10 cm square light at 1.2 m, facing down.
+    let (l, y) = (0.05, 1.2);
+    let light_mesh = g.quads(
+        &[[[-l - 0.3, y, -l - 0.3], [l - 0.3, y, -l - 0.3], [l - 0.3, y, l - 0.3], [-l - 0.3, y, l - 0.3]]],
+        Some(light),
+    );
+    let (center, radius) = ([0.0, 0.3, 0.0], 0.3);
+    let (positions, indices) = gltf_writer::uv_sphere(48, 96, center, radius);
+    let normals: Vec<[f32; 3]> = positions
+        .iter()
+        .map(|p| [(p[0] - center[0]) / radius, (p[1] - center[1]) / radius, (p[2] - center[2]) / radius])
+        .collect();
+    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(glass));
+    for m in [floor_mesh, wall_mesh, light_mesh, sphere] {
+        g.mesh_node(m);
+    }
+    g.camera("camera", [0.0, 0.9, 2.2], [0.0, 0.25, 0.0], [0.0, 1.0, 0.0], 0.6, Some(1.0));
+    g.write_gltf(path);
+}
+
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    cornell_box(&dir.join("cornell-box.gltf"));
-    println!("wrote {}", dir.join("cornell-box.gltf").display());
+    for (name, make) in [("cornell-box.gltf", cornell_box as fn(&Path)), ("caustic-sphere.gltf", caustic_sphere)] {
+        make(&dir.join(name));
+        println!("wrote {}", dir.join(name).display());
+    }
 }

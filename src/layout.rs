@@ -69,7 +69,10 @@ pub struct GpuMaterial {
     pub ior: f32,
     /// 1 if emission leaves both faces, 0 if only the front face.
     pub double_sided: u32,
-    pub _pad: [u32; 3],
+    /// KHR_materials_transmission factor: the share of the dielectric base that is a smooth
+    /// refracting interface instead of a Lambertian one.
+    pub transmission: f32,
+    pub _pad: [u32; 2],
 }
 
 /// One entry of the light-sampling table (8 bytes): an emissive triangle and the cumulative

@@ -85,7 +85,8 @@ impl SceneBuffers {
                 specular: m.specular,
                 ior: m.ior,
                 double_sided: m.double_sided as u32,
-                _pad: [0; 3],
+                transmission: m.transmission,
+                _pad: [0; 2],
             })
             .collect();
         let (lo, hi) = scene.bounds();

@@ -2,12 +2,17 @@
 // GGX layer mixed by Fresnel (with KHR_materials_specular), blended with a GGX conductor by
 // `metallic`. Directions are in the local frame of the shading normal (z up).
 //
-// `USE_SPECULAR` is false when no material of the scene has a specular layer or metal: then only
-// the Lambertian code is compiled.
+// KHR_materials_transmission: a share t = transmission (1 - metallic) of the material is a smooth
+// dielectric interface (delta reflection and refraction with exact Fresnel, refraction tinted by
+// the base color); the rest is the BRDF above. Closed meshes thus act as solid glass.
+//
+// `USE_SPECULAR` is false when no material of the scene has a specular layer or metal, and
+// `USE_TRANSMISSION` when none refracts: then their code is compiled out.
 
 #import scene
 
 override USE_SPECULAR: bool = true;
+override USE_TRANSMISSION: bool = true;
 
 const PI: f32 = 3.14159265358979;
 const INV_PI: f32 = 0.318309886183791;
@@ -59,8 +64,30 @@ fn dielectric_f0(m: Material) -> vec3<f32> {
     return min(vec3<f32>(r * r) * m.specular_color.xyz, vec3<f32>(1.0)) * m.specular;
 }
 
-// BRDF value (without the cosine) for unit local directions.
+// The share of the material that is a smooth dielectric interface.
+fn transmission_share(m: Material) -> f32 {
+    if !USE_TRANSMISSION { return 0.0; }
+    return m.transmission * (1.0 - m.metallic);
+}
+
+// Unpolarized Fresnel reflectance of a dielectric interface; eta = n_transmitted / n_incident,
+// cos_i > 0. Total internal reflection gives 1.
+fn dielectric_fresnel(cos_i: f32, eta: f32) -> f32 {
+    let sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+    if sin2_t >= 1.0 { return 1.0; }
+    let cos_t = sqrt(1.0 - sin2_t);
+    let r_parallel = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    let r_perpendicular = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    return 0.5 * (r_parallel * r_parallel + r_perpendicular * r_perpendicular);
+}
+
+// Value (without the cosine) of the non-delta part of the BSDF for unit local directions.
 fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
+    return (1.0 - transmission_share(m)) * brdf_eval(m, wo, wi);
+}
+
+// The BRDF (glTF metallic-roughness).
+fn brdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
     if wo.z <= 0.0 || wi.z <= 0.0 { return vec3<f32>(0.0); }
     let diffuse = m.base_color.xyz * INV_PI;
     if !USE_SPECULAR { return diffuse; }
@@ -89,8 +116,12 @@ fn ggx_pdf(alpha: f32, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     return ggx_g1(alpha, wo.z) * ggx_d(alpha, h.z) / (4.0 * wo.z);
 }
 
-// Solid-angle density with which bsdf_sample produces wi.
+// Solid-angle density with which bsdf_sample produces wi by its non-delta lobes.
 fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    return (1.0 - transmission_share(m)) * brdf_pdf(m, wo, wi);
+}
+
+fn brdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     if wo.z <= 0.0 || wi.z <= 0.0 { return 0.0; }
     let ps = specular_probability(m, wo);
     var pdf = (1.0 - ps) * wi.z * INV_PI;
@@ -135,13 +166,31 @@ fn sample_cosine(u: vec2<f32>) -> vec3<f32> {
 struct BsdfSample {
     wi: vec3<f32>,
     weight: vec3<f32>,   // f cos / pdf
-    pdf: f32,            // solid angle; 0: no sample
+    pdf: f32,            // solid angle (1 for delta samples); 0: no sample
+    delta: bool,         // a smooth reflection or refraction, which light sampling cannot make
 }
 
-// Samples wi with one number for the lobe and two for the direction.
-fn bsdf_sample(m: Material, wo: vec3<f32>, u_lobe: f32, u: vec2<f32>) -> BsdfSample {
-    let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0);
+// Samples wi with one number for the lobe and two for the direction. eta = n_inside / n_outside
+// of the side wo is on (the IOR when the ray arrived at the front face, 1/IOR at the back).
+fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32>) -> BsdfSample {
+    let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, false);
     if wo.z <= 0.0 { return none; }
+    var u_lobe = u_lobe_in;
+    let t = transmission_share(m);
+    if USE_TRANSMISSION && t > 0.0 {
+        if u_lobe < t {
+            // Smooth dielectric: reflect with probability F, else refract (both exact, so each
+            // weight is the lobe's tint; refraction scales radiance by 1/eta^2).
+            let f = dielectric_fresnel(wo.z, eta);
+            if u_lobe / t < f {
+                return BsdfSample(vec3<f32>(-wo.x, -wo.y, wo.z), vec3<f32>(1.0), 1.0, true);
+            }
+            let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
+            let wi = normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
+            return BsdfSample(wi, m.base_color.xyz / (eta * eta), 1.0, true);
+        }
+        u_lobe = (u_lobe - t) / (1.0 - t);
+    }
     var wi: vec3<f32>;
     if USE_SPECULAR && u_lobe < specular_probability(m, wo) {
         let h = sample_ggx_vndf(m.alpha, wo, u);
@@ -149,7 +198,8 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, u_lobe: f32, u: vec2<f32>) -> BsdfSam
     } else {
         wi = sample_cosine(u);
     }
-    let pdf = bsdf_pdf(m, wo, wi);
+    // The BRDF's own density and value: the lobe choice above cancels (1 - t) in both.
+    let pdf = brdf_pdf(m, wo, wi);
     if !(pdf > 0.0) { return none; }
-    return BsdfSample(wi, bsdf_eval(m, wo, wi) * wi.z / pdf, pdf);
+    return BsdfSample(wi, brdf_eval(m, wo, wi) * wi.z / pdf, (1.0 - t) * pdf, false);
 }

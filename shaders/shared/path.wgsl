@@ -35,7 +35,7 @@ fn sample_path() -> PathSample {
     var beta = vec3<f32>(1.0);
     var radiance = vec3<f32>(0.0);
     var rays = 0u;
-    var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`
+    var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
     // `depth` counts segments: the one traced in this iteration is segment `depth`.
     for (var depth = 1u; depth <= frame.max_depth; depth++) {
         let hit = intersect(origin, dir, 3.0e38, false);
@@ -54,7 +54,8 @@ fn sample_path() -> PathSample {
             } else {
                 let dist2 = hit.t * hit.t;     // dir is unit length
                 let light_pdf = s.light_area_pdf * dist2 / abs(dot(s.ng, dir));
-                radiance += beta * le * mis_weight(prev_pdf, light_pdf);
+                // After a smooth reflection or refraction light sampling had no chance: weight 1.
+                radiance += beta * le * select(mis_weight(prev_pdf, light_pdf), 1.0, prev_pdf < 0.0);
             }
         }
         if depth == frame.max_depth { break; }
@@ -89,11 +90,13 @@ fn sample_path() -> PathSample {
         }
 
         // Continue by sampling the BRDF.
-        let bs = bsdf_sample(m, wo, primary_sample(vertex_dim(depth, 3u)),
+        let eta = select(1.0 / m.ior, m.ior, s.front);
+        let bs = bsdf_sample(m, wo, eta, primary_sample(vertex_dim(depth, 3u)),
                              vec2<f32>(primary_sample(vertex_dim(depth, 4u)), primary_sample(vertex_dim(depth, 5u))));
         if bs.pdf <= 0.0 { break; }
         let wi_world = to_world(f, bs.wi);
-        if dot(wi_world, s.ng_facing) <= 0.0 { break; }   // below the geometric surface
+        // Reflections stay on the geometric side the path came from, refractions cross it.
+        if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { break; }
         beta *= bs.weight;
         if frame.rr_depth > 0u && depth >= frame.rr_depth {
             let q = min(max3(beta), 0.95);
@@ -102,7 +105,7 @@ fn sample_path() -> PathSample {
         }
         origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
         dir = wi_world;
-        prev_pdf = bs.pdf;
+        prev_pdf = select(bs.pdf, -1.0, bs.delta);
     }
     return PathSample(film, radiance, rays);
 }

@@ -56,7 +56,7 @@ struct Material {
     specular: f32,
     ior: f32,
     double_sided: u32,         // 1: emits from both faces; 0: front face only
-    _pad0: u32,
+    transmission: f32,         // share of the base that refracts (smooth dielectric)
     _pad1: u32,
     _pad2: u32,
 }

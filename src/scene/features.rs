@@ -6,6 +6,8 @@ use super::Scene;
 pub struct Features {
     /// Some material has a specular layer or is metallic (else the BRDF is Lambertian only).
     pub specular: bool,
+    /// Some material refracts (KHR_materials_transmission).
+    pub transmission: bool,
 }
 
 impl Features {
@@ -15,23 +17,28 @@ impl Features {
             let m = &scene.materials[i as usize];
             m.metallic > 0.0 || m.specular > 0.0
         });
-        Features { specular }
+        let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
+        Features { specular, transmission }
     }
 
     /// Every feature on: the kernel that renders any scene.
     pub fn all() -> Self {
-        Features { specular: true }
+        Features { specular: true, transmission: true }
     }
 
     /// The WGSL `override` values that specialize a kernel to these features.
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
-        vec![("USE_SPECULAR", if self.specular { 1.0 } else { 0.0 })]
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        vec![("USE_SPECULAR", flag(self.specular)), ("USE_TRANSMISSION", flag(self.transmission))]
     }
 
     pub fn describe(&self) -> String {
         let mut parts = vec!["lambertian"];
         if self.specular {
             parts.push("ggx-specular");
+        }
+        if self.transmission {
+            parts.push("dielectric-transmission");
         }
         parts.join(", ")
     }

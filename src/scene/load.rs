@@ -7,7 +7,8 @@ use gltf::mesh::Mode;
 use std::path::Path;
 
 /// Extensions this loader understands; any other listed in `extensionsRequired` is an error.
-const SUPPORTED_EXTENSIONS: &[&str] = &["KHR_materials_specular", "KHR_materials_emissive_strength"];
+const SUPPORTED_EXTENSIONS: &[&str] =
+    &["KHR_materials_specular", "KHR_materials_emissive_strength", "KHR_materials_transmission", "KHR_materials_ior"];
 
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
@@ -91,6 +92,21 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 .map(|s| (s.specular_factor(), Vec3::from(s.specular_color_factor())))
                 .unwrap_or((1.0, Vec3::ONE));
             let base = pbr.base_color_factor();
+            let transmission =
+                m.transmission().map(|t| finite_or(t.transmission_factor(), 0.0).clamp(0.0, 1.0)).unwrap_or(0.0);
+            if transmission > 0.0 && pbr.roughness_factor() > 0.0 {
+                warnings.push(format!(
+                    "material '{name}': rough transmission is not supported yet; it refracts as smooth glass"
+                ));
+            }
+            let ior = match m.ior() {
+                None => 1.5,
+                Some(i) if i.is_finite() && i >= 1.0 => i,
+                Some(i) => {
+                    warnings.push(format!("material '{name}': IOR {i} is below 1 (or not a number); using 1.5"));
+                    1.5
+                }
+            };
             let strength = m.emissive_strength().unwrap_or(1.0);
             Material {
                 base_color: Vec3::new(base[0], base[1], base[2]).clamp(Vec3::ZERO, Vec3::ONE),
@@ -98,7 +114,8 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 roughness: finite_or(pbr.roughness_factor(), 1.0).clamp(0.0, 1.0),
                 specular: finite_or(specular, 1.0).clamp(0.0, 1.0),
                 specular_color: specular_color.clamp(Vec3::ZERO, Vec3::splat(f32::MAX)),
-                ior: m.ior().filter(|i| i.is_finite() && *i >= 1.0).unwrap_or(1.5),
+                ior,
+                transmission,
                 emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0)).max(Vec3::ZERO),
                 double_sided: m.double_sided(),
                 name,

@@ -50,6 +50,9 @@ pub struct Material {
     pub emission: Vec3,
     /// Emits from both faces when true; from the front (counter-clockwise) face only otherwise.
     pub double_sided: bool,
+    /// KHR_materials_transmission: the share of the dielectric base that refracts, as a smooth
+    /// interface between air and the IOR (closed meshes act as solid glass).
+    pub transmission: f32,
 }
 
 impl Material {
@@ -65,6 +68,7 @@ impl Material {
             ior: 1.5,
             emission: Vec3::ZERO,
             double_sided: false,
+            transmission: 0.0,
         }
     }
     pub fn is_emissive(&self) -> bool {

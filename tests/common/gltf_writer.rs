@@ -258,3 +258,30 @@ impl GltfWriter {
         std::fs::write(path, out).unwrap();
     }
 }
+
+/// A closed UV sphere as (positions, indices), wound with the front faces outward.
+pub fn uv_sphere(rings: usize, segments: usize, center: [f32; 3], radius: f32) -> (Vec<[f32; 3]>, Vec<u32>) {
+    let mut positions = Vec::new();
+    for i in 0..=rings {
+        let theta = std::f32::consts::PI * i as f32 / rings as f32;
+        for j in 0..segments {
+            let phi = std::f32::consts::TAU * j as f32 / segments as f32;
+            let d = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
+            positions.push([center[0] + radius * d[0], center[1] + radius * d[1], center[2] + radius * d[2]]);
+        }
+    }
+    let at = |i: usize, j: usize| (i * segments + j % segments) as u32;
+    let mut indices = Vec::new();
+    for i in 0..rings {
+        for j in 0..segments {
+            // Counter-clockwise seen from outside: (i, j) -> (i, j+1) -> (i+1, j+1) runs that way.
+            if i > 0 {
+                indices.extend([at(i, j), at(i, j + 1), at(i + 1, j + 1)]);
+            }
+            if i + 1 < rings {
+                indices.extend([at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
+            }
+        }
+    }
+    (positions, indices)
+}

@@ -152,3 +152,39 @@ fn a_scene_without_light_renders_black_and_says_so() {
     assert!(img.pixels.iter().all(|p| *p == [0.0; 3]));
     assert_eq!(stats.guarded, 0);
 }
+
+/// The emitting enclosure with albedo 0 and a closed, flat-faceted glass sphere in view: a
+/// lossless dielectric keeps a uniform radiance field uniform (radiance E everywhere).
+fn glass_furnace(ior: f32) -> vkmlt::scene::Scene {
+    let mut g = emitting_enclosure(0.0, 1.0);
+    let mut glass = MaterialDesc::diffuse("glass", [1.0; 3]);
+    glass.roughness = 0.0;
+    glass.specular = None;
+    let m = g.material(&glass);
+    g.materials[m]["extensions"] = json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": ior},
+    });
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    let (positions, indices) = crate::common::gltf_writer::uv_sphere(24, 48, [0.0, 0.0, 0.0], 0.22);
+    let mesh = g.mesh(&positions, &indices, None, Some(m));
+    g.mesh_node(mesh);
+    // Look at the sphere from inside the box, the sphere filling most of the view.
+    g.nodes.retain(|n| n.get("camera").is_none());
+    g.cameras.clear();
+    g.camera("glass", [0.0, 0.0, 0.45], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    common::write_and_load(&g, "glass-furnace")
+}
+
+#[test]
+fn white_furnace_with_a_glass_sphere() {
+    for ior in [1.5f32, 1.0] {
+        let scene = glass_furnace(ior);
+        assert!(vkmlt::scene::features::Features::detect(&scene).transmission);
+        let (img, stats) = PtRender { spp: 16, ..Default::default() }.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        assert!(img.is_finite());
+        assert_uniform_mean(&img, 1.0, &format!("glass of IOR {ior} in a furnace"));
+    }
+}

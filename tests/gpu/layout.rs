@@ -144,6 +144,7 @@ fn layout_matches_wgsl() {
             ("specular", offset_of!(GpuMaterial, specular)),
             ("ior", offset_of!(GpuMaterial, ior)),
             ("double_sided", offset_of!(GpuMaterial, double_sided)),
+            ("transmission", offset_of!(GpuMaterial, transmission)),
         ],
     );
     check(

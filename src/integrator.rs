@@ -5,6 +5,7 @@ use crate::gpu::{Context, GpuResult};
 use crate::layout::GpuFrame;
 use crate::mlt::{Mlt, MltSettings};
 use crate::pt::PathTracer;
+use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use std::sync::Arc;
 
@@ -14,17 +15,24 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub fn path_tracer(ctx: &Arc<Context>, scene: &Arc<SceneBuffers>, frame: &GpuFrame) -> GpuResult<Self> {
-        Ok(Integrator::Pt(Box::new(PathTracer::new(ctx, scene, frame, &scene.features)?)))
+    /// A path tracer whose kernels carry `features` (usually the scene's own).
+    pub fn path_tracer(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+    ) -> GpuResult<Self> {
+        Ok(Integrator::Pt(Box::new(PathTracer::new(ctx, scene, frame, features)?)))
     }
 
     pub fn metropolis(
         ctx: &Arc<Context>,
         scene: &Arc<SceneBuffers>,
         frame: &GpuFrame,
+        features: &Features,
         s: &MltSettings,
     ) -> GpuResult<Self> {
-        Ok(Integrator::Mlt(Box::new(Mlt::new(ctx, scene, frame, &scene.features, s)?)))
+        Ok(Integrator::Mlt(Box::new(Mlt::new(ctx, scene, frame, features, s)?)))
     }
 
     pub fn name(&self) -> &'static str {

@@ -10,6 +10,7 @@ use vkmlt::gpu::{Context, DeviceChoice};
 use vkmlt::integrator::Integrator;
 use vkmlt::layout::GpuFrame;
 use vkmlt::mlt::{settings, MltSettings};
+use vkmlt::scene::features::Features;
 use vkmlt::scene::{self, LoadOptions, Scene};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
@@ -66,6 +67,10 @@ pub struct SceneArgs {
     /// Camera to render, by name [default: the first one].
     #[arg(long)]
     pub camera: Option<String>,
+    /// Compile the kernels with every material feature instead of only the scene's (to measure
+    /// what specialization saves).
+    #[arg(long)]
+    pub all_features: bool,
 }
 
 fn parse_pair(s: &str) -> Result<(f32, f32), String> {
@@ -114,6 +119,8 @@ pub struct Session {
     pub frame: GpuFrame,
     pub width: u32,
     pub height: u32,
+    /// What the kernels are specialized to.
+    pub features: Features,
 }
 
 impl Session {
@@ -139,7 +146,8 @@ impl Session {
             seed: args.seed,
         };
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
-        Ok(Session { scene, ctx, buffers, frame, width, height })
+        let features = if args.all_features { Features::all() } else { buffers.features };
+        Ok(Session { scene, ctx, buffers, frame, width, height, features })
     }
 
     pub fn pixels(&self) -> u64 {
@@ -148,8 +156,8 @@ impl Session {
 
     pub fn integrator(&self, kind: IntegratorArg, mlt: &MltSettings) -> Result<Integrator> {
         Ok(match kind {
-            IntegratorArg::Pt => Integrator::path_tracer(&self.ctx, &self.buffers, &self.frame)?,
-            IntegratorArg::Mlt => Integrator::metropolis(&self.ctx, &self.buffers, &self.frame, mlt)?,
+            IntegratorArg::Pt => Integrator::path_tracer(&self.ctx, &self.buffers, &self.frame, &self.features)?,
+            IntegratorArg::Mlt => Integrator::metropolis(&self.ctx, &self.buffers, &self.frame, &self.features, mlt)?,
         })
     }
 }

@@ -88,6 +88,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             ("width".into(), width.to_string()),
             ("height".into(), height.to_string()),
             ("version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("kernel_features".into(), session.features.describe()),
         ];
         m.extend(integrator.metadata()?);
         Ok(m)

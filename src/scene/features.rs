@@ -13,9 +13,11 @@ pub struct Features {
 impl Features {
     pub fn detect(scene: &Scene) -> Self {
         let used: std::collections::HashSet<u32> = scene.triangles.iter().map(|t| t.material).collect();
+        // A specular layer matters where the material is not all smooth glass.
         let specular = used.iter().any(|&i| {
             let m = &scene.materials[i as usize];
-            m.metallic > 0.0 || m.specular > 0.0
+            let brdf_share = 1.0 - m.transmission * (1.0 - m.metallic);
+            m.metallic > 0.0 || (m.specular > 0.0 && brdf_share > 0.0)
         });
         let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
         Features { specular, transmission }

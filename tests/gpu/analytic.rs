@@ -188,3 +188,22 @@ fn white_furnace_with_a_glass_sphere() {
         assert_uniform_mean(&img, 1.0, &format!("glass of IOR {ior} in a furnace"));
     }
 }
+
+#[test]
+fn white_furnace_with_a_smooth_metal_sphere() {
+    // Albedo-1 conductor (base color 1, roughness 0): GGX at the smallest alpha reflects all.
+    let mut g = emitting_enclosure(0.0, 1.0);
+    let mut metal = MaterialDesc::diffuse("metal", [1.0; 3]);
+    (metal.metallic, metal.roughness, metal.specular) = (1.0, 0.0, None);
+    let m = g.material(&metal);
+    let (positions, indices) = crate::common::gltf_writer::uv_sphere(24, 48, [0.0, 0.0, 0.0], 0.22);
+    let mesh = g.mesh(&positions, &indices, None, Some(m));
+    g.mesh_node(mesh);
+    g.nodes.retain(|n| n.get("camera").is_none());
+    g.cameras.clear();
+    g.camera("metal", [0.0, 0.0, 0.45], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    let scene = common::write_and_load(&g, "metal-furnace");
+    let (img, stats) = PtRender { spp: 16, ..Default::default() }.run(&scene);
+    assert_eq!(stats.guarded, 0);
+    assert_uniform_mean(&img, 1.0, "smooth metal of albedo 1 in a furnace");
+}

@@ -33,3 +33,59 @@ fn two_seeds_agree_within_noise() {
     let lum = a.mean_luminance();
     assert!(lum > 0.05 && lum < 1.0, "mean luminance {lum}");
 }
+
+/// Per-pixel differences of two renders have mean 0 within 5 standard errors.
+fn assert_same_within_noise(a: &vkmlt::film::Image, b: &vkmlt::film::Image, what: &str) {
+    for c in 0..3 {
+        let (mean, err) = common::mean_and_error(a.pixels.iter().zip(&b.pixels).map(|(p, q)| (p[c] - q[c]) as f64));
+        assert!(mean.abs() <= 5.0 * err + 1e-6, "{what}: channel {c} mean difference {mean} +- {err}");
+    }
+}
+
+#[test]
+fn specialized_kernels_render_like_the_all_features_kernel() {
+    use vkmlt::scene::features::Features;
+    use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+    for scene in ["scenes/cornell-box.gltf", "scenes/caustic-sphere.gltf"] {
+        let scene = common::load(&common::repo_path(scene));
+        let ctx = common::ctx();
+        let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+        let fs = FrameSettings { width: 32, height: 32, max_depth: 64, rr_depth: 5, seed: 3 };
+        let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+        let (own, _) = vkmlt::pt::render(&ctx, &buffers, &frame, &buffers.features, 16, 16).unwrap();
+        let (all, _) = vkmlt::pt::render(&ctx, &buffers, &frame, &Features::all(), 16, 16).unwrap();
+        assert!(
+            buffers.features != Features::all(),
+            "{}: the test needs a scene that uses fewer features",
+            scene.path.display()
+        );
+        // Same seed, same random numbers: only rounding can make paths differ.
+        assert_same_within_noise(&own, &all, &format!("{}", scene.path.display()));
+        common::assert_no_validation_errors();
+    }
+}
+
+#[test]
+fn scenes_scaled_by_1e_minus_3_and_1e4_render_the_same() {
+    for name in ["scenes/cornell-box.gltf", "scenes/caustic-sphere.gltf"] {
+        let text = std::fs::read_to_string(common::repo_path(name)).unwrap();
+        let base = common::load(&common::repo_path(name));
+        let r = PtRender { width: 24, height: 24, spp: 16, ..Default::default() };
+        let (original, _) = r.run(&base);
+        for scale in [1e-3f32, 1e4] {
+            // Every root node under one scaling node: geometry and camera alike.
+            let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let roots = json["scenes"][0]["nodes"].clone();
+            let nodes = json["nodes"].as_array_mut().unwrap();
+            nodes.push(serde_json::json!({"children": roots, "scale": [scale, scale, scale]}));
+            let top = nodes.len() - 1;
+            json["scenes"][0]["nodes"] = serde_json::json!([top]);
+            let path = common::temp_dir("scaled").join("scene.gltf");
+            std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
+            let (scaled, stats) = r.run(&common::load(&path));
+            assert_eq!(stats.guarded, 0);
+            assert!(scaled.is_finite());
+            assert_same_within_noise(&original, &scaled, &format!("{name} scaled by {scale}"));
+        }
+    }
+}

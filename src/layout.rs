@@ -75,13 +75,33 @@ pub struct GpuMaterial {
     pub _pad: [u32; 2],
 }
 
-/// One entry of the light-sampling table (8 bytes): an emissive triangle and the cumulative
-/// probability of the entries up to and including it.
+/// One entry of the light-sampling table (8 bytes): an emissive triangle, or a punctual light
+/// (`source` with PUNCTUAL_BIT set), and the cumulative probability up to and including it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuLight {
-    pub triangle: u32,
+    pub source: u32,
     pub cdf: f32,
+}
+
+/// Marks a light-table entry as an index into the punctual lights.
+pub const PUNCTUAL_BIT: u32 = 0x8000_0000;
+
+/// A punctual light (64 bytes); see `scene::PunctualLight`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuPunctual {
+    /// Position, meters; w unused.
+    pub position: [f32; 4],
+    /// Unit direction it shines along; w unused.
+    pub direction: [f32; 4],
+    /// RGB intensity (W/sr) or, directional, irradiance (W/m²); w unused.
+    pub intensity: [f32; 4],
+    /// 0 point, 1 spot, 2 directional.
+    pub kind: u32,
+    pub cos_inner: f32,
+    pub cos_outer: f32,
+    pub _pad: u32,
 }
 
 /// Camera and settings of a render (uniform, 112 bytes).

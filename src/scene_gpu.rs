@@ -2,9 +2,9 @@
 //! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
 
 use crate::gpu::{Buffer, Context, GpuResult};
-use crate::layout::{GpuFrame, GpuLight, GpuMaterial, GpuShading, GpuTriangle};
+use crate::layout::{GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTriangle, PUNCTUAL_BIT};
 use crate::scene::bvh::{self, Bvh};
-use crate::scene::{features::Features, Scene};
+use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene};
 use std::sync::Arc;
 
 /// The smallest GGX alpha used: below it the distribution's peak overflows what f32 sampling
@@ -17,6 +17,7 @@ pub struct SceneBuffers {
     pub shading: Buffer,
     pub materials: Buffer,
     pub lights: Buffer,
+    pub punctual: Buffer,
     pub light_count: u32,
     pub bvh: Bvh,
     pub features: Features,
@@ -24,9 +25,22 @@ pub struct SceneBuffers {
     pub extent: f32,
 }
 
-/// Power-proportional light table over emissive triangles (in BVH order) and each triangle's
-/// area density of being sampled.
-fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
+/// Emitted power (luminance, W) of a punctual light; a directional one is taken over the disk of
+/// the scene's bounding sphere (radius `radius`), as pbrt does.
+fn punctual_power(l: &PunctualLight, radius: f32) -> f64 {
+    use std::f64::consts::PI;
+    let i = crate::film::luminance(l.intensity.into());
+    match l.kind {
+        PunctualKind::Point => 4.0 * PI * i,
+        // pbrt-v4's approximation of the cone's solid angle with a smooth edge.
+        PunctualKind::Spot { cos_inner, cos_outer } => 2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer) as f64) * i,
+        PunctualKind::Directional => PI * (radius as f64).powi(2) * i,
+    }
+}
+
+/// Power-proportional light table over emissive triangles (in BVH order) and punctual lights,
+/// and each triangle's area density of being sampled.
+fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec<f32>) {
     let mut power = Vec::new();
     for (k, &t) in order.iter().enumerate() {
         let tri = &scene.triangles[t as usize];
@@ -39,6 +53,12 @@ fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
             }
         }
     }
+    for (i, l) in scene.lights.iter().enumerate() {
+        let p = punctual_power(l, radius);
+        if p > 0.0 {
+            power.push((PUNCTUAL_BIT | i as u32, p));
+        }
+    }
     let total: f64 = power.iter().map(|(_, p)| p).sum();
     let mut area_pdf = vec![0f32; order.len()];
     let mut table = Vec::with_capacity(power.len());
@@ -46,8 +66,10 @@ fn light_table(scene: &Scene, order: &[u32]) -> (Vec<GpuLight>, Vec<f32>) {
     for (i, &(k, p)) in power.iter().enumerate() {
         acc += p;
         let cdf = if i + 1 == power.len() { 1.0 } else { (acc / total) as f32 };
-        table.push(GpuLight { triangle: k, cdf });
-        area_pdf[k as usize] = ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
+        table.push(GpuLight { source: k, cdf });
+        if k & PUNCTUAL_BIT == 0 {
+            area_pdf[k as usize] = ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
+        }
     }
     (table, area_pdf)
 }
@@ -57,7 +79,8 @@ impl SceneBuffers {
     /// buffers keeps them alive.
     pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Arc<Self>> {
         let bvh = bvh::build(&scene.triangles);
-        let (table, area_pdf) = light_table(scene, &bvh.order);
+        let (lo, hi) = scene.bounds();
+        let (table, area_pdf) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
         let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
         let mut tris = Vec::with_capacity(bvh.order.len());
         let mut shading = Vec::with_capacity(bvh.order.len());
@@ -89,8 +112,30 @@ impl SceneBuffers {
                 _pad: [0; 2],
             })
             .collect();
-        let (lo, hi) = scene.bounds();
         let light_count = table.len() as u32;
+        let mut punctual: Vec<GpuPunctual> = scene
+            .lights
+            .iter()
+            .map(|l| {
+                let (kind, cos_inner, cos_outer) = match l.kind {
+                    PunctualKind::Point => (0, 1.0, -1.0),
+                    PunctualKind::Spot { cos_inner, cos_outer } => (1, cos_inner, cos_outer),
+                    PunctualKind::Directional => (2, 1.0, -1.0),
+                };
+                GpuPunctual {
+                    position: v4(l.position),
+                    direction: v4(l.direction),
+                    intensity: v4(l.intensity),
+                    kind,
+                    cos_inner,
+                    cos_outer,
+                    _pad: 0,
+                }
+            })
+            .collect();
+        if punctual.is_empty() {
+            punctual.push(GpuPunctual::default());
+        }
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(Arc::new(SceneBuffers {
             nodes: Buffer::with_data(ctx, "bvh_nodes", bytemuck::cast_slice(&bvh.nodes))?,
@@ -98,6 +143,7 @@ impl SceneBuffers {
             shading: Buffer::with_data(ctx, "shading", bytemuck::cast_slice(&shading))?,
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
             lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
+            punctual: Buffer::with_data(ctx, "punctual_lights", bytemuck::cast_slice(&punctual))?,
             light_count,
             bvh,
             features: Features::detect(scene),
@@ -107,17 +153,21 @@ impl SceneBuffers {
 
     /// GPU memory of the scene's buffers, bytes.
     pub fn bytes(&self) -> u64 {
-        [&self.nodes, &self.triangles, &self.shading, &self.materials, &self.lights].iter().map(|b| b.size()).sum()
+        [&self.nodes, &self.triangles, &self.shading, &self.materials, &self.lights, &self.punctual]
+            .iter()
+            .map(|b| b.size())
+            .sum()
     }
 
     /// The scene's bindings, by the names kernels give them.
-    pub fn bindings(&self) -> [(&'static str, &Buffer); 5] {
+    pub fn bindings(&self) -> [(&'static str, &Buffer); 6] {
         [
             ("bvh_nodes", &self.nodes),
             ("triangles", &self.triangles),
             ("shading", &self.shading),
             ("materials", &self.materials),
             ("lights", &self.lights),
+            ("punctual_lights", &self.punctual),
         ]
     }
 }

@@ -1,6 +1,9 @@
-// Light sampling: emissive triangles picked in proportion to their emitted power.
+// Light sampling: emissive triangles and punctual lights picked in proportion to their power.
+// USE_PUNCTUAL is false when the scene has no punctual light: that code is compiled out.
 
 #import surface
+
+override USE_PUNCTUAL: bool = true;
 
 // Index into `lights` of the entry whose cdf interval holds u.
 fn pick_light(u: f32) -> u32 {
@@ -27,9 +30,8 @@ struct LightSample {
     area_pdf: f32,         // probability per m² of having produced this point
 }
 
-// A point on an emissive triangle: one number picks the triangle, two place the point uniformly.
-fn sample_light(u_pick: f32, u: vec2<f32>) -> LightSample {
-    let index = lights[pick_light(u_pick)].triangle;
+// A point on emissive triangle `index`, placed uniformly by two numbers.
+fn sample_triangle_light(index: u32, u: vec2<f32>) -> LightSample {
     let tri = triangles[index];
     let su = sqrt(u.x);
     // Uniform on the triangle (pbrt's square-root mapping): b0 = 1 - su, b1 = u.y su.
@@ -39,6 +41,36 @@ fn sample_light(u_pick: f32, u: vec2<f32>) -> LightSample {
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     let sh = shading[index];
     return LightSample(pe[0], pe[1], ng, sh.material, sh.light_area_pdf);
+}
+
+// Probability that pick_light chose entry i.
+fn pick_probability(i: u32) -> f32 {
+    return lights[i].cdf - select(0.0, lights[i - 1u].cdf, i > 0u);
+}
+
+struct PunctualSample {
+    target_point: vec3<f32>,   // where the shadow ray ends
+    wi: vec3<f32>,             // unit direction toward the light
+    radiance: vec3<f32>,       // incident irradiance-like term: I / d^2 (point, spot) or E
+}
+
+// The light punctual light `pl` sends to point p (a delta: no density, no MIS).
+fn sample_punctual(pl: PunctualLight, p: vec3<f32>) -> PunctualSample {
+    if pl.kind == 2u {
+        let wi = -pl.direction.xyz;
+        return PunctualSample(p + wi * (2.0 * frame.scene_extent), wi, pl.intensity.xyz);
+    }
+    let d = pl.position.xyz - p;
+    let dist2 = max(dot(d, d), 1e-30);
+    let wi = d * inverseSqrt(dist2);
+    var falloff = 1.0;
+    if pl.kind == 1u {
+        // glTF's smooth spot edge: squared linear ramp in cos between outer and inner cone.
+        let cd = dot(pl.direction.xyz, -wi);
+        let ramp = clamp((cd - pl.cos_outer) / max(1e-3, pl.cos_inner - pl.cos_outer), 0.0, 1.0);
+        falloff = ramp * ramp;
+    }
+    return PunctualSample(pl.position.xyz, wi, pl.intensity.xyz * (falloff / dist2));
 }
 
 // Power heuristic (beta = 2) weight of the strategy with density a against one with density b.

@@ -64,8 +64,23 @@ fn sample_path() -> PathSample {
         let wo = to_local(f, wo_world);
 
         // Next-event estimation: segment depth + 1 toward a point on a light.
-        if frame.light_count > 0u {
-            let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
+        let pick = select(0u, pick_light(primary_sample(vertex_dim(depth, 0u))), frame.light_count > 0u);
+        let source = lights[pick].source;
+        if USE_PUNCTUAL && frame.light_count > 0u && (source & PUNCTUAL_BIT) != 0u {
+            let ps = sample_punctual(punctual_lights[source & ~PUNCTUAL_BIT], s.position);
+            if dot(ps.wi, s.ng_facing) > 0.0 && max3(ps.radiance) > 0.0 {
+                let wi = to_local(f, ps.wi);
+                let fr = bsdf_eval(m, wo, wi);
+                if max3(fr) > 0.0 {
+                    let start = offset_origin(s.position, s.error, s.ng_facing, ps.wi);
+                    rays++;
+                    if unoccluded(start, ps.target_point) {
+                        radiance += beta * fr * wi.z * ps.radiance / pick_probability(pick);
+                    }
+                }
+            }
+        } else if frame.light_count > 0u {
+            let ls = sample_triangle_light(source,
                                   vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))));
             let to_light = ls.position - s.position;
             let dist2 = dot(to_light, to_light);

@@ -62,8 +62,20 @@ struct Material {
 }
 
 struct Light {
-    triangle: u32,
+    source: u32,               // emissive triangle, or punctual light | PUNCTUAL_BIT
     cdf: f32,                  // cumulative pick probability up to and including this entry
+}
+
+const PUNCTUAL_BIT: u32 = 0x80000000u;
+
+struct PunctualLight {
+    position: vec4<f32>,       // meters; w unused
+    direction: vec4<f32>,      // unit direction it shines along; w unused
+    intensity: vec4<f32>,      // RGB W/sr (point, spot) or W/m^2 (directional); w unused
+    kind: u32,                 // 0 point, 1 spot, 2 directional
+    cos_inner: f32,            // spot: full intensity inside this cosine
+    cos_outer: f32,            // spot: none outside this cosine
+    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -72,3 +84,4 @@ struct Light {
 @group(0) @binding(3) var<storage, read> shading: array<Shading>;
 @group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<storage, read> lights: array<Light>;
+@group(0) @binding(7) var<storage, read> punctual_lights: array<PunctualLight>;

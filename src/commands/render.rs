@@ -114,7 +114,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let seconds = start.elapsed().as_secs_f64();
     progress.finish_and_clear();
     write_outputs(&args, &integrator.image()?, &metadata(&integrator, seconds)?)?;
-    if session.scene.emissive_triangle_count() == 0 {
+    if !session.scene.has_light() {
         eprintln!("note: the scene has no light, so the image is black");
     }
     let guarded = integrator.guarded();

@@ -8,6 +8,8 @@ pub struct Features {
     pub specular: bool,
     /// Some material refracts (KHR_materials_transmission).
     pub transmission: bool,
+    /// The scene has KHR_lights_punctual lights.
+    pub punctual: bool,
 }
 
 impl Features {
@@ -20,18 +22,23 @@ impl Features {
             m.metallic > 0.0 || (m.specular > 0.0 && brdf_share > 0.0)
         });
         let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
-        Features { specular, transmission }
+        let punctual = scene.lights.iter().any(|l| l.intensity.max_element() > 0.0);
+        Features { specular, transmission, punctual }
     }
 
     /// Every feature on: the kernel that renders any scene.
     pub fn all() -> Self {
-        Features { specular: true, transmission: true }
+        Features { specular: true, transmission: true, punctual: true }
     }
 
     /// The WGSL `override` values that specialize a kernel to these features.
     pub fn constants(&self) -> Vec<(&'static str, f64)> {
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
-        vec![("USE_SPECULAR", flag(self.specular)), ("USE_TRANSMISSION", flag(self.transmission))]
+        vec![
+            ("USE_SPECULAR", flag(self.specular)),
+            ("USE_TRANSMISSION", flag(self.transmission)),
+            ("USE_PUNCTUAL", flag(self.punctual)),
+        ]
     }
 
     pub fn describe(&self) -> String {
@@ -41,6 +48,9 @@ impl Features {
         }
         if self.transmission {
             parts.push("dielectric-transmission");
+        }
+        if self.punctual {
+            parts.push("punctual-lights");
         }
         parts.join(", ")
     }

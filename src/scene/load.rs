@@ -1,14 +1,19 @@
 //! glTF 2.0 loading: every node of the default scene, flattened to world-space triangles.
 
-use super::{Camera, Material, Scene, Triangle};
+use super::{Camera, Material, PunctualKind, PunctualLight, Scene, Triangle};
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec3};
 use gltf::mesh::Mode;
 use std::path::Path;
 
 /// Extensions this loader understands; any other listed in `extensionsRequired` is an error.
-const SUPPORTED_EXTENSIONS: &[&str] =
-    &["KHR_materials_specular", "KHR_materials_emissive_strength", "KHR_materials_transmission", "KHR_materials_ior"];
+const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_materials_specular",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_transmission",
+    "KHR_materials_ior",
+    "KHR_lights_punctual",
+];
 
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
@@ -53,7 +58,8 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         bail!("the scene has no triangles (meshes with triangle primitives in the default scene)");
     }
     let camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
-    if !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
+    let punctual_lit = out.lights.iter().any(|l| l.intensity.max_element() > 0.0);
+    if !punctual_lit && !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
         warnings.push("the scene has no light (no emissive triangle): it renders black".into());
     }
     Ok(Scene {
@@ -61,6 +67,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         triangles: out.triangles,
         materials,
         camera,
+        lights: out.lights,
         warnings,
         degenerate_triangles: out.degenerate,
     })
@@ -128,6 +135,7 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
 struct Collected {
     triangles: Vec<Triangle>,
     cameras: Vec<Camera>,
+    lights: Vec<PunctualLight>,
     degenerate: usize,
 }
 
@@ -180,10 +188,40 @@ fn visit(
             }
         }
     }
+    if let Some(light) = node.light() {
+        out.lights.push(punctual_light(&light, world, warnings));
+    }
     for child in node.children() {
         visit(&child, world, buffers, default_material, out, warnings, depth + 1)?;
     }
     Ok(())
+}
+
+fn punctual_light(light: &gltf::khr_lights_punctual::Light, world: Mat4, warnings: &mut Vec<String>) -> PunctualLight {
+    use gltf::khr_lights_punctual::Kind;
+    let name = light.name().map(str::to_string).unwrap_or_else(|| format!("light {}", light.index()));
+    let kind = match light.kind() {
+        Kind::Point => PunctualKind::Point,
+        Kind::Directional => PunctualKind::Directional,
+        Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+            let outer =
+                finite_or(outer_cone_angle, std::f32::consts::FRAC_PI_4).clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let mut inner = finite_or(inner_cone_angle, 0.0).max(0.0);
+            if inner > outer {
+                warnings
+                    .push(format!("{name}: spot inner cone {inner} > outer cone {outer}; using the outer for both"));
+                inner = outer;
+            }
+            PunctualKind::Spot { cos_inner: inner.cos(), cos_outer: outer.cos() }
+        }
+    };
+    let intensity = Vec3::from(light.color()).max(Vec3::ZERO) * finite_or(light.intensity(), 0.0).max(0.0);
+    PunctualLight {
+        kind,
+        position: world.transform_point3(Vec3::ZERO),
+        direction: world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z),
+        intensity,
+    }
 }
 
 /// Checks that an accessor lies inside its buffer view and that view inside its buffer, so that

@@ -76,6 +76,30 @@ impl Material {
     }
 }
 
+/// A KHR_lights_punctual light: a delta light, sampled by light sampling only.
+#[derive(Clone, Debug)]
+pub struct PunctualLight {
+    pub kind: PunctualKind,
+    /// World position, meters (unused for directional lights).
+    pub position: Vec3,
+    /// Unit direction the light shines along (the node's -z).
+    pub direction: Vec3,
+    /// color x intensity, taken as radiometric: radiant intensity W/sr (point, spot) or
+    /// irradiance W/m² (directional). glTF's candela and lux are used as these units directly.
+    pub intensity: Vec3,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PunctualKind {
+    Point,
+    /// Cosines of the inner and outer cone angles (full intensity inside, none outside).
+    Spot {
+        cos_inner: f32,
+        cos_outer: f32,
+    },
+    Directional,
+}
+
 /// A pinhole camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
@@ -96,6 +120,7 @@ pub struct Scene {
     pub triangles: Vec<Triangle>,
     pub materials: Vec<Material>,
     pub camera: Camera,
+    pub lights: Vec<PunctualLight>,
     /// Things that were ignored or guessed while loading, one line each.
     pub warnings: Vec<String>,
     /// Triangles dropped because they had no area.
@@ -114,6 +139,11 @@ impl Scene {
             }
         }
         (lo, hi)
+    }
+
+    /// Whether anything emits: an emissive triangle or a punctual light with intensity.
+    pub fn has_light(&self) -> bool {
+        self.emissive_triangle_count() > 0 || self.lights.iter().any(|l| l.intensity.max_element() > 0.0)
     }
 
     pub fn emissive_triangle_count(&self) -> usize {

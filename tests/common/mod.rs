@@ -68,6 +68,7 @@ pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
             yfov: 1.0,
             aspect: None,
         },
+        lights: vec![],
         warnings: vec![],
         degenerate_triangles: 0,
     }

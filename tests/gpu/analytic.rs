@@ -207,3 +207,97 @@ fn white_furnace_with_a_smooth_metal_sphere() {
     assert_eq!(stats.guarded, 0);
     assert_uniform_mean(&img, 1.0, "smooth metal of albedo 1 in a furnace");
 }
+
+/// A diffuse floor (albedo 1/2) seen straight down from 0.5 m through a narrow camera, lit by
+/// one KHR_lights_punctual light; returns the scene and each pixel center's floor point.
+fn floor_with_punctual_light(
+    light: serde_json::Value,
+    node: serde_json::Value,
+    yfov: f32,
+) -> (vkmlt::scene::Scene, Vec<(f64, f64)>) {
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.5; 3]));
+    let big = 50.0;
+    let mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    g.mesh_node(mesh);
+    let cam_height = 0.5f32;
+    g.camera("down", [0.0, cam_height, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], yfov, Some(1.0));
+    let mut node = node;
+    node["extensions"] = json!({"KHR_lights_punctual": {"light": 0}});
+    g.node(node);
+    g.use_extension("KHR_lights_punctual");
+    let mut j = g.embedded_json();
+    j["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
+    let path = common::temp_dir("punctual").join("scene.gltf");
+    std::fs::write(&path, serde_json::to_string(&j).unwrap()).unwrap();
+    let scene = common::load(&path);
+    assert!(!scene.warnings.iter().any(|w| w.contains("no light")), "{:?}", scene.warnings);
+    // Pixel centers on the floor: image x runs along world -x, image up along +z.
+    let half = (cam_height * (yfov / 2.0).tan()) as f64;
+    let n = PtRender::default().width;
+    let mut points = Vec::new();
+    for y in 0..n {
+        for x in 0..n {
+            let sx = ((x as f64 + 0.5) / n as f64 * 2.0 - 1.0) * half;
+            let sy = (1.0 - (y as f64 + 0.5) / n as f64 * 2.0) * half;
+            points.push((-sx, sy));
+        }
+    }
+    (scene, points)
+}
+
+/// Pixel-wise residuals against `expected` (radiance per pixel) have mean 0 within 5 standard
+/// errors; the pixel footprints are small enough that the value at the center is their mean to
+/// better than 1e-4, which the relative slack covers.
+fn assert_matches(img: &vkmlt::film::Image, expected: &[f64], what: &str) {
+    let (mean, err) = common::mean_and_error(img.pixels.iter().zip(expected).map(|(p, e)| p[1] as f64 - e));
+    let level = expected.iter().sum::<f64>() / expected.len() as f64;
+    assert!(mean.abs() <= SIGMAS * err + 1e-4 * level, "{what}: residual {mean} (+- {err}) against radiance {level}");
+    assert!(level > 0.01, "{what}: the expected image is lit ({level})");
+}
+
+#[test]
+fn punctual_lights_match_their_closed_forms() {
+    let albedo_over_pi = 0.5 / std::f64::consts::PI;
+    // Point light of intensity 10 W/sr at 1 m: L = a/pi I cos / d^2 = a/pi I / d^3.
+    let (scene, points) = floor_with_punctual_light(
+        json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": 10.0}),
+        json!({"translation": [0.0, 1.0, 0.0]}),
+        0.2,
+    );
+    let expected: Vec<f64> =
+        points.iter().map(|(x, z)| albedo_over_pi * 10.0 / (x * x + z * z + 1.0).powf(1.5)).collect();
+    let (img, stats) = PtRender::default().run(&scene);
+    assert_eq!(stats.guarded, 0);
+    assert_matches(&img, &expected, "point light");
+
+    // Directional light of 3 W/m^2 straight down (the node's -z turned to -y).
+    let down = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+    let (scene, points) = floor_with_punctual_light(
+        json!({"type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0}),
+        json!({"rotation": down}),
+        0.2,
+    );
+    let (img, _) = PtRender::default().run(&scene);
+    assert_matches(&img, &vec![albedo_over_pi * 3.0; points.len()], "directional light");
+
+    // Spot pointing down, cones 0.05 and 0.1 rad, seen over +-0.15 rad: inside, edge and outside.
+    let (inner, outer) = (0.05f64, 0.1f64);
+    let (scene, points) = floor_with_punctual_light(
+        json!({"type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 10.0, "spot": {"innerConeAngle": inner, "outerConeAngle": outer}}),
+        json!({"translation": [0.0, 1.0, 0.0], "rotation": down}),
+        2.0 * (0.075f32 / 0.5).atan() * 2.0,
+    );
+    let expected: Vec<f64> = points
+        .iter()
+        .map(|(x, z)| {
+            let d2 = x * x + z * z + 1.0;
+            let cos = 1.0 / d2.sqrt();
+            let ramp = ((cos - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
+            albedo_over_pi * 10.0 * ramp * ramp * cos / d2
+        })
+        .collect();
+    let (img, _) = PtRender::default().run(&scene);
+    assert_matches(&img, &expected, "spot light");
+    assert!(img.pixels[0][1] == 0.0, "the image corner lies outside the spot's outer cone");
+}

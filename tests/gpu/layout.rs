@@ -151,7 +151,20 @@ fn layout_matches_wgsl() {
         &module,
         "Light",
         size_of::<GpuLight>(),
-        &[("triangle", offset_of!(GpuLight, triangle)), ("cdf", offset_of!(GpuLight, cdf))],
+        &[("source", offset_of!(GpuLight, source)), ("cdf", offset_of!(GpuLight, cdf))],
+    );
+    check(
+        &module,
+        "PunctualLight",
+        size_of::<GpuPunctual>(),
+        &[
+            ("position", offset_of!(GpuPunctual, position)),
+            ("direction", offset_of!(GpuPunctual, direction)),
+            ("intensity", offset_of!(GpuPunctual, intensity)),
+            ("kind", offset_of!(GpuPunctual, kind)),
+            ("cos_inner", offset_of!(GpuPunctual, cos_inner)),
+            ("cos_outer", offset_of!(GpuPunctual, cos_outer)),
+        ],
     );
     let (_, mlt, _) = shader::parse_and_validate("mlt_step").unwrap();
     check(

@@ -12,26 +12,7 @@ fn main() {
     let path = args.get(2).cloned().unwrap_or_else(|| "torus.glb".into());
     // rings x segments quads, two triangles each, rings = 2 segments.
     let segments = ((triangles as f64 / 4.0).sqrt().ceil() as usize).max(3);
-    let rings = 2 * segments;
-    let (big, small) = (1.0f32, 0.3f32);
-    let mut positions = Vec::with_capacity(rings * segments);
-    let mut normals = Vec::with_capacity(rings * segments);
-    for i in 0..rings {
-        let u = i as f32 / rings as f32 * std::f32::consts::TAU;
-        for j in 0..segments {
-            let v = j as f32 / segments as f32 * std::f32::consts::TAU;
-            let n = [u.cos() * v.cos(), v.sin(), u.sin() * v.cos()];
-            positions.push([(big + small * v.cos()) * u.cos(), small * v.sin(), (big + small * v.cos()) * u.sin()]);
-            normals.push(n);
-        }
-    }
-    let mut indices = Vec::with_capacity(rings * segments * 6);
-    let at = |i: usize, j: usize| ((i % rings) * segments + j % segments) as u32;
-    for i in 0..rings {
-        for j in 0..segments {
-            indices.extend([at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
-        }
-    }
+    let (positions, normals, indices) = gltf_writer::torus(2 * segments, segments, [0.0; 3], 1.0, 0.3);
     let mut g = GltfWriter::default();
     let m = g.material(&MaterialDesc::diffuse("torus", [0.7; 3]));
     let mesh = g.mesh(&positions, &indices, Some(&normals), Some(m));

@@ -59,6 +59,45 @@ fn cornell_box(path: &Path) {
     g.write_gltf(path);
 }
 
+/// A smooth glass material (transmission 1) of the given IOR.
+fn glass(g: &mut GltfWriter, ior: f32) -> usize {
+    let mut desc = MaterialDesc::diffuse("glass", [1.0; 3]);
+    desc.roughness = 0.0;
+    desc.specular = None;
+    let m = g.material(&desc);
+    g.materials[m]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_ior": {"ior": ior}});
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    m
+}
+
+/// A sphere with smooth normals; `inward` winds it to face its center (an inner glass wall).
+fn sphere(g: &mut GltfWriter, center: [f32; 3], radius: f32, material: usize, inward: bool) -> usize {
+    let (positions, mut indices) = gltf_writer::uv_sphere(48, 96, center, radius);
+    let sign = if inward { -1.0 } else { 1.0 };
+    let normals: Vec<[f32; 3]> =
+        positions.iter().map(|p| [0, 1, 2].map(|i| sign * (p[i] - center[i]) / radius)).collect();
+    if inward {
+        indices.chunks_exact_mut(3).for_each(|t| t.swap(1, 2));
+    }
+    g.mesh(&positions, &indices, Some(&normals), Some(material))
+}
+
+/// A square light of side `side` at height y centered at (x, z), facing down.
+fn ceiling_light(x: f32, y: f32, z: f32, side: f32) -> [[f32; 3]; 4] {
+    let h = side / 2.0;
+    [[x - h, y, z - h], [x + h, y, z - h], [x + h, y, z + h], [x - h, y, z + h]]
+}
+
+/// A punctual light node at `eye` shining toward `target`.
+fn light_node(g: &mut GltfWriter, light: usize, eye: [f32; 3], target: [f32; 3]) {
+    let cam = g.camera("_aim", eye, target, [0.0, 1.0, 0.0], 1.0, None);
+    let matrix = g.nodes[cam]["matrix"].clone();
+    g.nodes.pop();
+    g.cameras.pop();
+    g.node(serde_json::json!({"matrix": matrix, "extensions": {"KHR_lights_punctual": {"light": light}}}));
+}
+
 /// A glass sphere (IOR 1.5) on a diffuse floor before a wall, lit by a small square light above
 /// and behind it, so the caustic under the sphere is in view.
 fn caustic_sphere(path: &Path) {
@@ -66,39 +105,123 @@ fn caustic_sphere(path: &Path) {
     let floor = g.material(&MaterialDesc::diffuse("floor", [0.6, 0.6, 0.6]));
     let wall = g.material(&MaterialDesc::diffuse("wall", [0.5, 0.45, 0.4]));
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([400.0, 380.0, 340.0]));
-    let mut glass_desc = MaterialDesc::diffuse("glass", [1.0; 3]);
-    glass_desc.roughness = 0.0;
-    glass_desc.specular = None;
-    let glass = g.material(&glass_desc);
-    g.materials[glass]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_ior": {"ior": 1.5}});
-    g.use_extension("KHR_materials_transmission");
-    g.use_extension("KHR_materials_ior");
+    let glass = glass(&mut g, 1.5);
     let s = 2.0;
     let floor_mesh = g.quads(&[[[-s, 0.0, -s], [-s, 0.0, s], [s, 0.0, s], [s, 0.0, -s]]], Some(floor));
     let wall_mesh = g.quads(&[[[-s, 0.0, -1.0], [s, 0.0, -1.0], [s, 2.0, -1.0], [-s, 2.0, -1.0]]], Some(wall));
-    // 10 cm square light at 1.2 m, facing down.
-    let (l, y) = (0.05, 1.2);
-    let light_mesh = g.quads(
-        &[[[-l - 0.3, y, -l - 0.3], [l - 0.3, y, -l - 0.3], [l - 0.3, y, l - 0.3], [-l - 0.3, y, l - 0.3]]],
-        Some(light),
-    );
-    let (center, radius) = ([0.0, 0.3, 0.0], 0.3);
-    let (positions, indices) = gltf_writer::uv_sphere(48, 96, center, radius);
-    let normals: Vec<[f32; 3]> = positions
-        .iter()
-        .map(|p| [(p[0] - center[0]) / radius, (p[1] - center[1]) / radius, (p[2] - center[2]) / radius])
-        .collect();
-    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(glass));
-    for m in [floor_mesh, wall_mesh, light_mesh, sphere] {
+    let light_mesh = g.quads(&[ceiling_light(-0.3, 1.2, -0.3, 0.1)], Some(light));
+    let sphere_mesh = sphere(&mut g, [0.0, 0.3, 0.0], 0.3, glass, false);
+    for m in [floor_mesh, wall_mesh, light_mesh, sphere_mesh] {
         g.mesh_node(m);
     }
     g.camera("camera", [0.0, 0.9, 2.2], [0.0, 0.25, 0.0], [0.0, 1.0, 0.0], 0.6, Some(1.0));
     g.write_gltf(path);
 }
 
+/// A spot light through a glass sphere onto a wall: a delta light whose light reaches the wall
+/// around the sphere directly and through it as a caustic.
+fn spot_caustic(path: &Path) {
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.5; 3]));
+    let wall = g.material(&MaterialDesc::diffuse("wall", [0.7, 0.7, 0.65]));
+    let glass = glass(&mut g, 1.5);
+    let s = 2.0;
+    let floor_mesh = g.quads(&[[[-s, 0.0, -s], [-s, 0.0, s], [s, 0.0, s], [s, 0.0, -s]]], Some(floor));
+    let wall_mesh = g.quads(&[[[-s, 0.0, -0.8], [s, 0.0, -0.8], [s, 2.0, -0.8], [-s, 2.0, -0.8]]], Some(wall));
+    let sphere_mesh = sphere(&mut g, [0.0, 0.45, 0.0], 0.25, glass, false);
+    for m in [floor_mesh, wall_mesh, sphere_mesh] {
+        g.mesh_node(m);
+    }
+    g.use_extension("KHR_lights_punctual");
+    light_node(&mut g, 0, [0.0, 0.6, 1.6], [0.0, 0.45, 0.0]);
+    g.camera("camera", [1.3, 1.0, 1.8], [0.0, 0.5, -0.4], [0.0, 1.0, 0.0], 0.7, Some(1.0));
+    let mut j = g.embedded_json();
+    j["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [
+        {"type": "spot", "color": [1.0, 0.95, 0.85], "intensity": 40.0, "spot": {"innerConeAngle": 0.12, "outerConeAngle": 0.2}}
+    ]}});
+    std::fs::write(path, serde_json::to_string_pretty(&j).unwrap()).unwrap();
+}
+
+/// A room lit only by a small light inside a glass shell: every light path passes through glass.
+fn glass_light(path: &Path) {
+    let mut g = GltfWriter::default();
+    let walls = g.material(&MaterialDesc::diffuse("walls", [0.7, 0.68, 0.65]));
+    let table = g.material(&MaterialDesc::diffuse("table", [0.45, 0.3, 0.2]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([2000.0, 1900.0, 1700.0]));
+    let glass = glass(&mut g, 1.5);
+    let room = gltf_writer::box_quads([-2.0, 0.0, -2.0], [2.0, 2.6, 2.0]);
+    let room_mesh = g.quads(&room, Some(walls));
+    let table_mesh = g.quads(&gltf_writer::box_quads([-0.6, 0.0, -0.4], [0.6, 0.75, 0.4]), Some(table));
+    let c = [0.0, 1.8, 0.0];
+    let outer = sphere(&mut g, c, 0.2, glass, false);
+    let inner = sphere(&mut g, c, 0.17, glass, true);
+    // The emitter faces out (front faces outward), double-sidedness not needed.
+    let bulb = sphere(&mut g, c, 0.04, light, false);
+    for m in [room_mesh, table_mesh, outer, inner, bulb] {
+        g.mesh_node(m);
+    }
+    g.camera("camera", [1.6, 1.4, 1.8], [0.0, 0.9, 0.0], [0.0, 1.0, 0.0], 1.0, Some(1.0));
+    g.write_gltf(path);
+}
+
+/// A diffuse torus inside a glass cube on a floor, lit from outside by an area light.
+fn torus_glass_cube(path: &Path) {
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.55; 3]));
+    let torus_m = g.material(&MaterialDesc::diffuse("torus", [0.8, 0.25, 0.2]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([60.0, 58.0, 55.0]));
+    let glass = glass(&mut g, 1.5);
+    let s = 3.0;
+    let floor_mesh = g.quads(&[[[-s, 0.0, -s], [-s, 0.0, s], [s, 0.0, s], [s, 0.0, -s]]], Some(floor));
+    let cube = g.quads(&gltf_writer::box_quads([-0.35, 0.0005, -0.35], [0.35, 0.7005, 0.35]), Some(glass));
+    let (positions, normals, indices) = gltf_writer::torus(96, 48, [0.0, 0.35, 0.0], 0.2, 0.07);
+    let torus_mesh = g.mesh(&positions, &indices, Some(&normals), Some(torus_m));
+    let light_mesh = g.quads(&[ceiling_light(0.8, 2.0, 0.4, 0.6)], Some(light));
+    for m in [floor_mesh, cube, torus_mesh, light_mesh] {
+        g.mesh_node(m);
+    }
+    g.camera("camera", [1.2, 1.1, 1.9], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0], 0.7, Some(1.0));
+    g.write_gltf(path);
+}
+
+/// A dark room lit only through a slightly open door from a bright room beside it.
+fn door_ajar(path: &Path) {
+    let mut g = GltfWriter::default();
+    let walls = g.material(&MaterialDesc::diffuse("walls", [0.7, 0.7, 0.7]));
+    let door = g.material(&MaterialDesc::diffuse("door", [0.5, 0.35, 0.25]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([30.0, 29.0, 27.0]));
+    let (h, d) = (2.5f32, 2.0f32);
+    // Both rooms' outer shell: x in [-3, 3], y in [0, h], z in [-d, d].
+    let shell = g.quads(&gltf_writer::box_quads([-3.0, 0.0, -d], [3.0, h, d]), Some(walls));
+    // The wall between them at x = 0, with a doorway z in [-0.4, 0.4], y in [0, 2].
+    let wall = |z0: f32, z1: f32, y0: f32, y1: f32| [[0.0, y0, z0], [0.0, y0, z1], [0.0, y1, z1], [0.0, y1, z0]];
+    let between = g.quads(&[wall(-d, -0.4, 0.0, h), wall(0.4, d, 0.0, h), wall(-0.4, 0.4, 2.0, h)], Some(walls));
+    // The door, hinged at z = -0.4 and opened 8 degrees into the dark room (x < 0).
+    let a = 8f32.to_radians();
+    let (dx, dz) = (-0.8 * a.sin(), 0.8 * a.cos());
+    let panel =
+        g.quads(&[[[0.0, 0.0, -0.4], [dx, 0.0, -0.4 + dz], [dx, 2.0, -0.4 + dz], [0.0, 2.0, -0.4]]], Some(door));
+    // The bright room's ceiling light.
+    let lamp = g.quads(&[ceiling_light(1.5, h - 0.01, 0.0, 1.0)], Some(light));
+    for m in [shell, between, panel, lamp] {
+        g.mesh_node(m);
+    }
+    g.camera("camera", [-2.7, 1.5, 1.7], [0.0, 1.0, -0.2], [0.0, 1.0, 0.0], 1.1, Some(1.0));
+    g.write_gltf(path);
+}
+
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    for (name, make) in [("cornell-box.gltf", cornell_box as fn(&Path)), ("caustic-sphere.gltf", caustic_sphere)] {
+    type Make = fn(&Path);
+    let scenes: [(&str, Make); 6] = [
+        ("cornell-box.gltf", cornell_box),
+        ("caustic-sphere.gltf", caustic_sphere),
+        ("spot-caustic.gltf", spot_caustic),
+        ("glass-light.gltf", glass_light),
+        ("torus-glass-cube.gltf", torus_glass_cube),
+        ("door-ajar.gltf", door_ajar),
+    ];
+    for (name, make) in scenes {
         make(&dir.join(name));
         println!("wrote {}", dir.join(name).display());
     }

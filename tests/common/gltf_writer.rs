@@ -285,3 +285,45 @@ pub fn uv_sphere(rings: usize, segments: usize, center: [f32; 3], radius: f32) -
     }
     (positions, indices)
 }
+
+/// The six faces of an axis-aligned box as quads wound with their front faces outward
+/// (reverse each quad for a box seen from inside).
+pub fn box_quads(lo: [f32; 3], hi: [f32; 3]) -> Vec<[[f32; 3]; 4]> {
+    let p = |x: usize, y: usize, z: usize| [[lo[0], hi[0]][x], [lo[1], hi[1]][y], [lo[2], hi[2]][z]];
+    vec![
+        [p(0, 0, 0), p(0, 0, 1), p(0, 1, 1), p(0, 1, 0)], // -x
+        [p(1, 0, 0), p(1, 1, 0), p(1, 1, 1), p(1, 0, 1)], // +x
+        [p(0, 0, 0), p(1, 0, 0), p(1, 0, 1), p(0, 0, 1)], // -y
+        [p(0, 1, 0), p(0, 1, 1), p(1, 1, 1), p(1, 1, 0)], // +y
+        [p(0, 0, 0), p(0, 1, 0), p(1, 1, 0), p(1, 0, 0)], // -z
+        [p(0, 0, 1), p(1, 0, 1), p(1, 1, 1), p(0, 1, 1)], // +z
+    ]
+}
+
+/// A torus around the y axis as (positions, normals, indices), front faces outward.
+pub fn torus(
+    rings: usize,
+    segments: usize,
+    center: [f32; 3],
+    big: f32,
+    small: f32,
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
+    let (mut positions, mut normals) = (Vec::new(), Vec::new());
+    for i in 0..rings {
+        let u = i as f32 / rings as f32 * std::f32::consts::TAU;
+        for j in 0..segments {
+            let v = j as f32 / segments as f32 * std::f32::consts::TAU;
+            normals.push([u.cos() * v.cos(), v.sin(), u.sin() * v.cos()]);
+            let r = big + small * v.cos();
+            positions.push([center[0] + r * u.cos(), center[1] + small * v.sin(), center[2] + r * u.sin()]);
+        }
+    }
+    let at = |i: usize, j: usize| ((i % rings) * segments + j % segments) as u32;
+    let mut indices = Vec::new();
+    for i in 0..rings {
+        for j in 0..segments {
+            indices.extend([at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
+        }
+    }
+    (positions, normals, indices)
+}

@@ -270,18 +270,21 @@ fn bad_metropolis_settings_are_clear_errors() {
 }
 
 #[test]
-fn caustic_sphere_renders_cleanly_with_both_integrators() {
-    let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
-    let (w, h) = (24, 24);
-    let (pt, stats) = PtRender { width: w, height: h, spp: 128, per_pass: 64, ..Default::default() }.run(&scene);
-    assert_eq!(stats.guarded, 0);
-    assert!(pt.is_finite());
-    let (pt_mean, pt_err) = common::mean_and_error(pt.pixels.iter().map(|p| vkmlt::film::luminance(*p)));
-    let (img, mlt) =
-        mlt_render(&scene, w, h, 32, 2, MltSettings { chains: 2048, bootstrap: 1 << 16, ..Default::default() });
-    assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0);
-    assert!(img.is_finite());
-    // Mean luminance: b against the path tracer's pixel mean, 5 combined standard errors.
-    let tol = 5.0 * (mlt.b_error.powi(2) + pt_err.powi(2)).sqrt();
-    assert!((mlt.b - pt_mean).abs() <= tol, "b {} vs path-traced mean {pt_mean} (tolerance {tol})", mlt.b);
+fn hard_scenes_render_cleanly_with_both_integrators() {
+    for name in ["caustic-sphere", "glass-light", "torus-glass-cube", "door-ajar", "spot-caustic"] {
+        let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
+        let (w, h) = (16, 16);
+        let (pt, stats) = PtRender { width: w, height: h, spp: 128, per_pass: 64, ..Default::default() }.run(&scene);
+        assert_eq!(stats.guarded, 0, "{name}: guarded path-traced samples");
+        assert!(pt.is_finite(), "{name}: non-finite path-traced pixels");
+        let (pt_mean, pt_err) = common::mean_and_error(pt.pixels.iter().map(|p| vkmlt::film::luminance(*p)));
+        let settings = MltSettings { chains: 1024, bootstrap: 1 << 16, ..Default::default() };
+        let (img, mlt) = mlt_render(&scene, w, h, 32, 2, settings);
+        assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
+        assert!(img.is_finite(), "{name}: non-finite Metropolis pixels");
+        // Mean luminance: b against the path tracer's pixel mean, 5 combined standard errors.
+        let tol = 5.0 * (mlt.b_error.powi(2) + pt_err.powi(2)).sqrt();
+        assert!((mlt.b - pt_mean).abs() <= tol, "{name}: b {} vs path-traced mean {pt_mean} (tolerance {tol})", mlt.b);
+        assert!(pt_mean > 0.0, "{name}: the view is lit");
+    }
 }

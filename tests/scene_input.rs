@@ -182,3 +182,28 @@ fn materials_follow_the_gltf_defaults_and_extensions() {
     let s = scene::load(&write_json(&g.embedded_json(), "strength"), &LoadOptions::default()).unwrap();
     assert_eq!(s.materials[0].emission.to_array(), [20.0, 10.0, 5.0], "KHR_materials_emissive_strength");
 }
+
+#[test]
+fn out_of_range_ior_and_spot_cones_are_clamped_with_warnings() {
+    for ior in [0.0, -2.0, 0.5] {
+        let mut j = one_triangle().embedded_json();
+        j["materials"][0]["extensions"]["KHR_materials_ior"] = json!({"ior": ior});
+        j["materials"][0]["extensions"]["KHR_materials_transmission"] = json!({"transmissionFactor": 1.0});
+        j["extensionsUsed"] = json!(["KHR_materials_ior", "KHR_materials_transmission", "KHR_materials_specular"]);
+        let s = scene::load(&write_json(&j, "ior"), &LoadOptions::default()).unwrap();
+        assert_eq!(s.materials[0].ior, 1.5, "IOR {ior} is replaced by 1.5");
+        assert!(s.warnings.iter().any(|w| w.contains("IOR") && w.contains("below 1")), "{:?}", s.warnings);
+        assert_eq!(s.materials[0].transmission, 1.0);
+    }
+    let mut j = one_triangle().embedded_json();
+    j["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+    j["extensions"] = json!({"KHR_lights_punctual": {"lights": [
+        {"type": "spot", "intensity": 5.0, "spot": {"innerConeAngle": 0.6, "outerConeAngle": 0.3}}
+    ]}});
+    j["nodes"].as_array_mut().unwrap().push(json!({"extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    j["scenes"][0]["nodes"] = json!([0, 1]);
+    let s = scene::load(&write_json(&j, "spot"), &LoadOptions::default()).unwrap();
+    assert!(s.warnings.iter().any(|w| w.contains("inner cone")), "{:?}", s.warnings);
+    let vkmlt::scene::PunctualKind::Spot { cos_inner, cos_outer } = s.lights[0].kind else { panic!("a spot") };
+    assert_eq!(cos_inner, cos_outer, "the outer cone is used for both");
+}

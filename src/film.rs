@@ -14,14 +14,6 @@ pub struct Image {
 }
 
 impl Image {
-    pub fn new(width: u32, height: u32) -> Self {
-        Image { width, height, pixels: vec![[0.0; 3]; (width * height) as usize] }
-    }
-
-    pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
-        self.pixels[(y * self.width + x) as usize]
-    }
-
     /// Mean over pixels of the Rec. 709 luminance.
     pub fn mean_luminance(&self) -> f64 {
         self.pixels.iter().map(|p| luminance(*p)).sum::<f64>() / self.pixels.len().max(1) as f64

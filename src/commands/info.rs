@@ -48,6 +48,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
     println!("  triangles: {} ({} degenerate dropped)", scene.triangles.len(), scene.degenerate_triangles);
     println!("  materials: {}", scene.materials.len() - 1);
     println!("  emissive triangles: {}", scene.emissive_triangle_count());
+    println!("  punctual lights: {}", scene.lights.len());
     println!("  bounds: {:?} .. {:?} (meters)", lo.to_array(), hi.to_array());
     let c = &scene.camera;
     println!(

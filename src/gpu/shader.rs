@@ -157,7 +157,7 @@ fn validation_message<E: std::error::Error>(pre: &Preprocessed, name: &str, e: &
 
 /// Compiles kernel `name` to SPIR-V with the given `override` constant values.
 pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKernel> {
-    let (pre, module, info) = parse_and_validate(name)?;
+    let (_, module, info) = parse_and_validate(name)?;
     // Constants the kernel does not declare are ignored: callers pass one feature set to all.
     let declared: HashSet<&str> = module.overrides.iter().filter_map(|(_, o)| o.name.as_deref()).collect();
     let mut values = naga::back::PipelineConstants::default();
@@ -233,6 +233,5 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
         naga::back::spv::PipelineOptions { shader_stage: naga::ShaderStage::Compute, entry_point: "main".into() };
     let spirv = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline))
         .map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: SPIR-V output: {e}")))?;
-    drop(pre);
     Ok(CompiledKernel { spirv, bindings, immediate_size, workgroup_size })
 }

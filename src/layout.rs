@@ -52,7 +52,7 @@ pub struct GpuShading {
     pub _pad: [u32; 2],
 }
 
-/// A material (80 bytes); see `scene::Material` for the meaning of each field.
+/// A material (96 bytes); see `scene::Material` for the meaning of each field.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMaterial {
@@ -73,6 +73,8 @@ pub struct GpuMaterial {
     /// refracting interface instead of a Lambertian one.
     pub transmission: f32,
     pub _pad: [u32; 2],
+    /// KHR_materials_volume: absorption coefficient inside, 1/m per channel (Beer's law); w unused.
+    pub absorption: [f32; 4],
 }
 
 /// One entry of the light-sampling table (8 bytes): an emissive triangle, or a punctual light

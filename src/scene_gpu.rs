@@ -110,6 +110,7 @@ impl SceneBuffers {
                 double_sided: m.double_sided as u32,
                 transmission: m.transmission,
                 _pad: [0; 2],
+                absorption: v4(m.absorption),
             })
             .collect();
         let light_count = table.len() as u32;

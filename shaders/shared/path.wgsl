@@ -36,11 +36,13 @@ fn sample_path() -> PathSample {
     var radiance = vec3<f32>(0.0);
     var rays = 0u;
     var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
+    var absorption = vec3<f32>(0.0);   // of the volume the path is in, 1/m (0: air)
     // `depth` counts segments: the one traced in this iteration is segment `depth`.
     for (var depth = 1u; depth <= frame.max_depth; depth++) {
         let hit = intersect(origin, dir, 3.0e38, false);
         rays++;
         if hit.triangle == NO_HIT { break; }
+        if USE_TRANSMISSION { beta *= exp(-absorption * hit.t); }   // Beer's law (dir is unit)
         let s = surface_at(hit, dir);
         let m = materials[s.material];
         let wo_world = -dir;
@@ -121,6 +123,10 @@ fn sample_path() -> PathSample {
         origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
         dir = wi_world;
         prev_pdf = select(bs.pdf, -1.0, bs.delta);
+        // A refraction enters the volume through a front face and leaves it through a back face.
+        if USE_TRANSMISSION && bs.delta && bs.wi.z < 0.0 {
+            absorption = select(vec3<f32>(0.0), m.absorption.xyz, s.front);
+        }
     }
     return PathSample(film, radiance, rays);
 }

@@ -59,6 +59,7 @@ struct Material {
     transmission: f32,         // share of the base that refracts (smooth dielectric)
     _pad1: u32,
     _pad2: u32,
+    absorption: vec4<f32>,     // inside the volume, 1/m per channel (Beer's law); w unused
 }
 
 struct Light {

@@ -13,6 +13,7 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_transmission",
     "KHR_materials_ior",
     "KHR_lights_punctual",
+    "KHR_materials_volume",
 ];
 
 #[derive(Clone, Debug, Default)]
@@ -106,6 +107,19 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                     "material '{name}': rough transmission is not supported yet; it refracts as smooth glass"
                 ));
             }
+            // Beer's law: attenuationColor is what remains after attenuationDistance meters.
+            let absorption = m
+                .volume()
+                .map(|v| {
+                    let distance = v.attenuation_distance();
+                    let color = Vec3::from(v.attenuation_color()).clamp(Vec3::splat(1e-6), Vec3::ONE);
+                    if distance.is_finite() && distance > 0.0 {
+                        -color.map(f32::ln) / distance
+                    } else {
+                        Vec3::ZERO
+                    }
+                })
+                .unwrap_or(Vec3::ZERO);
             let ior = match m.ior() {
                 None => 1.5,
                 Some(i) if i.is_finite() && i >= 1.0 => i,
@@ -123,6 +137,7 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 specular_color: specular_color.clamp(Vec3::ZERO, Vec3::splat(f32::MAX)),
                 ior,
                 transmission,
+                absorption,
                 emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0)).max(Vec3::ZERO),
                 double_sided: m.double_sided(),
                 name,

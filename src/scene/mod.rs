@@ -53,6 +53,9 @@ pub struct Material {
     /// KHR_materials_transmission: the share of the dielectric base that refracts, as a smooth
     /// interface between air and the IOR (closed meshes act as solid glass).
     pub transmission: f32,
+    /// KHR_materials_volume: absorption coefficient inside the mesh, 1/m per channel,
+    /// -ln(attenuationColor) / attenuationDistance (0 without the extension).
+    pub absorption: Vec3,
 }
 
 impl Material {
@@ -69,6 +72,7 @@ impl Material {
             emission: Vec3::ZERO,
             double_sided: false,
             transmission: 0.0,
+            absorption: Vec3::ZERO,
         }
     }
     pub fn is_emissive(&self) -> bool {

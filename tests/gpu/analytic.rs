@@ -301,3 +301,44 @@ fn punctual_lights_match_their_closed_forms() {
     assert_matches(&img, &expected, "spot light");
     assert!(img.pixels[0][1] == 0.0, "the image corner lies outside the spot's outer cone");
 }
+
+#[test]
+fn beer_lambert_absorption_through_a_glass_slab() {
+    // A 0.2 m slab of IOR 1 (no reflection, no bending) with KHR_materials_volume: half the light
+    // remains after 0.2 m, so a ray at angle theta to the slab normal keeps 0.5^(1/cos theta).
+    let mut g = emitting_enclosure(0.0, 1.0);
+    let mut glass = MaterialDesc::diffuse("absorbing glass", [1.0; 3]);
+    (glass.roughness, glass.specular) = (0.0, None);
+    let m = g.material(&glass);
+    g.materials[m]["extensions"] = json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.0},
+        "KHR_materials_volume": {"thicknessFactor": 0.2, "attenuationDistance": 0.2, "attenuationColor": [0.5, 0.5, 0.5]},
+    });
+    for ext in ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume"] {
+        g.use_extension(ext);
+    }
+    let slab = g.quads(&crate::common::gltf_writer::box_quads([-0.45, -0.45, -0.1], [0.45, 0.45, 0.1]), Some(m));
+    g.mesh_node(slab);
+    g.nodes.retain(|n| n.get("camera").is_none());
+    g.cameras.clear();
+    let yfov = 0.3f32;
+    g.camera("through", [0.0, 0.0, 0.4], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], yfov, Some(1.0));
+    let scene = common::write_and_load(&g, "absorption");
+    let r = PtRender { spp: 4, ..Default::default() };
+    let (img, stats) = r.run(&scene);
+    assert_eq!(stats.guarded, 0);
+    let t = (yfov as f64 / 2.0).tan();
+    let expected: Vec<f64> = (0..r.height)
+        .flat_map(|y| (0..r.width).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * t;
+            let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * t;
+            let cos = 1.0 / (1.0 + sx * sx + sy * sy).sqrt();
+            0.5f64.powf(1.0 / cos)
+        })
+        .collect();
+    assert_matches(&img, &expected, "absorbing slab");
+    let center = img.pixels[(r.height / 2 * r.width + r.width / 2) as usize][0];
+    assert!((center - 0.5).abs() < 0.01, "the slab's center passes half the light: {center}");
+}

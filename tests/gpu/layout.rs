@@ -145,6 +145,7 @@ fn layout_matches_wgsl() {
             ("ior", offset_of!(GpuMaterial, ior)),
             ("double_sided", offset_of!(GpuMaterial, double_sided)),
             ("transmission", offset_of!(GpuMaterial, transmission)),
+            ("absorption", offset_of!(GpuMaterial, absorption)),
         ],
     );
     check(

@@ -5,8 +5,10 @@
 
 override USE_PUNCTUAL: bool = true;
 
-// Index into `lights` of the entry whose cdf interval holds u.
+// Index into `lights` of the entry whose cdf interval holds u (0 when there is no light: the
+// table then holds one unused entry).
 fn pick_light(u: f32) -> u32 {
+    if frame.light_count == 0u { return 0u; }
     var lo = 0u;
     var hi = frame.light_count - 1u;
     while lo < hi {
@@ -45,7 +47,9 @@ fn sample_triangle_light(index: u32, u: vec2<f32>) -> LightSample {
 
 // Probability that pick_light chose entry i.
 fn pick_probability(i: u32) -> f32 {
-    return lights[i].cdf - select(0.0, lights[i - 1u].cdf, i > 0u);
+    // Not select(): it would read lights[i - 1] for i = 0 as well.
+    if i == 0u { return lights[0].cdf; }
+    return lights[i].cdf - lights[i - 1u].cdf;
 }
 
 struct PunctualSample {

@@ -66,7 +66,7 @@ fn sample_path() -> PathSample {
         let wo = to_local(f, wo_world);
 
         // Next-event estimation: segment depth + 1 toward a point on a light.
-        let pick = select(0u, pick_light(primary_sample(vertex_dim(depth, 0u))), frame.light_count > 0u);
+        let pick = pick_light(primary_sample(vertex_dim(depth, 0u)));
         let source = lights[pick].source;
         if USE_PUNCTUAL && frame.light_count > 0u && (source & PUNCTUAL_BIT) != 0u {
             let ps = sample_punctual(punctual_lights[source & ~PUNCTUAL_BIT], s.position);

@@ -168,6 +168,7 @@ impl Mlt {
             rec.fill(&counters, 0);
         })?;
         let mut rays = 0u64;
+        let mut bootstrap_guarded = 0u64;
         let mut gpu = KernelSeconds::default();
         let mut first = 0;
         while first < settings.bootstrap {
@@ -183,10 +184,9 @@ impl Mlt {
             gpu.bootstrap += t.iter().sum::<f64>();
             let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
             rays += c[0] as u64;
+            bootstrap_guarded += c[1] as u64;
             first += count;
         }
-        let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
-        let bootstrap_guarded = c[1] as u64;
         let contrib: Vec<f32> = bytemuck::cast_slice(&contributions.download()?).to_vec();
         let n = contrib.len() as f64;
         let b = contrib.iter().map(|&x| x as f64).sum::<f64>() / n;

@@ -9,6 +9,8 @@
 
 struct Pass {
     iterations: u32,     // iterations per chain in this dispatch
+    first_chain: u32,    // the dispatch runs chains [first_chain, first_chain + chain_count)
+    chain_count: u32,
 }
 
 // Fixed-point film: per pixel and channel a 64-bit sum as two u32 words (low, high).
@@ -45,7 +47,9 @@ fn splat(pixel: u32, value: vec3<f32>) {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let c = id.x + id.y * groups.x * 64u;
+    let slot = id.x + id.y * groups.x * 64u;
+    if slot >= pass_info.chain_count { return; }
+    let c = pass_info.first_chain + slot;
     if c >= mlt.chains { return; }
     chain_index = c;
     var chain = chains[c];

@@ -1,4 +1,5 @@
-// Path tracing: each invocation adds `pass_info.samples` independent samples to one pixel.
+// Path tracing: each invocation adds `pass_info.samples` independent samples to one pixel of the
+// range [first_pixel, first_pixel + pixel_count) (a whole image, or a slice of it for the viewer).
 
 #import path
 #import rng
@@ -6,6 +7,8 @@
 struct Pass {
     first_sample: u32,   // index of the first sample of this pass (per pixel)
     samples: u32,        // samples per pixel in this pass
+    first_pixel: u32,
+    pixel_count: u32,
 }
 
 // Sum of the samples' radiance, linear RGB; w unused.
@@ -29,7 +32,9 @@ fn primary_sample(dim: u32) -> f32 {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let pixel = id.x + id.y * groups.x * 64u;
+    let slot = id.x + id.y * groups.x * 64u;
+    if slot >= pass_info.pixel_count { return; }
+    let pixel = pass_info.first_pixel + slot;
     if pixel >= frame.width * frame.height { return; }
     pixel_xy = vec2<f32>(f32(pixel % frame.width), f32(pixel / frame.width));
     var sum = film[pixel].xyz;

@@ -79,13 +79,13 @@ impl Image {
         Ok(out)
     }
 
-    /// An 8-bit sRGB preview: each channel times 2^exposure, clipped to [0,1].
-    pub fn write_png(&self, path: &Path, exposure: f32) -> Result<()> {
+    /// An 8-bit sRGB preview: each channel times 2^exposure, through `curve`, clipped to [0,1].
+    pub fn write_png(&self, path: &Path, exposure: f32, curve: ToneCurve) -> Result<()> {
         let scale = exposure.exp2();
         let mut bytes = Vec::with_capacity(self.pixels.len() * 3);
         for p in &self.pixels {
             for c in p {
-                bytes.push((srgb_encode(c * scale) * 255.0 + 0.5) as u8);
+                bytes.push((srgb_encode(curve.apply(c * scale)) * 255.0 + 0.5) as u8);
             }
         }
         write_atomically(path, |tmp| {
@@ -99,6 +99,33 @@ impl Image {
             writer.finish()?;
             Ok(())
         })
+    }
+}
+
+/// How linear values (after exposure) map to the display's [0,1].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ToneCurve {
+    /// The value itself, clipped at 1.
+    #[default]
+    Linear,
+    /// Narkowicz's fit of the ACES filmic curve (2015): highlights roll off instead of clipping.
+    Filmic,
+}
+
+impl ToneCurve {
+    /// The curve's index in shaders/view_tonemap.wgsl.
+    pub fn index(self) -> u32 {
+        self as u32
+    }
+
+    pub fn apply(self, x: f32) -> f32 {
+        match self {
+            ToneCurve::Linear => x,
+            ToneCurve::Filmic => {
+                let x = x.max(0.0);
+                (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)
+            }
+        }
     }
 }
 

@@ -1,13 +1,25 @@
 //! The integrators behind one progressive interface, as the command line and the viewer use them.
 
 use crate::film::Image;
-use crate::gpu::{Context, GpuResult};
+use crate::gpu::{Buffer, Context, GpuResult};
 use crate::layout::GpuFrame;
 use crate::mlt::{Mlt, MltSettings};
 use crate::pt::PathTracer;
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use std::sync::Arc;
+
+/// See [`Integrator::film_view`].
+pub struct FilmView<'a> {
+    pub buffer: &'a Buffer,
+    /// The Metropolis fixed-point film (else the path tracer's float sums).
+    pub fixed_point: bool,
+    /// Metropolis: film units to pixel values.
+    pub scale: f32,
+    /// Path tracer: samples every pixel has; pixels below `sweep_pixels` have one more.
+    pub samples: u32,
+    pub sweep_pixels: u32,
+}
 
 pub enum Integrator {
     Pt(Box<PathTracer>),
@@ -50,7 +62,30 @@ impl Integrator {
         }
     }
 
-    /// Steps done so far.
+    /// Advances by about `paths` traced paths (at least one): a slice of a step for the viewer,
+    /// which must stay responsive even where one step over every pixel or chain takes seconds.
+    pub fn advance_paths(&mut self, paths: u64) -> GpuResult<()> {
+        let mut left = paths.max(1);
+        while left > 0 {
+            let n = left.min(u32::MAX as u64) as u32;
+            let done = match self {
+                Integrator::Pt(p) => p.slice(n)?,
+                Integrator::Mlt(m) => m.slice(n)?,
+            };
+            left = left.saturating_sub(done as u64);
+        }
+        Ok(())
+    }
+
+    /// Steps done so far, with the fraction of the step in progress.
+    pub fn progress(&self) -> f64 {
+        match self {
+            Integrator::Pt(p) => p.stats.samples as f64 + p.sweep_pixels as f64 / p.pixels() as f64,
+            Integrator::Mlt(m) => m.stats.iterations as f64 + m.sweep_chains as f64 / m.chain_count as f64,
+        }
+    }
+
+    /// Completed steps so far.
     pub fn steps(&self) -> u64 {
         match self {
             Integrator::Pt(p) => p.stats.samples as u64,
@@ -77,6 +112,44 @@ impl Integrator {
         match self {
             Integrator::Pt(p) => p.stats.guarded,
             Integrator::Mlt(m) => m.stats.guarded + m.stats.bootstrap_guarded,
+        }
+    }
+
+    /// The film on the GPU and how its words become pixel values (for the viewer's display).
+    pub fn film_view(&self) -> FilmView<'_> {
+        match self {
+            Integrator::Pt(p) => FilmView {
+                buffer: p.film(),
+                fixed_point: false,
+                scale: 1.0,
+                samples: p.stats.samples,
+                sweep_pixels: p.sweep_pixels,
+            },
+            Integrator::Mlt(m) => FilmView {
+                buffer: m.film(),
+                fixed_point: true,
+                scale: m.film_scale() as f32,
+                samples: 0,
+                sweep_pixels: 0,
+            },
+        }
+    }
+
+    /// The linear RGB of one pixel so far (reads back that pixel only).
+    pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
+        match self {
+            Integrator::Pt(p) => {
+                let words = p.film().download_range(index as u64 * 16, 12)?;
+                let sum: &[f32] = bytemuck::cast_slice(&words);
+                let n = p.samples_of(index).max(1) as f32;
+                Ok([sum[0] / n, sum[1] / n, sum[2] / n])
+            }
+            Integrator::Mlt(m) => {
+                let bytes = m.film().download_range(index as u64 * 24, 24)?;
+                let w: &[u32] = bytemuck::cast_slice(&bytes);
+                let value = |c: usize| ((w[2 * c + 1] as u64) << 32 | w[2 * c] as u64) as f64 * m.film_scale();
+                Ok([value(0) as f32, value(1) as f32, value(2) as f32])
+            }
         }
     }
 

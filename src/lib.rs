@@ -1,4 +1,5 @@
 pub mod film;
+pub mod format;
 pub mod gpu;
 pub mod integrator;
 pub mod layout;
@@ -8,3 +9,4 @@ pub mod plot;
 pub mod pt;
 pub mod scene;
 pub mod scene_gpu;
+pub mod view;

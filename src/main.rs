@@ -22,6 +22,8 @@ enum Command {
     Bench(commands::bench::BenchArgs),
     /// Metropolis throughput and error against the number of chains.
     Scale(commands::scale::ScaleArgs),
+    /// Open a window that shows the render converge, with its controls.
+    View(commands::view::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
         Command::Info(args) => commands::info::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Scale(args) => commands::scale::run(args),
+        Command::View(args) => commands::view::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

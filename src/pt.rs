@@ -27,6 +27,8 @@ pub struct PathTracer {
     _scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
+    /// Pixels that already have the sample in progress (a viewer slice may end inside a sample).
+    pub sweep_pixels: u32,
     pub stats: PtStats,
 }
 
@@ -73,35 +75,87 @@ impl PathTracer {
             _scene: scene.clone(),
             width: frame.width,
             height: frame.height,
+            sweep_pixels: 0,
             stats: PtStats::default(),
         })
     }
 
-    /// Adds `samples` samples to every pixel. The image depends only on the seed and the total:
-    /// sample k of a pixel uses the same numbers whatever passes it was split into.
+    pub fn pixels(&self) -> u32 {
+        self.width * self.height
+    }
+
+    /// Adds `samples` samples to every pixel (first finishing a sample in progress). The image
+    /// depends only on the seed and the total: sample k of a pixel uses the same numbers
+    /// whatever passes or slices it was split into.
     pub fn pass(&mut self, samples: u32) -> GpuResult<()> {
-        let pixels = self.width * self.height;
-        let groups = crate::gpu::groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-        let immediates: [u32; 2] = [self.stats.samples, samples];
-        let what = format!("path tracing samples {}..{}", self.stats.samples, self.stats.samples + samples);
+        if self.sweep_pixels > 0 {
+            self.slice(self.pixels() - self.sweep_pixels)?;
+        }
+        self.dispatch(samples, 0, self.pixels())?;
+        self.stats.samples += samples;
+        Ok(())
+    }
+
+    /// Traces up to `paths` paths: the next pixels of the sample in progress, or whole samples
+    /// when starting one and `paths` covers them. Returns the paths traced (at least one).
+    pub fn slice(&mut self, paths: u32) -> GpuResult<u32> {
+        let pixels = self.pixels();
+        if self.sweep_pixels == 0 && paths >= pixels {
+            let samples = paths / pixels;
+            self.pass(samples)?;
+            return Ok(samples * pixels);
+        }
+        let count = paths.clamp(1, pixels - self.sweep_pixels);
+        self.dispatch(1, self.sweep_pixels, count)?;
+        self.sweep_pixels += count;
+        if self.sweep_pixels == pixels {
+            self.sweep_pixels = 0;
+            self.stats.samples += 1;
+        }
+        Ok(count)
+    }
+
+    fn dispatch(&mut self, samples: u32, first_pixel: u32, count: u32) -> GpuResult<()> {
+        let groups = crate::gpu::groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+        let immediates: [u32; 4] = [self.stats.samples, samples, first_pixel, count];
+        let what = format!(
+            "path tracing samples {}..{} of pixels {first_pixel}..{}",
+            self.stats.samples,
+            self.stats.samples + samples,
+            first_pixel + count
+        );
         self.ctx.run(&what, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
             rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
         })?;
         let counts: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
-        self.stats.samples += samples;
         self.stats.rays += counts[0] as u64;
         self.stats.guarded += counts[1] as u64;
         Ok(())
+    }
+
+    /// Samples each pixel has: `stats.samples`, one more below `sweep_pixels`.
+    pub fn samples_of(&self, pixel: u32) -> u32 {
+        self.stats.samples + (pixel < self.sweep_pixels) as u32
+    }
+
+    /// The film's per-pixel sums (linear RGB and an unused fourth float), on the GPU.
+    pub fn film(&self) -> &Buffer {
+        &self.film
     }
 
     /// The mean of the samples so far, per pixel.
     pub fn image(&self) -> GpuResult<Image> {
         let data = self.film.download()?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        let scale = 1.0 / self.stats.samples.max(1) as f32;
-        let pixels = sums.iter().map(|s| [s[0] * scale, s[1] * scale, s[2] * scale]).collect();
+        let pixels = (0..self.pixels())
+            .map(|p| {
+                let s = sums[p as usize];
+                let scale = 1.0 / self.samples_of(p).max(1) as f32;
+                [s[0] * scale, s[1] * scale, s[2] * scale]
+            })
+            .collect();
         Ok(Image { width: self.width, height: self.height, pixels })
     }
 }

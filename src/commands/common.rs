@@ -6,6 +6,7 @@ use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
+pub use vkmlt::format::si;
 use vkmlt::gpu::{Context, DeviceChoice};
 use vkmlt::integrator::Integrator;
 use vkmlt::layout::GpuFrame;
@@ -125,6 +126,15 @@ pub struct Session {
 
 impl Session {
     pub fn open(args: &SceneArgs) -> Result<Self> {
+        Self::open_with(args, |choice| Ok(Context::new(choice)?))
+    }
+
+    /// As [`Session::open`], with the device opened by `open_device` once the scene has loaded
+    /// (the viewer opens one that can present to its window).
+    pub fn open_with(
+        args: &SceneArgs,
+        open_device: impl FnOnce(&DeviceChoice) -> Result<Arc<Context>>,
+    ) -> Result<Self> {
         if args.max_depth == 0 {
             bail!("--max-depth must be at least 1 (1 renders the emitters seen directly)");
         }
@@ -133,7 +143,7 @@ impl Session {
             eprintln!("warning: {}: {w}", args.scene.display());
         }
         let (width, height) = image_size(args.width, args.height, scene.camera.aspect)?;
-        let ctx = Context::new(&DeviceChoice::from_arg_or_env(args.device.as_deref()))?;
+        let ctx = open_device(&DeviceChoice::from_arg_or_env(args.device.as_deref()))?;
         let buffers = SceneBuffers::upload(&ctx, &scene).context("cannot upload the scene to the GPU")?;
         let settings = FrameSettings {
             width,
@@ -152,6 +162,29 @@ impl Session {
 
     pub fn pixels(&self) -> u64 {
         self.width as u64 * self.height as u64
+    }
+
+    /// What an EXR written from `integrator` records (see `vkmlt.*` attributes).
+    pub fn metadata(
+        &self,
+        args: &SceneArgs,
+        max_depth: u32,
+        seconds: f64,
+        integrator: &Integrator,
+    ) -> Result<Vec<(String, String)>> {
+        let mut m = vec![
+            ("scene".to_string(), args.scene.display().to_string()),
+            ("seed".into(), args.seed.to_string()),
+            ("seconds".into(), format!("{seconds:.3}")),
+            ("device".into(), self.ctx.info.name.clone()),
+            ("max_depth".into(), max_depth.to_string()),
+            ("width".into(), self.width.to_string()),
+            ("height".into(), self.height.to_string()),
+            ("version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("kernel_features".into(), self.features.describe()),
+        ];
+        m.extend(integrator.metadata()?);
+        Ok(m)
     }
 
     pub fn integrator(&self, kind: IntegratorArg, mlt: &MltSettings) -> Result<Integrator> {
@@ -220,17 +253,6 @@ impl Driver {
         self.per_pass = (next.floor() as u32).clamp(1, 1 << 16);
         Ok(true)
     }
-}
-
-/// A number with an SI prefix: 1234567 -> "1.235M".
-pub fn si(x: f64) -> String {
-    let (v, p) = match x.abs() {
-        a if a >= 1e9 => (x / 1e9, "G"),
-        a if a >= 1e6 => (x / 1e6, "M"),
-        a if a >= 1e3 => (x / 1e3, "k"),
-        _ => (x, ""),
-    };
-    format!("{v:.3}{p}")
 }
 
 /// Checks an optional time budget.

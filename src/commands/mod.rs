@@ -3,3 +3,4 @@ pub mod common;
 pub mod info;
 pub mod render;
 pub mod scale;
+pub mod view;

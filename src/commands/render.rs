@@ -6,7 +6,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use vkmlt::film::Image;
+use vkmlt::film::{Image, ToneCurve};
 use vkmlt::integrator::Integrator;
 
 /// Samples (pt) or mutations (mlt) per pixel when neither a count nor --time is given.
@@ -41,6 +41,9 @@ pub struct RenderArgs {
     /// Exposure of the PNG preview, in stops.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
+    /// Tone curve of the PNG preview.
+    #[arg(long, value_enum, default_value = "linear")]
+    pub tonemap: ToneCurve,
     /// Write the image so far (atomically) every this many seconds.
     #[arg(long)]
     pub checkpoint: Option<f64>,
@@ -78,20 +81,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
         Some(t) => Budget::Seconds(t),
         None => Budget::Steps((per_pixel as u64 * pixels).div_ceil(integrator.paths_per_step(pixels)).max(1)),
     };
-    let metadata = |integrator: &Integrator, seconds: f64| -> Result<Vec<(String, String)>> {
-        let mut m = vec![
-            ("scene".to_string(), args.scene.scene.display().to_string()),
-            ("seed".into(), args.scene.seed.to_string()),
-            ("seconds".into(), format!("{seconds:.3}")),
-            ("device".into(), session.ctx.info.name.clone()),
-            ("max_depth".into(), args.scene.max_depth.to_string()),
-            ("width".into(), width.to_string()),
-            ("height".into(), height.to_string()),
-            ("version".into(), env!("CARGO_PKG_VERSION").into()),
-            ("kernel_features".into(), session.features.describe()),
-        ];
-        m.extend(integrator.metadata()?);
-        Ok(m)
+    let metadata = |integrator: &Integrator, seconds: f64| {
+        session.metadata(&args.scene, args.scene.max_depth, seconds, integrator)
     };
 
     let progress = progress_bar(&args, budget);
@@ -156,7 +147,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
 fn write_outputs(args: &RenderArgs, image: &Image, metadata: &[(String, String)]) -> Result<()> {
     image.write_exr(&args.output, metadata)?;
     if let Some(png) = &args.png {
-        image.write_png(png, args.exposure)?;
+        image.write_png(png, args.exposure, args.tonemap)?;
     }
     Ok(())
 }

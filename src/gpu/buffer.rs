@@ -131,9 +131,22 @@ impl Buffer {
 
     /// Reads the whole buffer back to the host.
     pub fn download(&self) -> GpuResult<Vec<u8>> {
+        self.download_range(0, self.desc.size)
+    }
+
+    /// Reads `bytes` bytes from `offset` back to the host.
+    pub fn download_range(&self, offset: u64, bytes: u64) -> GpuResult<Vec<u8>> {
+        if offset + bytes > self.desc.size {
+            return Err(GpuError::Limit(format!(
+                "reading bytes {offset}..{} of buffer '{}' of {} bytes",
+                offset + bytes,
+                self.desc.name,
+                self.desc.size
+            )));
+        }
         let name = format!("{} (download)", self.desc.name);
-        let staging = Buffer::new(&self.ctx, BufferDesc::staging(&name, self.desc.size, MemoryLocation::GpuToCpu))?;
-        self.ctx.run(&name, |rec| rec.copy(self, &staging, self.desc.size))?;
+        let staging = Buffer::new(&self.ctx, BufferDesc::staging(&name, bytes, MemoryLocation::GpuToCpu))?;
+        self.ctx.run(&name, |rec| rec.copy_range(self, offset, &staging, bytes))?;
         staging.read_mapped()
     }
 }

@@ -3,8 +3,9 @@
 
 use super::error::{GpuError, GpuResult};
 use super::kernel::{Kernel, KernelKey};
-use ash::{ext, vk};
+use ash::{ext, khr, vk};
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 use std::collections::HashMap;
 use std::ffi::{c_void, CStr};
 use std::mem::ManuallyDrop;
@@ -58,7 +59,18 @@ pub struct Context {
     pub(crate) allocator: ManuallyDrop<Mutex<Allocator>>,
     pub(crate) command_pool: Mutex<vk::CommandPool>,
     pub(crate) kernels: Mutex<HashMap<KernelKey, Arc<Kernel>>>,
+    pub(crate) physical: vk::PhysicalDevice,
+    /// The window surface of a viewer's context (its queue can also draw and present to it).
+    pub(crate) surface: Option<(khr::surface::Instance, vk::SurfaceKHR)>,
     pub info: DeviceInfo,
+}
+
+/// A window to present to: the context is then opened on a device, and with a queue, that can
+/// draw to it as well as compute.
+#[derive(Clone, Copy, Debug)]
+pub struct WindowTarget {
+    pub display: RawDisplayHandle,
+    pub window: RawWindowHandle,
 }
 
 /// Which device to open: `None` picks a discrete GPU, else an integrated one, else any (lavapipe).
@@ -102,10 +114,16 @@ unsafe extern "system" fn debug_callback(
     vk::FALSE
 }
 
-fn create_instance(entry: &ash::Entry, validate: bool) -> GpuResult<ash::Instance> {
+fn create_instance(entry: &ash::Entry, validate: bool, window: Option<&WindowTarget>) -> GpuResult<ash::Instance> {
     let app = vk::ApplicationInfo::default().application_name(c"vkmlt").api_version(vk::API_VERSION_1_2);
     let mut layers = Vec::new();
     let mut extensions = Vec::new();
+    if let Some(w) = window {
+        let needed = ash_window::enumerate_required_extensions(w.display).map_err(|e| {
+            GpuError::NoPresentation(format!("this display's kind of window cannot be drawn with Vulkan ({e})"))
+        })?;
+        extensions.extend_from_slice(needed);
+    }
     if validate {
         let available = unsafe { entry.enumerate_instance_layer_properties()? };
         let found = available.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
@@ -121,7 +139,26 @@ fn create_instance(entry: &ash::Entry, validate: bool) -> GpuResult<ash::Instanc
         .application_info(&app)
         .enabled_layer_names(&layers)
         .enabled_extension_names(&extensions);
-    Ok(unsafe { entry.create_instance(&info, None)? })
+    unsafe { entry.create_instance(&info, None) }.map_err(|e| match (e, window) {
+        (vk::Result::ERROR_EXTENSION_NOT_PRESENT, Some(_)) => {
+            GpuError::NoPresentation("the Vulkan driver offers no window-surface extension for this display".into())
+        }
+        (e, _) => e.into(),
+    })
+}
+
+/// A queue family that computes, draws and presents to `surface`.
+fn presenting_queue_family(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+    surface: &(khr::surface::Instance, vk::SurfaceKHR),
+) -> Option<u32> {
+    let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+    let both = vk::QueueFlags::COMPUTE | vk::QueueFlags::GRAPHICS;
+    (0..families.len() as u32).find(|&i| {
+        families[i as usize].queue_flags.contains(both)
+            && unsafe { surface.0.get_physical_device_surface_support(pd, i, surface.1) }.unwrap_or(false)
+    })
 }
 
 fn compute_queue_family(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Option<u32> {
@@ -172,14 +209,21 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, f
     }
 }
 
-/// Every Vulkan 1.2 device with a compute queue, in the loader's order.
-fn enumerate(instance: &ash::Instance) -> GpuResult<Vec<(vk::PhysicalDevice, u32, DeviceInfo)>> {
+/// Every Vulkan 1.2 device with a compute queue (that can also present to `surface`, if given),
+/// in the loader's order.
+fn enumerate(
+    instance: &ash::Instance,
+    surface: Option<&(khr::surface::Instance, vk::SurfaceKHR)>,
+) -> GpuResult<Vec<(vk::PhysicalDevice, u32, DeviceInfo)>> {
     let devices = unsafe { instance.enumerate_physical_devices()? };
     Ok(devices
         .into_iter()
         .enumerate()
         .filter_map(|(i, pd)| {
-            let family = compute_queue_family(instance, pd)?;
+            let family = match surface {
+                Some(s) => presenting_queue_family(instance, pd, s)?,
+                None => compute_queue_family(instance, pd)?,
+            };
             let info = device_info(instance, pd, i, family);
             (info.api_version >= (1, 2, 0)).then_some((pd, family, info))
         })
@@ -189,8 +233,8 @@ fn enumerate(instance: &ash::Instance) -> GpuResult<Vec<(vk::PhysicalDevice, u32
 /// The devices this machine offers (for `vkmlt info`), without opening any.
 pub fn list_devices() -> GpuResult<Vec<DeviceInfo>> {
     let entry = unsafe { ash::Entry::load()? };
-    let instance = create_instance(&entry, false)?;
-    let list = enumerate(&instance);
+    let instance = create_instance(&entry, false, None)?;
+    let list = enumerate(&instance, None);
     unsafe { instance.destroy_instance(None) };
     Ok(list?.into_iter().map(|(_, _, info)| info).collect())
 }
@@ -229,13 +273,46 @@ impl Context {
     }
 
     pub fn with_validation(choice: &DeviceChoice, validate: bool) -> GpuResult<Arc<Self>> {
+        Self::open(choice, validate, None)
+    }
+
+    /// Opens the chosen device on a queue that also draws and presents to `window`
+    /// (with the validation layer when `VKMLT_VALIDATE=1`).
+    pub fn for_window(choice: &DeviceChoice, window: WindowTarget) -> GpuResult<Arc<Self>> {
+        Self::open(choice, validation_requested(), Some(window))
+    }
+
+    fn open(choice: &DeviceChoice, validate: bool, window: Option<WindowTarget>) -> GpuResult<Arc<Self>> {
         let entry = unsafe { ash::Entry::load()? };
-        let instance = create_instance(&entry, validate)?;
-        let chosen = enumerate(&instance).and_then(|c| pick(c, choice));
+        let instance = create_instance(&entry, validate, window.as_ref())?;
+        let surface = match window {
+            None => None,
+            Some(w) => match unsafe { ash_window::create_surface(&entry, &instance, w.display, w.window, None) } {
+                Ok(s) => Some((khr::surface::Instance::new(&entry, &instance), s)),
+                Err(e) => {
+                    unsafe { instance.destroy_instance(None) };
+                    return Err(GpuError::NoPresentation(format!(
+                        "cannot create a Vulkan surface for the window ({e})"
+                    )));
+                }
+            },
+        };
+        let chosen = enumerate(&instance, surface.as_ref()).and_then(|c| pick(c, choice));
         let (physical, queue_family, info) = match chosen {
             Ok(c) => c,
             Err(e) => {
-                unsafe { instance.destroy_instance(None) };
+                let e = match (e, &surface) {
+                    (GpuError::NoDevice(which), Some(_)) => GpuError::NoPresentation(format!(
+                        "no Vulkan device{which} can both compute and present to this window"
+                    )),
+                    (e, _) => e,
+                };
+                unsafe {
+                    if let Some((loader, s)) = &surface {
+                        loader.destroy_surface(*s, None);
+                    }
+                    instance.destroy_instance(None)
+                };
                 return Err(e);
             }
         };
@@ -264,7 +341,12 @@ impl Context {
         let priorities = [1.0];
         let queues =
             [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
-        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queues).enabled_features(&features);
+        // A viewer's device also needs swapchains.
+        let extensions = [khr::swapchain::NAME.as_ptr()];
+        let mut create = vk::DeviceCreateInfo::default().queue_create_infos(&queues).enabled_features(&features);
+        if surface.is_some() {
+            create = create.enabled_extension_names(&extensions);
+        }
         let device = unsafe { instance.create_device(physical, &create, None)? };
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
         let allocator = Allocator::new(&AllocatorCreateDesc {
@@ -291,6 +373,8 @@ impl Context {
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             command_pool: Mutex::new(command_pool),
             kernels: Mutex::new(HashMap::new()),
+            physical,
+            surface,
             info,
         }))
     }
@@ -316,6 +400,9 @@ impl Drop for Context {
             self.device.destroy_command_pool(*self.command_pool.get_mut().unwrap(), None);
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_device(None);
+            if let Some((loader, surface)) = &self.surface {
+                loader.destroy_surface(*surface, None);
+            }
             if let Some((loader, messenger)) = &self.debug {
                 loader.destroy_debug_utils_messenger(*messenger, None);
             }

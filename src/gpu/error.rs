@@ -25,6 +25,9 @@ pub enum GpuError {
     Binding { kernel: String, message: String },
     #[error("{0}")]
     Limit(String),
+    /// The window cannot be shown with Vulkan (no surface extension, no presenting device).
+    #[error("{0}")]
+    NoPresentation(String),
 }
 
 pub type GpuResult<T> = Result<T, GpuError>;

@@ -4,6 +4,7 @@
 use super::buffer::Buffer;
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
+use super::image::StorageImage;
 use super::shader::{self, BindingInfo, BindingKind};
 use ash::vk;
 use std::sync::Arc;
@@ -44,7 +45,15 @@ fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
     match kind {
         BindingKind::Uniform => vk::DescriptorType::UNIFORM_BUFFER,
         BindingKind::StorageRead | BindingKind::StorageReadWrite => vk::DescriptorType::STORAGE_BUFFER,
+        BindingKind::StorageImage => vk::DescriptorType::STORAGE_IMAGE,
     }
+}
+
+/// What a binding is given.
+#[derive(Clone, Copy)]
+enum Resource<'a> {
+    Buffer(&'a Buffer),
+    Image(&'a StorageImage),
 }
 
 impl Context {
@@ -133,24 +142,35 @@ impl Bindings {
 
     /// Binds, by name, those of `available` that the kernel uses; each binding it uses must be there.
     pub fn from_available(ctx: &Arc<Context>, kernel: &Kernel, available: &[(&str, &Buffer)]) -> GpuResult<Self> {
+        Self::with_images(ctx, kernel, available, &[])
+    }
+
+    /// As [`Bindings::from_available`], with storage images bound by name too.
+    pub fn with_images(
+        ctx: &Arc<Context>,
+        kernel: &Kernel,
+        buffers: &[(&str, &Buffer)],
+        images: &[(&str, &StorageImage)],
+    ) -> GpuResult<Self> {
         let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
-        let buffers = available;
         let mut resolved = Vec::new();
         for b in &kernel.bindings {
-            let buffer = buffers
-                .iter()
-                .find(|(n, _)| *n == b.name)
-                .map(|(_, buf)| *buf)
-                .ok_or_else(|| err(format!("binding '{}' was not given a buffer", b.name)))?;
-            resolved.push((b, buffer));
+            let resource = if b.kind == BindingKind::StorageImage {
+                images.iter().find(|(n, _)| *n == b.name).map(|(_, i)| Resource::Image(i))
+            } else {
+                buffers.iter().find(|(n, _)| *n == b.name).map(|(_, buf)| Resource::Buffer(buf))
+            };
+            let resource = resource.ok_or_else(|| err(format!("binding '{}' was not given a resource", b.name)))?;
+            resolved.push((b, resource));
         }
-        let sizes: Vec<_> = [vk::DescriptorType::UNIFORM_BUFFER, vk::DescriptorType::STORAGE_BUFFER]
-            .into_iter()
-            .map(|ty| {
-                let n = resolved.iter().filter(|(b, _)| descriptor_type(b.kind) == ty).count() as u32;
-                vk::DescriptorPoolSize::default().ty(ty).descriptor_count(n.max(1))
-            })
-            .collect();
+        let sizes: Vec<_> =
+            [vk::DescriptorType::UNIFORM_BUFFER, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::STORAGE_IMAGE]
+                .into_iter()
+                .map(|ty| {
+                    let n = resolved.iter().filter(|(b, _)| descriptor_type(b.kind) == ty).count() as u32;
+                    vk::DescriptorPoolSize::default().ty(ty).descriptor_count(n.max(1))
+                })
+                .collect();
         let d = &ctx.device;
         let pool = unsafe {
             d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
@@ -168,19 +188,36 @@ impl Bindings {
                 return Err(e.into());
             }
         };
-        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = resolved
+        let buffer_infos: Vec<[vk::DescriptorBufferInfo; 1]> = resolved
             .iter()
-            .map(|(_, buf)| [vk::DescriptorBufferInfo::default().buffer(buf.raw).offset(0).range(vk::WHOLE_SIZE)])
+            .map(|(_, r)| match r {
+                Resource::Buffer(buf) => {
+                    [vk::DescriptorBufferInfo::default().buffer(buf.raw).offset(0).range(vk::WHOLE_SIZE)]
+                }
+                Resource::Image(_) => [vk::DescriptorBufferInfo::default()],
+            })
+            .collect();
+        let image_infos: Vec<[vk::DescriptorImageInfo; 1]> = resolved
+            .iter()
+            .map(|(_, r)| match r {
+                Resource::Image(image) => [vk::DescriptorImageInfo::default()
+                    .image_view(image.storage_view)
+                    .image_layout(vk::ImageLayout::GENERAL)],
+                Resource::Buffer(_) => [vk::DescriptorImageInfo::default()],
+            })
             .collect();
         let writes: Vec<_> = resolved
             .iter()
-            .zip(&infos)
-            .map(|((b, _), info)| {
-                vk::WriteDescriptorSet::default()
+            .enumerate()
+            .map(|(i, (b, r))| {
+                let write = vk::WriteDescriptorSet::default()
                     .dst_set(set)
                     .dst_binding(b.binding)
-                    .descriptor_type(descriptor_type(b.kind))
-                    .buffer_info(info)
+                    .descriptor_type(descriptor_type(b.kind));
+                match r {
+                    Resource::Buffer(_) => write.buffer_info(&buffer_infos[i]),
+                    Resource::Image(_) => write.image_info(&image_infos[i]),
+                }
             })
             .collect();
         unsafe { d.update_descriptor_sets(&writes, &[]) };

@@ -3,14 +3,20 @@
 mod buffer;
 mod context;
 mod error;
+mod image;
 mod kernel;
+mod present;
 pub mod shader;
 mod submit;
 
 pub use buffer::{Buffer, BufferDesc};
-pub use context::{list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, VALIDATION_ERRORS};
+pub use context::{
+    list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, WindowTarget, VALIDATION_ERRORS,
+};
 pub use error::{GpuError, GpuResult};
+pub use image::{ImageUse, StorageImage};
 pub use kernel::{Bindings, Kernel};
+pub use present::{FrameOutcome, Presenter};
 pub use submit::Recorder;
 
 /// Workgroups covering `items` invocations with groups of `width`, spread over x and y so that

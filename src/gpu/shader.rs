@@ -93,6 +93,8 @@ pub enum BindingKind {
     Uniform,
     StorageRead,
     StorageReadWrite,
+    /// A write-only `texture_storage_2d` (see `gpu::StorageImage`).
+    StorageImage,
 }
 
 /// One buffer binding a kernel's entry point uses, reflected from the WGSL.
@@ -201,11 +203,12 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
                 immediate_size = layouter[var.ty].size;
                 continue;
             }
-            naga::AddressSpace::Handle => {
-                return Err(GpuError::Shader(format!(
-                    "shaders/{name}.wgsl: '{var_name}': textures and samplers are not supported by this layer yet"
-                )))
-            }
+            naga::AddressSpace::Handle => match module.types[var.ty].inner {
+                naga::TypeInner::Image { class: naga::ImageClass::Storage { .. }, .. } => BindingKind::StorageImage,
+                _ => return Err(GpuError::Shader(format!(
+                    "shaders/{name}.wgsl: '{var_name}': sampled textures and samplers are not supported by this layer"
+                ))),
+            },
             _ => continue,
         };
         let rb = var

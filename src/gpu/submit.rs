@@ -3,6 +3,7 @@
 use super::buffer::Buffer;
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
+use super::image::{color_range, ImageUse, StorageImage};
 use super::kernel::{Bindings, Kernel};
 use ash::vk;
 use std::sync::Arc;
@@ -19,7 +20,47 @@ pub struct Recorder<'a> {
     written: u32,
 }
 
-impl Recorder<'_> {
+impl<'a> Recorder<'a> {
+    /// Records into a command buffer someone else submits (the viewer's frame).
+    pub(crate) fn external(ctx: &'a Context, cmd: vk::CommandBuffer) -> Self {
+        Recorder { ctx, cmd, timestamps: None, written: 0 }
+    }
+
+    /// Makes `image` ready for its next use, after everything recorded before.
+    pub fn transition(&mut self, image: &mut StorageImage, to: ImageUse) {
+        use vk::{AccessFlags as A, ImageLayout as L, PipelineStageFlags as S};
+        let (layout, dst_stage, dst_access) = match to {
+            ImageUse::KernelWrite => (L::GENERAL, S::COMPUTE_SHADER, A::SHADER_WRITE),
+            ImageUse::Sampled => (L::SHADER_READ_ONLY_OPTIMAL, S::FRAGMENT_SHADER, A::SHADER_READ),
+        };
+        let (src_stage, src_access) = match image.layout {
+            L::GENERAL => (S::COMPUTE_SHADER, A::SHADER_WRITE),
+            L::SHADER_READ_ONLY_OPTIMAL => (S::FRAGMENT_SHADER, A::empty()),
+            _ => (S::TOP_OF_PIPE, A::empty()),
+        };
+        let barrier = vk::ImageMemoryBarrier::default()
+            .src_access_mask(src_access)
+            .dst_access_mask(dst_access)
+            .old_layout(image.layout)
+            .new_layout(layout)
+            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .image(image.raw)
+            .subresource_range(color_range());
+        unsafe {
+            self.ctx.device.cmd_pipeline_barrier(
+                self.cmd,
+                src_stage,
+                dst_stage,
+                vk::DependencyFlags::empty(),
+                &[],
+                &[],
+                &[barrier],
+            )
+        };
+        image.layout = layout;
+    }
+
     /// Records the time at which all earlier commands have finished (no-op without timestamps:
     /// see [`Context::run_timed`]).
     pub fn timestamp(&mut self) {
@@ -83,7 +124,12 @@ impl Recorder<'_> {
     }
 
     pub fn copy(&mut self, src: &Buffer, dst: &Buffer, bytes: u64) {
-        let region = vk::BufferCopy::default().size(bytes);
+        self.copy_range(src, 0, dst, bytes);
+    }
+
+    /// Copies `bytes` bytes from `src` at `offset` to the start of `dst`.
+    pub fn copy_range(&mut self, src: &Buffer, offset: u64, dst: &Buffer, bytes: u64) {
+        let region = vk::BufferCopy::default().src_offset(offset).size(bytes);
         unsafe { self.ctx.device.cmd_copy_buffer(self.cmd, src.raw, dst.raw, &[region]) };
     }
 

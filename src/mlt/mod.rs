@@ -67,6 +67,8 @@ pub struct Mlt {
     width: u32,
     height: u32,
     pub chain_count: u32,
+    /// Chains that already ran the iteration in progress (a viewer slice may end inside one).
+    pub sweep_chains: u32,
     pub state_dims: u32,
     /// b = mean(I) over the bootstrap: the image's mean luminance.
     pub b: f64,
@@ -237,6 +239,7 @@ impl Mlt {
             width: frame.width,
             height: frame.height,
             chain_count: settings.chains,
+            sweep_chains: 0,
             state_dims,
             b,
             b_error,
@@ -249,19 +252,51 @@ impl Mlt {
         settings::bytes_per_chain(self.state_dims)
     }
 
-    /// Runs `iterations` Metropolis iterations on every chain.
+    /// Runs `iterations` Metropolis iterations on every chain (first finishing an iteration in
+    /// progress).
     pub fn iterate(&mut self, iterations: u32) -> GpuResult<()> {
+        if self.sweep_chains > 0 {
+            self.slice(self.chain_count - self.sweep_chains)?;
+        }
+        self.dispatch(iterations, 0, self.chain_count)?;
         self.stats.iterations += iterations;
-        self.stats.mutations += iterations as u64 * self.chain_count as u64;
+        Ok(())
+    }
+
+    /// Runs up to `mutations` mutations: one iteration of the next chains of the iteration in
+    /// progress, or whole iterations when starting one and `mutations` covers them. Each chain
+    /// keys its random numbers by its own iteration count, so the image does not depend on the
+    /// split. Returns the mutations run (at least one).
+    pub fn slice(&mut self, mutations: u32) -> GpuResult<u32> {
+        let n = self.chain_count;
+        if self.sweep_chains == 0 && mutations >= n {
+            let iterations = mutations / n;
+            self.iterate(iterations)?;
+            return Ok(iterations * n);
+        }
+        let count = mutations.clamp(1, n - self.sweep_chains);
+        self.dispatch(1, self.sweep_chains, count)?;
+        self.sweep_chains += count;
+        if self.sweep_chains == n {
+            self.sweep_chains = 0;
+            self.stats.iterations += 1;
+        }
+        Ok(count)
+    }
+
+    fn dispatch(&mut self, iterations: u32, first: u32, count: u32) -> GpuResult<()> {
+        self.stats.mutations += iterations as u64 * count as u64;
         // Without light (b = 0) there is nothing to sample: the image stays black.
         let Some(bindings) = &self.step_bindings else { return Ok(()) };
-        let groups = groups_for(self.chain_count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
-        let what = format!("Metropolis iterations {}..{}", self.stats.iterations - iterations, self.stats.iterations);
+        let groups = groups_for(count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
+        let it = self.stats.iterations;
+        let what = format!("Metropolis iterations {it}..{} of chains {first}..{}", it + iterations, first + count);
+        let immediates = [iterations, first, count];
         let t = self.ctx.run_timed(&what, 2, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
             rec.timestamp();
-            rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&iterations), groups);
+            rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&immediates), groups);
             rec.timestamp();
         })?;
         self.stats.gpu.step += t.iter().sum::<f64>();
@@ -272,12 +307,25 @@ impl Mlt {
         Ok(())
     }
 
+    /// Scale from the fixed-point film sums to pixel values: b * pixels / (mutations * FILM_SCALE).
+    pub fn film_scale(&self) -> f64 {
+        let pixels = self.width as f64 * self.height as f64;
+        if self.stats.mutations > 0 {
+            self.b * pixels / (self.stats.mutations as f64 * FILM_SCALE)
+        } else {
+            0.0
+        }
+    }
+
+    /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU.
+    pub fn film(&self) -> &Buffer {
+        &self.film
+    }
+
     /// The image so far: splat sums * b * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
         let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
-        let pixels = self.width as f64 * self.height as f64;
-        let scale =
-            if self.stats.mutations > 0 { self.b * pixels / (self.stats.mutations as f64 * FILM_SCALE) } else { 0.0 };
+        let scale = self.film_scale();
         let value = |i: usize| ((words[2 * i + 1] as u64) << 32 | words[2 * i] as u64) as f64 * scale;
         let pixels = (0..(self.width * self.height) as usize)
             .map(|p| [value(3 * p) as f32, value(3 * p + 1) as f32, value(3 * p + 2) as f32])

@@ -1,0 +1,71 @@
+//! The viewer's display image: a kernel tonemaps the film straight into an image that egui
+//! samples, so the displayed pixels never leave the GPU.
+
+use crate::film::ToneCurve;
+use crate::gpu::{groups_for, Bindings, Context, GpuResult, ImageUse, Kernel, Recorder, StorageImage};
+use crate::integrator::Integrator;
+use std::sync::Arc;
+
+/// Immediates of shaders/view_tonemap.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DisplayParams {
+    width: u32,
+    height: u32,
+    film_scale: f32,
+    exposure_scale: f32,
+    curve: u32,
+    samples: u32,
+    sweep_pixels: u32,
+}
+
+pub struct Display {
+    ctx: Arc<Context>,
+    kernel: Arc<Kernel>,
+    bindings: Bindings,
+    pub image: StorageImage,
+}
+
+impl Display {
+    /// A display of the integrator's film (width x height pixels).
+    pub fn new(ctx: &Arc<Context>, integrator: &Integrator, width: u32, height: u32) -> GpuResult<Self> {
+        let image = StorageImage::new(ctx, "display", width, height)?;
+        let (kernel, bindings) = Self::bind(ctx, integrator, &image)?;
+        Ok(Display { ctx: ctx.clone(), kernel, bindings, image })
+    }
+
+    fn bind(ctx: &Arc<Context>, integrator: &Integrator, image: &StorageImage) -> GpuResult<(Arc<Kernel>, Bindings)> {
+        let view = integrator.film_view();
+        let fixed = if view.fixed_point { 1.0 } else { 0.0 };
+        let kernel = ctx.kernel("view_tonemap", &[("FIXED_POINT_FILM", fixed)])?;
+        let bindings = Bindings::with_images(ctx, &kernel, &[("film", view.buffer)], &[("image", image)])?;
+        Ok((kernel, bindings))
+    }
+
+    /// Shows another integrator (after a restart) in the same image.
+    pub fn rebind(&mut self, integrator: &Integrator) -> GpuResult<()> {
+        (self.kernel, self.bindings) = Self::bind(&self.ctx, integrator, &self.image)?;
+        Ok(())
+    }
+
+    /// Records the tonemap of the integrator's film so far, leaving the image ready to sample.
+    pub fn record(&mut self, rec: &mut Recorder, integrator: &Integrator, exposure: f32, curve: ToneCurve) {
+        let view = integrator.film_view();
+        let params = DisplayParams {
+            width: self.image.width,
+            height: self.image.height,
+            film_scale: view.scale,
+            exposure_scale: exposure.exp2(),
+            curve: curve.index(),
+            samples: view.samples,
+            sweep_pixels: view.sweep_pixels,
+        };
+        let pixels = self.image.width * self.image.height;
+        let groups = groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+        // The film was written by earlier submissions.
+        rec.barrier();
+        rec.transition(&mut self.image, ImageUse::KernelWrite);
+        rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&params), groups);
+        rec.transition(&mut self.image, ImageUse::Sampled);
+    }
+}

@@ -1,0 +1,135 @@
+//! A render advanced in short time slices, restartable with new settings: what the viewer runs
+//! between frames. Works headless too (tests use it without a window).
+
+use super::state::{IntegratorKind, Readouts, RenderSettings};
+use crate::gpu::{Context, GpuResult};
+use crate::integrator::Integrator;
+use crate::layout::GpuFrame;
+use crate::mlt::MltSettings;
+use crate::scene::features::Features;
+use crate::scene_gpu::SceneBuffers;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Paths of the first slice after a start, before the rate is known.
+const FIRST_SLICE_PATHS: u64 = 1024;
+/// Weight of the newest slice in the rate estimate.
+const RATE_SMOOTHING: f64 = 0.2;
+
+pub struct Progressive {
+    ctx: Arc<Context>,
+    scene: Arc<SceneBuffers>,
+    frame: GpuFrame,
+    features: Features,
+    /// Metropolis settings other than the chains and the large-step probability.
+    mlt_base: MltSettings,
+    pub settings: RenderSettings,
+    pub integrator: Integrator,
+    /// Seconds spent in slices since the start.
+    pub elapsed: f64,
+    /// Paths per second, smoothed over recent slices.
+    pub paths_per_second: f64,
+    /// Bumped on every restart, so a display knows to rebind.
+    pub generation: u64,
+}
+
+impl Progressive {
+    pub fn new(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: Features,
+        mlt_base: MltSettings,
+        settings: RenderSettings,
+    ) -> GpuResult<Self> {
+        let integrator = Self::start(ctx, scene, frame, &features, &mlt_base, &settings)?;
+        Ok(Progressive {
+            ctx: ctx.clone(),
+            scene: scene.clone(),
+            frame: *frame,
+            features,
+            mlt_base,
+            settings,
+            integrator,
+            elapsed: 0.0,
+            paths_per_second: 0.0,
+            generation: 0,
+        })
+    }
+
+    fn start(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+        mlt_base: &MltSettings,
+        s: &RenderSettings,
+    ) -> GpuResult<Integrator> {
+        let frame = GpuFrame { max_depth: s.max_depth, ..*frame };
+        match s.integrator {
+            IntegratorKind::Pt => Integrator::path_tracer(ctx, scene, &frame, features),
+            IntegratorKind::Mlt => {
+                let mlt = MltSettings { chains: s.chains, large_step: s.large_step, ..mlt_base.clone() };
+                Integrator::metropolis(ctx, scene, &frame, features, &mlt)
+            }
+        }
+    }
+
+    /// Starts again with `settings`; on an error the render running now is kept.
+    pub fn restart(&mut self, settings: RenderSettings) -> GpuResult<()> {
+        let started = Instant::now();
+        let integrator = Self::start(&self.ctx, &self.scene, &self.frame, &self.features, &self.mlt_base, &settings)?;
+        self.integrator = integrator;
+        self.settings = settings;
+        // The Metropolis bootstrap is part of the render's time.
+        self.elapsed = started.elapsed().as_secs_f64();
+        self.paths_per_second = 0.0;
+        self.generation += 1;
+        Ok(())
+    }
+
+    /// Renders for about `seconds`.
+    pub fn slice(&mut self, seconds: f64) -> GpuResult<()> {
+        let paths = if self.paths_per_second > 0.0 {
+            (self.paths_per_second * seconds).max(1.0) as u64
+        } else {
+            FIRST_SLICE_PATHS
+        };
+        let started = Instant::now();
+        self.integrator.advance_paths(paths)?;
+        let spent = started.elapsed().as_secs_f64().max(1e-6);
+        self.elapsed += spent;
+        let rate = paths as f64 / spent;
+        self.paths_per_second = if self.paths_per_second > 0.0 {
+            (1.0 - RATE_SMOOTHING) * self.paths_per_second + RATE_SMOOTHING * rate
+        } else {
+            rate
+        };
+        Ok(())
+    }
+
+    pub fn pixels(&self) -> u64 {
+        self.frame.width as u64 * self.frame.height as u64
+    }
+
+    /// The figures the viewer shows (device name and frame rate are the window's to fill in).
+    pub fn readouts(&self) -> Readouts {
+        let i = &self.integrator;
+        let pixels = self.pixels() as f64;
+        let (acceptance, b) = match i {
+            Integrator::Pt(_) => (None, None),
+            Integrator::Mlt(m) => (Some(m.stats.acceptance()), Some((m.b, m.b_error))),
+        };
+        Readouts {
+            width: self.frame.width,
+            height: self.frame.height,
+            elapsed: self.elapsed,
+            per_pixel: i.progress() * i.paths_per_step(self.pixels()) as f64 / pixels,
+            rate: self.paths_per_second,
+            acceptance,
+            b,
+            guarded: i.guarded(),
+            ..Default::default()
+        }
+    }
+}

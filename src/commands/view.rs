@@ -53,8 +53,11 @@ pub fn run(args: ViewArgs) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
     })?;
-    let mut app = App { args, mlt, viewer: None, error: None };
+    let mut app = App { args, mlt, viewer: None, error: None, summary: None };
     event_loop.run_app(&mut app).context("the window's event loop failed")?;
+    if let Some(summary) = app.summary {
+        println!("{summary}");
+    }
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -66,6 +69,8 @@ struct App {
     mlt: vkmlt::mlt::MltSettings,
     viewer: Option<Viewer>,
     error: Option<anyhow::Error>,
+    /// What the viewer did, printed when it closes.
+    summary: Option<String>,
 }
 
 impl ApplicationHandler for App {
@@ -112,6 +117,7 @@ impl ApplicationHandler for App {
     }
 
     fn exiting(&mut self, _: &ActiveEventLoop) {
+        self.summary = self.viewer.as_ref().map(Viewer::summary);
         // Vulkan objects go before the window they draw to.
         self.viewer = None;
     }
@@ -128,6 +134,7 @@ struct Viewer {
     egui: egui::Context,
     egui_input: egui_winit::State,
     frames: u64,
+    opened: Instant,
     fps_since: (Instant, u64),
     output: PathBuf,
     window: Arc<Window>,
@@ -196,6 +203,7 @@ impl Viewer {
             egui,
             egui_input,
             frames: 0,
+            opened: Instant::now(),
             fps_since: (Instant::now(), 0),
             output,
             window,
@@ -230,6 +238,26 @@ impl Viewer {
             self.frames += 1;
         }
         Ok(args.frames.is_some_and(|n| self.frames >= n))
+    }
+
+    /// One line on what the window showed and how fast it rendered.
+    fn summary(&self) -> String {
+        let seconds = self.opened.elapsed().as_secs_f64();
+        let r = self.progressive.readouts();
+        let (per_pixel, rate) = match self.progressive.settings.integrator {
+            IntegratorKind::Pt => ("samples/pixel", "samples/s"),
+            IntegratorKind::Mlt => ("mutations/pixel", "mutations/s"),
+        };
+        format!(
+            "view: {} frames in {seconds:.2} s ({:.1} frames/s); {} {:.2} {per_pixel} in {:.2} s of rendering, {} {rate}, {} guarded",
+            self.frames,
+            self.frames as f64 / seconds,
+            self.progressive.settings.integrator.name(),
+            r.per_pixel,
+            r.elapsed,
+            vkmlt::format::si(r.per_pixel * self.progressive.pixels() as f64 / r.elapsed.max(1e-9)),
+            r.guarded,
+        )
     }
 
     fn update_readouts(&mut self) -> Result<()> {

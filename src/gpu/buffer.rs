@@ -108,7 +108,7 @@ impl Buffer {
         Ok(())
     }
 
-    fn read_mapped(&self) -> GpuResult<Vec<u8>> {
+    pub(crate) fn read_mapped(&self) -> GpuResult<Vec<u8>> {
         let slice = self
             .allocation
             .as_ref()

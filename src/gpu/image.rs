@@ -2,6 +2,7 @@
 //! bytes) and a fragment shader samples (sRGB view: the hardware decodes to linear), so the
 //! displayed image never leaves the GPU.
 
+use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
 use ash::vk;
@@ -14,6 +15,8 @@ use std::sync::Arc;
 pub enum ImageUse {
     KernelWrite,
     Sampled,
+    /// Copied to a buffer (to read it back).
+    CopySource,
 }
 
 pub struct StorageImage {
@@ -51,7 +54,7 @@ impl StorageImage {
             .array_layers(1)
             .samples(vk::SampleCountFlags::TYPE_1)
             .tiling(vk::ImageTiling::OPTIMAL)
-            .usage(vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::SAMPLED)
+            .usage(vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_SRC)
             .initial_layout(vk::ImageLayout::UNDEFINED);
         let raw = unsafe { d.create_image(&info, None)? };
         let mut image = StorageImage {
@@ -104,6 +107,41 @@ impl StorageImage {
         image.sampler = unsafe { d.create_sampler(&sampler, None)? };
         ctx.set_name(raw, name);
         Ok(image)
+    }
+}
+
+impl StorageImage {
+    /// Reads the image back: RGBA8 rows from the top (the bytes the kernel stored).
+    pub fn download(&mut self) -> GpuResult<Vec<u8>> {
+        let bytes = self.width as u64 * self.height as u64 * 4;
+        let staging = Buffer::new(
+            &self.ctx,
+            BufferDesc {
+                name: "display (download)".into(),
+                size: bytes,
+                usage: vk::BufferUsageFlags::TRANSFER_DST,
+                location: MemoryLocation::GpuToCpu,
+            },
+        )?;
+        let ctx = self.ctx.clone();
+        ctx.run("reading the display image", |rec| {
+            rec.transition(self, ImageUse::CopySource);
+            let region = vk::BufferImageCopy::default()
+                .image_subresource(
+                    vk::ImageSubresourceLayers::default().aspect_mask(vk::ImageAspectFlags::COLOR).layer_count(1),
+                )
+                .image_extent(vk::Extent3D { width: self.width, height: self.height, depth: 1 });
+            unsafe {
+                ctx.device.cmd_copy_image_to_buffer(
+                    rec.cmd,
+                    self.raw,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    staging.raw,
+                    &[region],
+                )
+            };
+        })?;
+        staging.read_mapped()
     }
 }
 

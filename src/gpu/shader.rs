@@ -205,9 +205,11 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
             }
             naga::AddressSpace::Handle => match module.types[var.ty].inner {
                 naga::TypeInner::Image { class: naga::ImageClass::Storage { .. }, .. } => BindingKind::StorageImage,
-                _ => return Err(GpuError::Shader(format!(
+                _ => {
+                    return Err(GpuError::Shader(format!(
                     "shaders/{name}.wgsl: '{var_name}': sampled textures and samplers are not supported by this layer"
-                ))),
+                )))
+                }
             },
             _ => continue,
         };

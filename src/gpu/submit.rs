@@ -32,10 +32,12 @@ impl<'a> Recorder<'a> {
         let (layout, dst_stage, dst_access) = match to {
             ImageUse::KernelWrite => (L::GENERAL, S::COMPUTE_SHADER, A::SHADER_WRITE),
             ImageUse::Sampled => (L::SHADER_READ_ONLY_OPTIMAL, S::FRAGMENT_SHADER, A::SHADER_READ),
+            ImageUse::CopySource => (L::TRANSFER_SRC_OPTIMAL, S::TRANSFER, A::TRANSFER_READ),
         };
         let (src_stage, src_access) = match image.layout {
             L::GENERAL => (S::COMPUTE_SHADER, A::SHADER_WRITE),
             L::SHADER_READ_ONLY_OPTIMAL => (S::FRAGMENT_SHADER, A::empty()),
+            L::TRANSFER_SRC_OPTIMAL => (S::TRANSFER, A::empty()),
             _ => (S::TOP_OF_PIPE, A::empty()),
         };
         let barrier = vk::ImageMemoryBarrier::default()

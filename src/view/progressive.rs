@@ -25,7 +25,8 @@ pub struct Progressive {
     mlt_base: MltSettings,
     pub settings: RenderSettings,
     pub integrator: Integrator,
-    /// Seconds spent in slices since the start.
+    /// Seconds spent rendering since the start: the start itself (the Metropolis bootstrap) and
+    /// every slice.
     pub elapsed: f64,
     /// Paths per second, smoothed over recent slices.
     pub paths_per_second: f64,
@@ -42,6 +43,7 @@ impl Progressive {
         mlt_base: MltSettings,
         settings: RenderSettings,
     ) -> GpuResult<Self> {
+        let started = Instant::now();
         let integrator = Self::start(ctx, scene, frame, &features, &mlt_base, &settings)?;
         Ok(Progressive {
             ctx: ctx.clone(),
@@ -51,7 +53,8 @@ impl Progressive {
             mlt_base,
             settings,
             integrator,
-            elapsed: 0.0,
+            // The Metropolis bootstrap is part of the render's time.
+            elapsed: started.elapsed().as_secs_f64(),
             paths_per_second: 0.0,
             generation: 0,
         })
@@ -81,7 +84,6 @@ impl Progressive {
         let integrator = Self::start(&self.ctx, &self.scene, &self.frame, &self.features, &self.mlt_base, &settings)?;
         self.integrator = integrator;
         self.settings = settings;
-        // The Metropolis bootstrap is part of the render's time.
         self.elapsed = started.elapsed().as_secs_f64();
         self.paths_per_second = 0.0;
         self.generation += 1;

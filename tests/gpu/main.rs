@@ -9,3 +9,4 @@ mod bvh_traversal;
 mod cornell;
 mod layout;
 mod metropolis;
+mod viewer;

@@ -117,7 +117,8 @@ impl PathTracer {
 
     fn dispatch(&mut self, samples: u32, first_pixel: u32, count: u32) -> GpuResult<()> {
         let groups = crate::gpu::groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-        let immediates: [u32; 4] = [self.stats.samples, samples, first_pixel, count];
+        // See DeviceInfo::bounded_loops.
+        let per_dispatch = if self.ctx.info.bounded_loops { 1 } else { samples };
         let what = format!(
             "path tracing samples {}..{} of pixels {first_pixel}..{}",
             self.stats.samples,
@@ -127,7 +128,14 @@ impl PathTracer {
         self.ctx.run(&what, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
-            rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
+            let mut done = 0;
+            while done < samples {
+                let n = per_dispatch.min(samples - done);
+                let immediates: [u32; 4] = [self.stats.samples + done, n, first_pixel, count];
+                rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
+                rec.barrier();
+                done += n;
+            }
         })?;
         let counts: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
         self.stats.rays += counts[0] as u64;

@@ -2,9 +2,11 @@
 // GGX layer mixed by Fresnel (with KHR_materials_specular), blended with a GGX conductor by
 // `metallic`. Directions are in the local frame of the shading normal (z up).
 //
-// KHR_materials_transmission: a share t = transmission (1 - metallic) of the material is a smooth
-// dielectric interface (delta reflection and refraction with exact Fresnel, refraction tinted by
-// the base color); the rest is the BRDF above. Closed meshes thus act as solid glass.
+// KHR_materials_transmission: a share t = transmission (1 - metallic) of the material is a
+// dielectric interface with exact Fresnel, refraction tinted by the base color; the rest is the
+// BRDF above. Closed meshes thus act as solid glass. At alpha <= SMOOTH_ALPHA the interface is
+// smooth (delta reflection and refraction), else a rough GGX dielectric (Walter et al. 2007, as
+// pbrt-v4's DielectricBxDF): single scattering, so very rough glass loses some energy.
 //
 // `USE_SPECULAR` is false when no material of the scene has a specular layer or metal, and
 // `USE_TRANSMISSION` when none refracts: then their code is compiled out.
@@ -15,6 +17,8 @@ override USE_SPECULAR: bool = true;
 override USE_TRANSMISSION: bool = true;
 
 const PI: f32 = 3.14159265358979;
+// At or below this GGX alpha a dielectric interface is smooth (pbrt-v4's "effectively smooth").
+const SMOOTH_ALPHA: f32 = 1.0e-3;
 const INV_PI: f32 = 0.318309886183791;
 
 fn max3(v: vec3<f32>) -> f32 { return max(v.x, max(v.y, v.z)); }
@@ -81,9 +85,22 @@ fn dielectric_fresnel(cos_i: f32, eta: f32) -> f32 {
     return 0.5 * (r_parallel * r_parallel + r_perpendicular * r_perpendicular);
 }
 
-// Value (without the cosine) of the non-delta part of the BSDF for unit local directions.
-fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> vec3<f32> {
-    return (1.0 - transmission_share(m)) * brdf_eval(m, wo, wi);
+// Value (without the cosine) of the non-delta part of the BSDF for unit local directions on the
+// side of wo (reflection: light sampling only reaches lights on that side). eta as in bsdf_sample.
+fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> vec3<f32> {
+    let t = transmission_share(m);
+    var f = (1.0 - t) * brdf_eval(m, wo, wi);
+    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA {
+        f += vec3<f32>(t * rough_dielectric_reflection(m.alpha, wo, wi, eta));
+    }
+    return f;
+}
+
+// The rough dielectric's reflection (Torrance-Sparrow with exact Fresnel), wo and wi above.
+fn rough_dielectric_reflection(alpha: f32, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
+    if wo.z <= 0.0 || wi.z <= 0.0 { return 0.0; }
+    let h = normalize(wo + wi);
+    return ggx_d(alpha, h.z) * ggx_visibility(alpha, wo.z, wi.z) * dielectric_fresnel(dot(wo, h), eta);
 }
 
 // The BRDF (glTF metallic-roughness).
@@ -116,9 +133,15 @@ fn ggx_pdf(alpha: f32, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     return ggx_g1(alpha, wo.z) * ggx_d(alpha, h.z) / (4.0 * wo.z);
 }
 
-// Solid-angle density with which bsdf_sample produces wi by its non-delta lobes.
-fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
-    return (1.0 - transmission_share(m)) * brdf_pdf(m, wo, wi);
+// Solid-angle density with which bsdf_sample produces wi (on wo's side) by its non-delta lobes.
+fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
+    let t = transmission_share(m);
+    var pdf = (1.0 - t) * brdf_pdf(m, wo, wi);
+    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA && wo.z > 0.0 && wi.z > 0.0 {
+        let h = normalize(wo + wi);
+        pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
+    }
+    return pdf;
 }
 
 fn brdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
@@ -170,6 +193,39 @@ struct BsdfSample {
     delta: bool,         // a smooth reflection or refraction, which light sampling cannot make
 }
 
+// The rough dielectric: a visible normal, then reflection with probability F, else refraction
+// through it. Weights are f cos / pdf of the chosen event (Walter et al. 2007, eq. 38 and 41).
+fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event: f32, u: vec2<f32>) -> BsdfSample {
+    let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, false);
+    let h = sample_ggx_vndf(m.alpha, wo, u);
+    let cos_oh = dot(wo, h);
+    if cos_oh <= 0.0 { return none; }
+    let f = dielectric_fresnel(cos_oh, eta);
+    let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
+    if u_event < f {
+        let wi = reflect(-wo, h);
+        if wi.z <= 0.0 { return none; }
+        // f cos / pdf = G2 / G1(wo) (the Fresnel factor and the choice cancel).
+        let g2 = ggx_visibility(m.alpha, wo.z, wi.z) * 4.0 * wo.z * wi.z;
+        let weight = vec3<f32>(g2 / ggx_g1(m.alpha, wo.z));
+        return BsdfSample(wi, weight, t * f * d_visible / (4.0 * cos_oh), false);
+    }
+    // Refraction through h: Snell's law about the microfacet.
+    let sin2_t = (1.0 - cos_oh * cos_oh) / (eta * eta);
+    if sin2_t >= 1.0 { return none; }   // cannot happen when u_event >= F = 1, kept for safety
+    let cos_t = sqrt(1.0 - sin2_t);
+    let wi = normalize(-wo / eta + (cos_oh / eta - cos_t) * h);
+    if wi.z >= 0.0 { return none; }
+    let cos_ih = dot(wi, h);
+    let denom = cos_ih + cos_oh / eta;
+    let dwh_dwi = abs(cos_ih) / (denom * denom);
+    let pdf = (1.0 - f) * d_visible * dwh_dwi;
+    let g2 = ggx_visibility(m.alpha, wo.z, -wi.z) * 4.0 * wo.z * -wi.z;
+    // f cos / pdf = G2 / G1(wo), scaled by 1/eta^2 for radiance and tinted by the base color.
+    let weight = g2 / ggx_g1(m.alpha, wo.z) * m.base_color.xyz / (eta * eta);
+    return BsdfSample(wi, weight, t * pdf, false);
+}
+
 // Samples wi with one number for the lobe and two for the direction. eta = n_inside / n_outside
 // of the side wo is on (the IOR when the ray arrived at the front face, 1/IOR at the back).
 fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32>) -> BsdfSample {
@@ -178,6 +234,9 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
     var u_lobe = u_lobe_in;
     let t = transmission_share(m);
     if USE_TRANSMISSION && t > 0.0 {
+        if u_lobe < t && m.alpha > SMOOTH_ALPHA {
+            return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u);
+        }
         if u_lobe < t {
             // Smooth dielectric: reflect with probability F, else refract (both exact, so each
             // weight is the lobe's tint; refraction scales radiance by 1/eta^2).

@@ -64,6 +64,8 @@ fn sample_path() -> PathSample {
 
         let f = frame_around(s.ns);
         let wo = to_local(f, wo_world);
+        // n_inside / n_outside on the side the path arrived from.
+        let eta = select(1.0 / m.ior, m.ior, s.front);
 
         // Next-event estimation: segment depth + 1 toward a point on a light.
         let pick = pick_light(primary_sample(vertex_dim(depth, 0u)));
@@ -72,7 +74,7 @@ fn sample_path() -> PathSample {
             let ps = sample_punctual(punctual_lights[source & ~PUNCTUAL_BIT], s.position);
             if dot(ps.wi, s.ng_facing) > 0.0 && max3(ps.radiance) > 0.0 {
                 let wi = to_local(f, ps.wi);
-                let fr = bsdf_eval(m, wo, wi);
+                let fr = bsdf_eval(m, wo, wi, eta);
                 if max3(fr) > 0.0 {
                     let start = offset_origin(s.position, s.error, s.ng_facing, ps.wi);
                     rays++;
@@ -92,22 +94,21 @@ fn sample_path() -> PathSample {
             // Reflection only: the light must be on the side the path arrived from.
             if dist2 > 0.0 && dot(wi_world, s.ng_facing) > 0.0 && max3(le) > 0.0 && cos_light != 0.0 {
                 let wi = to_local(f, wi_world);
-                let fr = bsdf_eval(m, wo, wi);
+                let fr = bsdf_eval(m, wo, wi, eta);
                 if max3(fr) > 0.0 {
                     let start = offset_origin(s.position, s.error, s.ng_facing, wi_world);
                     let end = offset_origin(ls.position, ls.error, ls.ng, -wi_world);
                     rays++;
                     if unoccluded(start, end) {
                         let light_pdf = ls.area_pdf * dist2 / abs(cos_light);
-                        let w = mis_weight(light_pdf, bsdf_pdf(m, wo, wi));
+                        let w = mis_weight(light_pdf, bsdf_pdf(m, wo, wi, eta));
                         radiance += beta * fr * wi.z * le * (w / light_pdf);
                     }
                 }
             }
         }
 
-        // Continue by sampling the BRDF.
-        let eta = select(1.0 / m.ior, m.ior, s.front);
+        // Continue by sampling the BSDF.
         let bs = bsdf_sample(m, wo, eta, primary_sample(vertex_dim(depth, 3u)),
                              vec2<f32>(primary_sample(vertex_dim(depth, 4u)), primary_sample(vertex_dim(depth, 5u))));
         if bs.pdf <= 0.0 { break; }
@@ -122,9 +123,12 @@ fn sample_path() -> PathSample {
         }
         origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
         dir = wi_world;
-        prev_pdf = select(bs.pdf, -1.0, bs.delta);
+        // Light sampling makes neither smooth events nor refractions (it samples lights on the
+        // side the path arrived from), so emitters reached after them are weighted 1.
+        let refracted = bs.wi.z < 0.0;
+        prev_pdf = select(bs.pdf, -1.0, bs.delta || refracted);
         // A refraction enters the volume through a front face and leaves it through a back face.
-        if USE_TRANSMISSION && bs.delta && bs.wi.z < 0.0 {
+        if USE_TRANSMISSION && refracted {
             absorption = select(vec3<f32>(0.0), m.absorption.xyz, s.front);
         }
     }

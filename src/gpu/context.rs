@@ -35,6 +35,10 @@ pub struct DeviceInfo {
     /// Nanoseconds per timestamp tick; 0 when the compute queue has no timestamps.
     pub timestamp_period_ns: f32,
     pub device_local_bytes: u64,
+    /// Mesa's llvmpipe (lavapipe) ends every loop of an invocation once the invocation has run
+    /// 65535 loop iterations in all (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS), silently. On such
+    /// a device each dispatch does one sample or one Metropolis iteration per invocation.
+    pub bounded_loops: bool,
 }
 
 impl DeviceInfo {
@@ -206,6 +210,7 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, f
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
         timestamp_period_ns: if has_timestamps { props.limits.timestamp_period } else { 0.0 },
         device_local_bytes,
+        bounded_loops: driver.driver_id == vk::DriverId::MESA_LLVMPIPE,
     }
 }
 

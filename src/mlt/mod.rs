@@ -291,12 +291,19 @@ impl Mlt {
         let groups = groups_for(count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
         let it = self.stats.iterations;
         let what = format!("Metropolis iterations {it}..{} of chains {first}..{}", it + iterations, first + count);
-        let immediates = [iterations, first, count];
+        // See DeviceInfo::bounded_loops.
+        let per_dispatch = if self.ctx.info.bounded_loops { 1 } else { iterations };
         let t = self.ctx.run_timed(&what, 2, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
             rec.timestamp();
-            rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&immediates), groups);
+            let mut done = 0;
+            while done < iterations {
+                let n = per_dispatch.min(iterations - done);
+                rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&[n, first, count]), groups);
+                rec.barrier();
+                done += n;
+            }
             rec.timestamp();
         })?;
         self.stats.gpu.step += t.iter().sum::<f64>();

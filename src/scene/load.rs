@@ -102,11 +102,6 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
             let base = pbr.base_color_factor();
             let transmission =
                 m.transmission().map(|t| finite_or(t.transmission_factor(), 0.0).clamp(0.0, 1.0)).unwrap_or(0.0);
-            if transmission > 0.0 && pbr.roughness_factor() > 0.0 {
-                warnings.push(format!(
-                    "material '{name}': rough transmission is not supported yet; it refracts as smooth glass"
-                ));
-            }
             // Beer's law: attenuationColor is what remains after attenuationDistance meters.
             let absorption = m
                 .volume()

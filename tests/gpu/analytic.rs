@@ -155,10 +155,10 @@ fn a_scene_without_light_renders_black_and_says_so() {
 
 /// The emitting enclosure with albedo 0 and a closed, flat-faceted glass sphere in view: a
 /// lossless dielectric keeps a uniform radiance field uniform (radiance E everywhere).
-fn glass_furnace(ior: f32) -> vkmlt::scene::Scene {
+fn glass_furnace(ior: f32, roughness: f32) -> vkmlt::scene::Scene {
     let mut g = emitting_enclosure(0.0, 1.0);
     let mut glass = MaterialDesc::diffuse("glass", [1.0; 3]);
-    glass.roughness = 0.0;
+    glass.roughness = roughness;
     glass.specular = None;
     let m = g.material(&glass);
     g.materials[m]["extensions"] = json!({
@@ -180,12 +180,36 @@ fn glass_furnace(ior: f32) -> vkmlt::scene::Scene {
 #[test]
 fn white_furnace_with_a_glass_sphere() {
     for ior in [1.5f32, 1.0] {
-        let scene = glass_furnace(ior);
+        let scene = glass_furnace(ior, 0.0);
         assert!(vkmlt::scene::features::Features::detect(&scene).transmission);
         let (img, stats) = PtRender { spp: 16, ..Default::default() }.run(&scene);
         assert_eq!(stats.guarded, 0);
         assert!(img.is_finite());
         assert_uniform_mean(&img, 1.0, &format!("glass of IOR {ior} in a furnace"));
+    }
+}
+
+/// Rough glass (GGX dielectric) in the furnace. The microfacet model scatters once, so it loses
+/// the energy of light that would scatter again between microfacets: negligible at roughness 0.1
+/// (alpha 0.01: under 0.1% per interaction by a Monte Carlo integral of the same formulas), a few
+/// percent at 0.3 and about a third at 0.6 for paths through the sphere, whose internal
+/// reflections compound it (measured: 0.953 and 0.681 of the sphere's radiance). So roughness 0.1
+/// must keep the field within noise, and no roughness may add energy. Max depth 1000: a faceted
+/// smooth sphere traps some light by total internal reflection, and 64 segments cut off ~0.5%.
+#[test]
+fn white_furnace_with_a_rough_glass_sphere() {
+    for roughness in [0.1f32, 0.3, 0.6] {
+        let scene = glass_furnace(1.5, roughness);
+        let (img, stats) = PtRender { spp: 64, max_depth: 1000, ..Default::default() }.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        let what = format!("rough glass (roughness {roughness}) in a furnace");
+        if roughness <= 0.1 {
+            assert_uniform_mean(&img, 1.0, &what);
+        }
+        for c in 0..3 {
+            let (mean, err) = common::mean_and_error(common::channel(&img, c));
+            assert!(mean <= 1.0 + SIGMAS * err, "{what}: channel {c} mean {mean} +- {err} exceeds the field");
+        }
     }
 }
 
@@ -341,4 +365,16 @@ fn beer_lambert_absorption_through_a_glass_slab() {
     assert_matches(&img, &expected, "absorbing slab");
     let center = img.pixels[(r.height / 2 * r.width + r.width / 2) as usize][0];
     assert!((center - 0.5).abs() < 0.01, "the slab's center passes half the light: {center}");
+}
+
+/// Long paths (no Russian roulette, 64 segments, most inside glass) give the same image in one
+/// pass of 16 samples as in 16 passes of one. Caught lavapipe ending every loop of an invocation
+/// after 65535 iterations in all: whole passes per invocation lost most of their samples.
+#[test]
+fn long_paths_do_not_depend_on_the_pass_size() {
+    let scene = glass_furnace(1.5, 0.0);
+    let one = PtRender { spp: 16, per_pass: 1, rr_depth: 0, ..Default::default() }.run(&scene);
+    let all = PtRender { spp: 16, per_pass: 16, rr_depth: 0, ..Default::default() }.run(&scene);
+    assert!(one.1.rays >= 60 * 16 * 32 * 32, "paths were not long: {} rays", one.1.rays);
+    assert_eq!(one.0, all.0);
 }

@@ -52,7 +52,7 @@ pub struct GpuShading {
     pub _pad: [u32; 2],
 }
 
-/// A material (96 bytes); see `scene::Material` for the meaning of each field.
+/// A material (112 bytes); see `scene::Material` for the meaning of each field.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMaterial {
@@ -72,9 +72,41 @@ pub struct GpuMaterial {
     /// KHR_materials_transmission factor: the share of the dielectric base that is a smooth
     /// refracting interface instead of a Lambertian one.
     pub transmission: f32,
-    pub _pad: [u32; 2],
+    /// Perceptual roughness (a metallic-roughness texture scales it before alpha is formed).
+    pub roughness: f32,
+    /// Index into the texture table, or NO_TEXTURE.
+    pub base_color_texture: u32,
     /// KHR_materials_volume: absorption coefficient inside, 1/m per channel (Beer's law); w unused.
     pub absorption: [f32; 4],
+    pub metallic_roughness_texture: u32,
+    pub emissive_texture: u32,
+    pub _pad: [u32; 2],
+}
+
+/// A material without this texture.
+pub const NO_TEXTURE: u32 = u32::MAX;
+
+/// A material's texture (48 bytes): the image's texels and how to read them.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuTextureRef {
+    /// KHR_texture_transform rows: u' = row0 . (u, v, 1), v' = row1 . (u, v, 1); w unused.
+    pub row0: [f32; 4],
+    pub row1: [f32; 4],
+    /// First texel in the texel buffer (one u32 of RGBA8 per texel, rows from the top).
+    pub offset: u32,
+    pub width: u32,
+    pub height: u32,
+    /// Bits 0-1 wrap S, 2-3 wrap T (0 repeat, 1 clamp, 2 mirror), 4 nearest, 5 TEXCOORD_1.
+    pub flags: u32,
+}
+
+/// Texture coordinates of a triangle's corners (48 bytes): (u, v) of TEXCOORD_0 in xy and of
+/// TEXCOORD_1 in zw.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuTriangleUv {
+    pub uv: [[f32; 4]; 3],
 }
 
 /// One entry of the light-sampling table (8 bytes): an emissive triangle, or a punctual light

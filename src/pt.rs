@@ -60,7 +60,7 @@ impl PathTracer {
         frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
-        let bindings = Bindings::new(ctx, &kernel, &named)?;
+        let bindings = Bindings::from_available(ctx, &kernel, &named)?;
         ctx.run("clear pt film", |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);

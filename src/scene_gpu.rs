@@ -2,13 +2,17 @@
 //! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
 
 use crate::gpu::{Buffer, Context, GpuResult};
-use crate::layout::{GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTriangle, PUNCTUAL_BIT};
+use crate::layout::{
+    GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE,
+    PUNCTUAL_BIT,
+};
 use crate::scene::bvh::{self, Bvh};
-use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene};
+use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
 use std::sync::Arc;
 
 /// The smallest GGX alpha used: below it the distribution's peak overflows what f32 sampling
-/// resolves (perfectly smooth surfaces are delta lobes, handled separately).
+/// resolves (perfectly smooth surfaces are delta lobes, handled separately). Also MIN_ALPHA in
+/// shaders/shared/textures.wgsl.
 const MIN_ALPHA: f32 = 1e-3;
 
 pub struct SceneBuffers {
@@ -18,6 +22,10 @@ pub struct SceneBuffers {
     pub materials: Buffer,
     pub lights: Buffer,
     pub punctual: Buffer,
+    /// Texture coordinates per triangle (a one-entry placeholder without textures).
+    pub uvs: Buffer,
+    pub texture_refs: Buffer,
+    pub texels: Buffer,
     pub light_count: u32,
     pub bvh: Bvh,
     pub features: Features,
@@ -96,6 +104,21 @@ impl SceneBuffers {
                 _pad: [0; 2],
             });
         }
+        let (texture_refs, texels) = texture_tables(scene);
+        // Material k's textures take table entries in the order texture_tables lists them.
+        let mut next_texture = 0u32;
+        let mut texture_index = |t: &Option<crate::scene::TextureRef>| match t {
+            Some(_) => {
+                next_texture += 1;
+                next_texture - 1
+            }
+            None => NO_TEXTURE,
+        };
+        let uvs: Vec<GpuTriangleUv> = if scene.uvs.is_empty() {
+            vec![GpuTriangleUv::default()]
+        } else {
+            bvh.order.iter().map(|&t| GpuTriangleUv { uv: scene.uvs[t as usize] }).collect()
+        };
         let materials: Vec<GpuMaterial> = scene
             .materials
             .iter()
@@ -109,8 +132,12 @@ impl SceneBuffers {
                 ior: m.ior,
                 double_sided: m.double_sided as u32,
                 transmission: m.transmission,
-                _pad: [0; 2],
+                roughness: m.roughness,
+                base_color_texture: texture_index(&m.base_color_texture),
                 absorption: v4(m.absorption),
+                metallic_roughness_texture: texture_index(&m.metallic_roughness_texture),
+                emissive_texture: texture_index(&m.emissive_texture),
+                _pad: [0; 2],
             })
             .collect();
         let light_count = table.len() as u32;
@@ -145,6 +172,9 @@ impl SceneBuffers {
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
             lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
             punctual: Buffer::with_data(ctx, "punctual_lights", bytemuck::cast_slice(&punctual))?,
+            uvs: Buffer::with_data(ctx, "triangle_uvs", bytemuck::cast_slice(&uvs))?,
+            texture_refs: Buffer::with_data(ctx, "texture_refs", bytemuck::cast_slice(&texture_refs))?,
+            texels: Buffer::with_data(ctx, "texels", bytemuck::cast_slice(&texels))?,
             light_count,
             bvh,
             features: Features::detect(scene),
@@ -154,14 +184,11 @@ impl SceneBuffers {
 
     /// GPU memory of the scene's buffers, bytes.
     pub fn bytes(&self) -> u64 {
-        [&self.nodes, &self.triangles, &self.shading, &self.materials, &self.lights, &self.punctual]
-            .iter()
-            .map(|b| b.size())
-            .sum()
+        self.bindings().iter().map(|(_, b)| b.size()).sum()
     }
 
     /// The scene's bindings, by the names kernels give them.
-    pub fn bindings(&self) -> [(&'static str, &Buffer); 6] {
+    pub fn bindings(&self) -> [(&'static str, &Buffer); 9] {
         [
             ("bvh_nodes", &self.nodes),
             ("triangles", &self.triangles),
@@ -169,8 +196,47 @@ impl SceneBuffers {
             ("materials", &self.materials),
             ("lights", &self.lights),
             ("punctual_lights", &self.punctual),
+            ("triangle_uvs", &self.uvs),
+            ("texture_refs", &self.texture_refs),
+            ("texels", &self.texels),
         ]
     }
+}
+
+/// The texture table (one entry per material texture, materials in order, each material's
+/// base color, metallic-roughness, emissive) and every image's texels, packed RGBA8.
+fn texture_tables(scene: &Scene) -> (Vec<GpuTextureRef>, Vec<u32>) {
+    let mut offsets = Vec::with_capacity(scene.images.len());
+    let mut texels: Vec<u32> = Vec::new();
+    for image in &scene.images {
+        offsets.push(texels.len() as u32);
+        texels.extend(image.rgba.chunks_exact(4).map(|t| u32::from_le_bytes([t[0], t[1], t[2], t[3]])));
+    }
+    let wrap = |w: Wrap| match w {
+        Wrap::Repeat => 0u32,
+        Wrap::Clamp => 1,
+        Wrap::Mirror => 2,
+    };
+    let refs = scene
+        .materials
+        .iter()
+        .flat_map(|m| m.textures())
+        .map(|t| {
+            let image = &scene.images[t.image as usize];
+            let [r0, r1] = t.transform;
+            GpuTextureRef {
+                row0: [r0[0], r0[1], r0[2], 0.0],
+                row1: [r1[0], r1[1], r1[2], 0.0],
+                offset: offsets[t.image as usize],
+                width: image.width,
+                height: image.height,
+                flags: wrap(t.wrap[0]) | wrap(t.wrap[1]) << 2 | (t.nearest as u32) << 4 | t.texcoord.min(1) << 5,
+            }
+        })
+        .collect::<Vec<_>>();
+    let refs = if refs.is_empty() { vec![GpuTextureRef::default()] } else { refs };
+    let texels = if texels.is_empty() { vec![0] } else { texels };
+    (refs, texels)
 }
 
 /// Settings shared by every integrator, with their defaults.

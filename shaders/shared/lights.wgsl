@@ -30,6 +30,8 @@ struct LightSample {
     ng: vec3<f32>,         // unit geometric normal of the front face
     material: u32,
     area_pdf: f32,         // probability per m² of having produced this point
+    b1: f32,               // barycentrics of the point (for the emissive texture)
+    b2: f32,
 }
 
 // A point on emissive triangle `index`, placed uniformly by two numbers.
@@ -42,7 +44,7 @@ fn sample_triangle_light(index: u32, u: vec2<f32>) -> LightSample {
     let pe = point_on_triangle(tri, b1, b2);
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     let sh = shading[index];
-    return LightSample(pe[0], pe[1], ng, sh.material, sh.light_area_pdf);
+    return LightSample(pe[0], pe[1], ng, sh.material, sh.light_area_pdf, b1, b2);
 }
 
 // Probability that pick_light chose entry i.

@@ -8,6 +8,7 @@
 
 #import lights
 #import bsdf
+#import textures
 
 const CAMERA_DIMS: u32 = 2u;
 const DIMS_PER_VERTEX: u32 = 7u;
@@ -44,7 +45,7 @@ fn sample_path() -> PathSample {
         if hit.triangle == NO_HIT { break; }
         if USE_TRANSMISSION { beta *= exp(-absorption * hit.t); }   // Beer's law (dir is unit)
         let s = surface_at(hit, dir);
-        let m = materials[s.material];
+        let m = material_at(s.material, hit.triangle, hit.b1, hit.b2);
         let wo_world = -dir;
 
         // Emission reached by this segment: weighted against light sampling, except for the
@@ -90,7 +91,7 @@ fn sample_path() -> PathSample {
             let dist2 = dot(to_light, to_light);
             let wi_world = to_light * inverseSqrt(dist2);
             let cos_light = dot(ls.ng, -wi_world);
-            let le = emitted(materials[ls.material], ls.ng, -wi_world);
+            let le = emitted(material_at(ls.material, source, ls.b1, ls.b2), ls.ng, -wi_world);
             // Reflection only: the light must be on the side the path arrived from.
             if dist2 > 0.0 && dot(wi_world, s.ng_facing) > 0.0 && max3(le) > 0.0 && cos_light != 0.0 {
                 let wi = to_local(f, wi_world);

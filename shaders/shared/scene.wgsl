@@ -1,5 +1,5 @@
-// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-5.
-// Kernels add their own bindings from 8 on.
+// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7
+// (textures.wgsl adds 13-15; mlt.wgsl has 6). Kernels add their own bindings 8-12.
 
 struct Frame {
     cam_position: vec4<f32>,
@@ -56,10 +56,14 @@ struct Material {
     specular: f32,
     ior: f32,
     double_sided: u32,         // 1: emits from both faces; 0: front face only
-    transmission: f32,         // share of the base that refracts (smooth dielectric)
-    _pad1: u32,
-    _pad2: u32,
+    transmission: f32,         // share of the base that refracts (dielectric interface)
+    roughness: f32,            // perceptual; alpha = roughness^2 (a texture scales it first)
+    base_color_texture: u32,   // index into texture_refs (textures.wgsl), NO_TEXTURE: none
     absorption: vec4<f32>,     // inside the volume, 1/m per channel (Beer's law); w unused
+    metallic_roughness_texture: u32,
+    emissive_texture: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 struct Light {

@@ -10,6 +10,8 @@ pub struct Features {
     pub transmission: bool,
     /// The scene has KHR_lights_punctual lights.
     pub punctual: bool,
+    /// Some material reads a texture.
+    pub textures: bool,
 }
 
 impl Features {
@@ -23,12 +25,13 @@ impl Features {
         });
         let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
         let punctual = scene.lights.iter().any(|l| l.intensity.max_element() > 0.0);
-        Features { specular, transmission, punctual }
+        let textures = used.iter().any(|&i| scene.materials[i as usize].textures().next().is_some());
+        Features { specular, transmission, punctual, textures }
     }
 
     /// Every feature on: the kernel that renders any scene.
     pub fn all() -> Self {
-        Features { specular: true, transmission: true, punctual: true }
+        Features { specular: true, transmission: true, punctual: true, textures: true }
     }
 
     /// The WGSL `override` values that specialize a kernel to these features.
@@ -38,6 +41,7 @@ impl Features {
             ("USE_SPECULAR", flag(self.specular)),
             ("USE_TRANSMISSION", flag(self.transmission)),
             ("USE_PUNCTUAL", flag(self.punctual)),
+            ("USE_TEXTURES", flag(self.textures)),
         ]
     }
 
@@ -51,6 +55,9 @@ impl Features {
         }
         if self.punctual {
             parts.push("punctual-lights");
+        }
+        if self.textures {
+            parts.push("textures");
         }
         parts.join(", ")
     }

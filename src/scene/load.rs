@@ -1,5 +1,6 @@
 //! glTF 2.0 loading: every node of the default scene, flattened to world-space triangles.
 
+use super::textures::TextureLoader;
 use super::{Camera, Material, PunctualKind, PunctualLight, Scene, Triangle};
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec3};
@@ -14,6 +15,7 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_ior",
     "KHR_lights_punctual",
     "KHR_materials_volume",
+    "KHR_texture_transform",
 ];
 
 #[derive(Clone, Debug, Default)]
@@ -45,11 +47,13 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&document, Some(base), blob).context("cannot load buffers")?;
 
-    let materials = load_materials(&document, &mut warnings);
+    let mut textures = TextureLoader::new(base, &buffers);
+    let materials = load_materials(&document, &mut textures, &mut warnings)?;
     let default_material = materials.len() as u32;
 
     let scene = document.default_scene().or_else(|| document.scenes().next()).context("the file has no scene")?;
-    let mut out = Collected::default();
+    let textured: Vec<bool> = materials.iter().map(|m| m.textures().next().is_some()).collect();
+    let mut out = Collected { textured, ..Default::default() };
     for node in scene.nodes() {
         visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, &mut warnings, 0)?;
     }
@@ -69,6 +73,8 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         materials,
         camera,
         lights: out.lights,
+        images: textures.images,
+        uvs: out.uvs,
         warnings,
         degenerate_triangles: out.degenerate,
     })
@@ -82,19 +88,30 @@ fn finite_or(value: f32, fallback: f32) -> f32 {
     }
 }
 
-fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<Material> {
+fn load_materials(
+    document: &gltf::Document,
+    textures: &mut TextureLoader,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Material>> {
     document
         .materials()
         .map(|m| {
             let pbr = m.pbr_metallic_roughness();
             let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0)));
-            let has_texture = pbr.base_color_texture().is_some()
-                || pbr.metallic_roughness_texture().is_some()
-                || m.emissive_texture().is_some()
-                || m.normal_texture().is_some();
-            if has_texture {
-                warnings.push(format!("material '{name}': textures are not supported yet; using its factors"));
+            if m.normal_texture().is_some() || m.occlusion_texture().is_some() {
+                warnings.push(format!("material '{name}': normal and occlusion textures are not supported; ignored"));
             }
+            let what = format!("material '{name}'");
+            let mut texture = |info: Option<gltf::texture::Info>, slot: &str| -> Result<_> {
+                info.map(|i| {
+                    let what = format!("{what} {slot} texture");
+                    textures.reference(i.texture(), i.tex_coord(), i.texture_transform(), &what, warnings)
+                })
+                .transpose()
+            };
+            let base_color_texture = texture(pbr.base_color_texture(), "base color")?;
+            let metallic_roughness_texture = texture(pbr.metallic_roughness_texture(), "metallic-roughness")?;
+            let emissive_texture = texture(m.emissive_texture(), "emissive")?;
             let (specular, specular_color) = m
                 .specular()
                 .map(|s| (s.specular_factor(), Vec3::from(s.specular_color_factor())))
@@ -124,7 +141,7 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 }
             };
             let strength = m.emissive_strength().unwrap_or(1.0);
-            Material {
+            Ok(Material {
                 base_color: Vec3::new(base[0], base[1], base[2]).clamp(Vec3::ZERO, Vec3::ONE),
                 metallic: finite_or(pbr.metallic_factor(), 1.0).clamp(0.0, 1.0),
                 roughness: finite_or(pbr.roughness_factor(), 1.0).clamp(0.0, 1.0),
@@ -135,15 +152,22 @@ fn load_materials(document: &gltf::Document, warnings: &mut Vec<String>) -> Vec<
                 absorption,
                 emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0)).max(Vec3::ZERO),
                 double_sided: m.double_sided(),
+                base_color_texture,
+                metallic_roughness_texture,
+                emissive_texture,
                 name,
-            }
+            })
         })
         .collect()
 }
 
 #[derive(Default)]
 struct Collected {
+    /// Per material (the default one last, never textured): whether it uses a texture.
+    textured: Vec<bool>,
     triangles: Vec<Triangle>,
+    /// Per triangle (see `Scene::uvs`), kept while any material is textured.
+    uvs: Vec<[[f32; 4]; 3]>,
     cameras: Vec<Camera>,
     lights: Vec<PunctualLight>,
     degenerate: usize,
@@ -298,6 +322,29 @@ fn add_primitive(
         bail!("{what}: POSITION {i} is not finite ({:?})", positions[i]);
     }
     let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
+    let textured = out.textured.contains(&true);
+    let mut uv_sets: [Option<Vec<[f32; 2]>>; 2] = [None, None];
+    if textured {
+        for (set, slot) in uv_sets.iter_mut().enumerate() {
+            if let Some(acc) = prim.get(&gltf::Semantic::TexCoords(set as u32)) {
+                check_accessor(&acc, buffers, what)?;
+                let uv: Vec<[f32; 2]> = reader
+                    .read_tex_coords(set as u32)
+                    .with_context(|| format!("{what}: unreadable TEXCOORD_{set}"))?
+                    .into_f32()
+                    .collect();
+                if uv.len() != positions.len() {
+                    bail!("{what}: TEXCOORD_{set} has {} entries for {} vertices", uv.len(), positions.len());
+                }
+                *slot = Some(uv);
+            }
+        }
+        if out.textured.get(material as usize).copied().unwrap_or(false) && uv_sets[0].is_none() && uv_sets[1].is_none()
+        {
+            warnings
+                .push(format!("{what}: its material has textures but it has no TEXCOORD_0; they read texel (0, 0)"));
+        }
+    }
     let indices: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..positions.len() as u32).collect(),
@@ -344,6 +391,15 @@ fn add_primitive(
             None => [face; 3],
         };
         out.triangles.push(Triangle { p, n, material });
+        if textured {
+            let corner = |i: u32| {
+                let get = |set: &Option<Vec<[f32; 2]>>| set.as_ref().map_or([0.0; 2], |uv| uv[i as usize]);
+                let (a, b) = (get(&uv_sets[0]), get(&uv_sets[1]));
+                // A non-finite coordinate reads texel (0, 0) rather than garbage.
+                [a[0], a[1], b[0], b[1]].map(|v| if v.is_finite() { v } else { 0.0 })
+            };
+            out.uvs.push(c.map(corner));
+        }
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 pub mod bvh;
 pub mod features;
 mod load;
+mod textures;
 
 pub use load::{load, LoadOptions};
 
@@ -56,6 +57,43 @@ pub struct Material {
     /// KHR_materials_volume: absorption coefficient inside the mesh, 1/m per channel,
     /// -ln(attenuationColor) / attenuationDistance (0 without the extension).
     pub absorption: Vec3,
+    /// Multiplies base_color (sRGB-encoded RGB).
+    pub base_color_texture: Option<TextureRef>,
+    /// Roughness times G, metallic times B (linear).
+    pub metallic_roughness_texture: Option<TextureRef>,
+    /// Multiplies emission (sRGB-encoded RGB).
+    pub emissive_texture: Option<TextureRef>,
+}
+
+/// How a texture coordinate outside [0,1] maps back (glTF sampler wrapS/wrapT).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wrap {
+    Repeat,
+    Clamp,
+    Mirror,
+}
+
+/// A material's use of an image: which image, how it is sampled, and where.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureRef {
+    /// Index into `Scene::images`.
+    pub image: u32,
+    pub wrap: [Wrap; 2],
+    /// Nearest texel (glTF magFilter NEAREST), else bilinear.
+    pub nearest: bool,
+    /// TEXCOORD_0 or TEXCOORD_1.
+    pub texcoord: u32,
+    /// KHR_texture_transform as a 2x3 affine map of (u, v, 1); identity without it.
+    pub transform: [[f32; 3]; 2],
+}
+
+/// A decoded image: 8-bit RGBA rows from the top.
+#[derive(Clone, Debug)]
+pub struct TextureImage {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
 }
 
 impl Material {
@@ -73,8 +111,16 @@ impl Material {
             double_sided: false,
             transmission: 0.0,
             absorption: Vec3::ZERO,
+            base_color_texture: None,
+            metallic_roughness_texture: None,
+            emissive_texture: None,
         }
     }
+
+    pub fn textures(&self) -> impl Iterator<Item = &TextureRef> {
+        [&self.base_color_texture, &self.metallic_roughness_texture, &self.emissive_texture].into_iter().flatten()
+    }
+    /// Emits anywhere (a texture can only scale the factor down, never light a black factor).
     pub fn is_emissive(&self) -> bool {
         self.emission.max_element() > 0.0
     }
@@ -125,6 +171,10 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub camera: Camera,
     pub lights: Vec<PunctualLight>,
+    pub images: Vec<TextureImage>,
+    /// Per triangle, per corner: (u, v) of TEXCOORD_0 then of TEXCOORD_1 (zero where absent).
+    /// Empty when no material uses a texture.
+    pub uvs: Vec<[[f32; 4]; 3]>,
     /// Things that were ignored or guessed while loading, one line each.
     pub warnings: Vec<String>,
     /// Triangles dropped because they had no area.

@@ -15,6 +15,9 @@ pub struct GltfWriter {
     pub meshes: Vec<Value>,
     pub nodes: Vec<Value>,
     pub cameras: Vec<Value>,
+    pub images: Vec<Value>,
+    pub samplers: Vec<Value>,
+    pub textures: Vec<Value>,
     pub extensions_used: Vec<String>,
 }
 
@@ -147,6 +150,40 @@ impl GltfWriter {
         self.meshes.len() - 1
     }
 
+    /// An image given as its glTF JSON (see `png_data_uri`) with a sampler; returns the texture.
+    pub fn texture(&mut self, image: Value, sampler: Value) -> usize {
+        self.images.push(image);
+        self.samplers.push(sampler);
+        self.textures.push(json!({"source": self.images.len() - 1, "sampler": self.samplers.len() - 1}));
+        self.textures.len() - 1
+    }
+
+    /// A mesh with TEXCOORD_0 (and TEXCOORD_1 if given) per vertex.
+    pub fn mesh_uv(
+        &mut self,
+        positions: &[[f32; 3]],
+        indices: &[u32],
+        uv0: &[[f32; 2]],
+        uv1: Option<&[[f32; 2]]>,
+        material: Option<usize>,
+    ) -> usize {
+        let mesh = self.mesh(positions, indices, None, material);
+        self.set_uv(mesh, 0, uv0);
+        if let Some(uv) = uv1 {
+            self.set_uv(mesh, 1, uv);
+        }
+        mesh
+    }
+
+    /// Gives the first primitive of `mesh` TEXCOORD_`set`, one entry per vertex.
+    pub fn set_uv(&mut self, mesh: usize, set: u32, uv: &[[f32; 2]]) {
+        let bytes: Vec<u8> = uv.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let view = self.push_view(&bytes, Some(34962));
+        self.accessors.push(json!({"bufferView": view, "componentType": 5126, "count": uv.len(), "type": "VEC2"}));
+        let acc = self.accessors.len() - 1;
+        self.meshes[mesh]["primitives"][0]["attributes"][format!("TEXCOORD_{set}")] = json!(acc);
+    }
+
     /// Quads given by four corners each (wound as given), as one mesh.
     pub fn quads(&mut self, quads: &[[[f32; 3]; 4]], material: Option<usize>) -> usize {
         let positions: Vec<[f32; 3]> = quads.iter().flatten().copied().collect();
@@ -219,6 +256,11 @@ impl GltfWriter {
         if !self.cameras.is_empty() {
             root["cameras"] = json!(self.cameras);
         }
+        for (key, list) in [("images", &self.images), ("samplers", &self.samplers), ("textures", &self.textures)] {
+            if !list.is_empty() {
+                root[key] = json!(list);
+            }
+        }
         if !self.extensions_used.is_empty() {
             root["extensionsUsed"] = json!(self.extensions_used);
         }
@@ -260,6 +302,16 @@ impl GltfWriter {
 }
 
 /// A closed UV sphere as (positions, indices), wound with the front faces outward.
+/// An RGBA8 PNG (rows from the top) as a data URI.
+pub fn png_data_uri(width: u32, height: u32, rgba: &[u8]) -> String {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, width, height);
+    encoder.set_color(png::ColorType::Rgba);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.write_header().unwrap().write_image_data(rgba).unwrap();
+    format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(&bytes))
+}
+
 pub fn uv_sphere(rings: usize, segments: usize, center: [f32; 3], radius: f32) -> (Vec<[f32; 3]>, Vec<u32>) {
     let mut positions = Vec::new();
     for i in 0..=rings {

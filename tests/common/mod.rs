@@ -69,6 +69,8 @@ pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
             aspect: None,
         },
         lights: vec![],
+        images: vec![],
+        uvs: vec![],
         warnings: vec![],
         degenerate_triangles: 0,
     }

@@ -48,7 +48,7 @@ fn facing_center(q: [[f32; 3]; 4]) -> [[f32; 3]; 4] {
 
 /// Checks each channel's mean over pixels against `expected` within SIGMAS standard errors
 /// (pixels are independent samples of the same expectation here).
-fn assert_uniform_mean(img: &vkmlt::film::Image, expected: f64, what: &str) {
+pub(crate) fn assert_uniform_mean(img: &vkmlt::film::Image, expected: f64, what: &str) {
     for c in 0..3 {
         let (mean, err) = common::mean_and_error(common::channel(img, c));
         // f32 accumulation of a few samples adds ~1e-6 relative error; 1e-5 covers it.

@@ -145,7 +145,11 @@ fn layout_matches_wgsl() {
             ("ior", offset_of!(GpuMaterial, ior)),
             ("double_sided", offset_of!(GpuMaterial, double_sided)),
             ("transmission", offset_of!(GpuMaterial, transmission)),
+            ("roughness", offset_of!(GpuMaterial, roughness)),
+            ("base_color_texture", offset_of!(GpuMaterial, base_color_texture)),
             ("absorption", offset_of!(GpuMaterial, absorption)),
+            ("metallic_roughness_texture", offset_of!(GpuMaterial, metallic_roughness_texture)),
+            ("emissive_texture", offset_of!(GpuMaterial, emissive_texture)),
         ],
     );
     check(
@@ -167,6 +171,21 @@ fn layout_matches_wgsl() {
             ("cos_outer", offset_of!(GpuPunctual, cos_outer)),
         ],
     );
+    let (_, textures, _) = shader::parse_and_validate("shared/textures").unwrap();
+    check(
+        &textures,
+        "TextureRef",
+        size_of::<GpuTextureRef>(),
+        &[
+            ("row0", offset_of!(GpuTextureRef, row0)),
+            ("row1", offset_of!(GpuTextureRef, row1)),
+            ("offset", offset_of!(GpuTextureRef, offset)),
+            ("width", offset_of!(GpuTextureRef, width)),
+            ("height", offset_of!(GpuTextureRef, height)),
+            ("flags", offset_of!(GpuTextureRef, flags)),
+        ],
+    );
+    check(&textures, "TriangleUv", size_of::<GpuTriangleUv>(), &[("uv0", 0), ("uv1", 16), ("uv2", 32)]);
     let (_, mlt, _) = shader::parse_and_validate("mlt_step").unwrap();
     check(
         &mlt,

@@ -9,4 +9,5 @@ mod bvh_traversal;
 mod cornell;
 mod layout;
 mod metropolis;
+mod textures;
 mod viewer;

@@ -28,6 +28,7 @@ fn state() -> ViewerState {
         b: Some((0.1391, 0.0019)),
         guarded: 0,
         frames_per_second: 24.0,
+        starting: None,
     };
     s
 }
@@ -134,8 +135,12 @@ fn readouts_show_the_state() {
     // The path tracer's readouts name samples, not mutations, and leave out acceptance and b.
     s.active.integrator = IntegratorKind::Pt;
     s.pending.integrator = IntegratorKind::Pt;
+    (s.readouts.acceptance, s.readouts.b) = (None, None);
     let f = h.frame(&mut s, vec![]);
     assert!(f.has("samples/s") && !f.has("mutations/s") && !f.has("acceptance"));
+    s.readouts.starting = Some(0.4);
+    assert!(h.frame(&mut s, vec![]).has("starting Metropolis: bootstrap 40%"));
+    s.readouts.starting = None;
     s.status = Some(Status::Saved("out.exr".into()));
     assert!(h.frame(&mut s, vec![]).has("saved out.exr"));
     s.inspected = Some(Inspected { x: 3, y: 4, rgb: [0.5, 0.25, 0.125] });

@@ -129,6 +129,8 @@ struct Viewer {
     display: Display,
     texture: egui::TextureId,
     progressive: Progressive,
+    /// The progressive render's generation the display is bound to.
+    shown_generation: u64,
     session: Session,
     state: ViewerState,
     egui: egui::Context,
@@ -197,6 +199,7 @@ impl Viewer {
             presenter,
             display,
             texture,
+            shown_generation: progressive.generation,
             progressive,
             session,
             state,
@@ -212,8 +215,21 @@ impl Viewer {
 
     /// One frame: a render slice, the UI, the display. Returns true once `--frames` are done.
     fn frame(&mut self, args: &ViewArgs) -> Result<bool> {
-        if !self.state.paused {
-            self.progressive.slice(SLICE_SECONDS)?;
+        if !self.state.paused || self.progressive.starting().is_some() {
+            // A failed Metropolis start leaves the previous render on show; the window stays.
+            let starting = self.progressive.starting().is_some();
+            match self.progressive.slice(SLICE_SECONDS) {
+                Err(e) if starting => {
+                    self.state.status = Some(Status::Error(format!("{e:#}")));
+                    self.state.active = self.progressive.settings;
+                    self.state.pending = self.progressive.settings;
+                }
+                result => result?,
+            }
+        }
+        if self.progressive.generation != self.shown_generation {
+            self.display.rebind(&self.progressive.integrator)?;
+            self.shown_generation = self.progressive.generation;
         }
         self.update_readouts()?;
         let input = self.egui_input.take_egui_input(&self.window);

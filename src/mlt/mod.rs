@@ -90,8 +90,37 @@ fn uniform<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuRe
     Ok(b)
 }
 
-impl Mlt {
-    /// Runs the bootstrap and starts the chains.
+/// A Metropolis render being started: its buffers exist and its bootstrap runs in pieces
+/// ([`MltStart::bootstrap`]), so a viewer can start one between frames; [`MltStart::finish`]
+/// then estimates b and resamples the chains' starts.
+pub struct MltStart {
+    ctx: Arc<Context>,
+    settings: MltSettings,
+    constants: Vec<(&'static str, f64)>,
+    bootstrap: Arc<Kernel>,
+    film: Buffer,
+    counters: Buffer,
+    chains: Buffer,
+    chain_u: Buffer,
+    contributions: Buffer,
+    cdf: Buffer,
+    frame: Buffer,
+    params: Buffer,
+    scene: Arc<SceneBuffers>,
+    width: u32,
+    height: u32,
+    state_dims: u32,
+    /// Bootstrap paths done so far.
+    pub done: u32,
+    rays: u64,
+    guarded: u64,
+    gpu: KernelSeconds,
+    /// Seconds spent starting so far.
+    seconds: f64,
+}
+
+impl MltStart {
+    /// Checks the settings, makes the buffers and compiles the bootstrap kernel.
     pub fn new(
         ctx: &Arc<Context>,
         scene: &Arc<SceneBuffers>,
@@ -99,6 +128,7 @@ impl Mlt {
         features: &Features,
         settings: &MltSettings,
     ) -> GpuResult<Self> {
+        let start = Instant::now();
         settings.validate().map_err(GpuError::Limit)?;
         crate::pt::check_image_size(ctx, frame)?;
         let state_dims = settings.state_dims(frame.max_depth);
@@ -149,60 +179,106 @@ impl Mlt {
             Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions", settings.bootstrap as u64 * 4))?;
         let cdf = Buffer::new(ctx, BufferDesc::gpu_only("bootstrap cdf", settings.bootstrap as u64 * 4))?;
 
-        let mut all: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
-        all.extend([
-            ("frame", &frame_buf),
-            ("mlt", &params_buf),
-            ("contributions", &contributions),
-            ("cdf", &cdf),
-            ("counters", &counters),
-            ("film", &film),
-            ("chains", &chains),
-            ("chain_u", &chain_u),
-        ]);
-
-        // Bootstrap.
-        let start = Instant::now();
         let bootstrap = ctx.kernel("mlt_bootstrap", &constants)?;
-        let bootstrap_bindings = Bindings::from_available(ctx, &bootstrap, &all)?;
         ctx.run("clear mlt buffers", |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);
         })?;
-        let mut rays = 0u64;
-        let mut bootstrap_guarded = 0u64;
-        let mut gpu = KernelSeconds::default();
-        let mut first = 0;
-        while first < settings.bootstrap {
-            let count = BOOTSTRAP_BATCH.min(settings.bootstrap - first);
-            let groups = groups_for(count, bootstrap.group_width(), ctx.info.max_workgroup_count[0]);
-            let t = ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
-                rec.fill(&counters, 0);
+        Ok(MltStart {
+            ctx: ctx.clone(),
+            settings: settings.clone(),
+            constants,
+            bootstrap,
+            film,
+            counters,
+            chains,
+            chain_u,
+            contributions,
+            cdf,
+            frame: frame_buf,
+            params: params_buf,
+            scene: scene.clone(),
+            width: frame.width,
+            height: frame.height,
+            state_dims,
+            done: 0,
+            rays: 0,
+            guarded: 0,
+            gpu: KernelSeconds::default(),
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Every buffer a Metropolis kernel may bind, by its WGSL name.
+    fn named(&self) -> Vec<(&str, &Buffer)> {
+        let mut all: Vec<(&str, &Buffer)> = self.scene.bindings().to_vec();
+        all.extend([
+            ("frame", &self.frame),
+            ("mlt", &self.params),
+            ("contributions", &self.contributions),
+            ("cdf", &self.cdf),
+            ("counters", &self.counters),
+            ("film", &self.film),
+            ("chains", &self.chains),
+            ("chain_u", &self.chain_u),
+        ]);
+        all
+    }
+
+    /// Bootstrap paths still to run.
+    pub fn remaining(&self) -> u32 {
+        self.settings.bootstrap - self.done
+    }
+
+    /// Runs up to `paths` more bootstrap paths (at least one while any remain).
+    pub fn bootstrap(&mut self, paths: u32) -> GpuResult<()> {
+        let start = Instant::now();
+        let bindings = Bindings::from_available(&self.ctx, &self.bootstrap, &self.named())?;
+        let end = self.done + paths.clamp(1, self.remaining().max(1)).min(self.remaining());
+        while self.done < end {
+            let (first, count) = (self.done, BOOTSTRAP_BATCH.min(end - self.done));
+            let groups = groups_for(count, self.bootstrap.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let t = self.ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
+                rec.fill(&self.counters, 0);
                 rec.barrier();
                 rec.timestamp();
-                rec.dispatch(&bootstrap, &bootstrap_bindings, bytemuck::bytes_of(&[first, count]), groups);
+                rec.dispatch(&self.bootstrap, &bindings, bytemuck::bytes_of(&[first, count]), groups);
                 rec.timestamp();
             })?;
-            gpu.bootstrap += t.iter().sum::<f64>();
-            let c: Vec<u32> = bytemuck::cast_slice(&counters.download()?).to_vec();
-            rays += c[0] as u64;
-            bootstrap_guarded += c[1] as u64;
-            first += count;
+            self.gpu.bootstrap += t.iter().sum::<f64>();
+            let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
+            self.rays += c[0] as u64;
+            self.guarded += c[1] as u64;
+            self.done += count;
         }
-        let contrib: Vec<f32> = bytemuck::cast_slice(&contributions.download()?).to_vec();
+        self.seconds += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Runs what remains of the bootstrap, estimates b and starts the chains.
+    pub fn finish(mut self) -> GpuResult<Mlt> {
+        if self.remaining() > 0 {
+            self.bootstrap(self.remaining())?;
+        }
+        let start = Instant::now();
+        let ctx = self.ctx.clone();
+        let settings = &self.settings;
+        let contrib: Vec<f32> = bytemuck::cast_slice(&self.contributions.download()?).to_vec();
         let n = contrib.len() as f64;
         let b = contrib.iter().map(|&x| x as f64).sum::<f64>() / n;
         let var = contrib.iter().map(|&x| (x as f64 - b).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
         let b_error = (var / n).sqrt();
 
-        let step = ctx.kernel("mlt_step", &constants)?;
+        let all = self.named();
+        let step = ctx.kernel("mlt_step", &self.constants)?;
         let mut step_bindings = None;
+        let mut gpu = self.gpu;
         if b > 0.0 {
             // Resampled starts.
-            let scan = ctx.kernel("mlt_scan", &constants)?;
-            let init = ctx.kernel("mlt_init", &constants)?;
-            let scan_bindings = Bindings::from_available(ctx, &scan, &all)?;
-            let init_bindings = Bindings::from_available(ctx, &init, &all)?;
+            let scan = ctx.kernel("mlt_scan", &self.constants)?;
+            let init = ctx.kernel("mlt_init", &self.constants)?;
+            let scan_bindings = Bindings::from_available(&ctx, &scan, &all)?;
+            let init_bindings = Bindings::from_available(&ctx, &init, &all)?;
             let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
             let t = ctx.run_timed("start chains", 3, |rec| {
                 rec.timestamp();
@@ -216,35 +292,49 @@ impl Mlt {
                 gpu.scan = scan;
                 gpu.init = init;
             }
-            step_bindings = Some(Bindings::from_available(ctx, &step, &all)?);
+            step_bindings = Some(Bindings::from_available(&ctx, &step, &all)?);
         }
+        drop(all);
         let stats = MltStats {
-            rays,
-            bootstrap_guarded,
-            bootstrap_seconds: start.elapsed().as_secs_f64(),
+            rays: self.rays,
+            bootstrap_guarded: self.guarded,
+            bootstrap_seconds: self.seconds + start.elapsed().as_secs_f64(),
             gpu,
             ..Default::default()
         };
         Ok(Mlt {
-            ctx: ctx.clone(),
+            ctx,
             step,
             step_bindings,
-            film,
-            counters,
-            chains,
-            chain_u,
-            _frame: frame_buf,
-            _params: params_buf,
-            _scene: scene.clone(),
-            width: frame.width,
-            height: frame.height,
-            chain_count: settings.chains,
+            film: self.film,
+            counters: self.counters,
+            chains: self.chains,
+            chain_u: self.chain_u,
+            _frame: self.frame,
+            _params: self.params,
+            _scene: self.scene,
+            width: self.width,
+            height: self.height,
+            chain_count: self.settings.chains,
             sweep_chains: 0,
-            state_dims,
+            state_dims: self.state_dims,
             b,
             b_error,
             stats,
         })
+    }
+}
+
+impl Mlt {
+    /// Runs the bootstrap and starts the chains.
+    pub fn new(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+        settings: &MltSettings,
+    ) -> GpuResult<Self> {
+        MltStart::new(ctx, scene, frame, features, settings)?.finish()
     }
 
     /// GPU memory each chain takes, bytes.

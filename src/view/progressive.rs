@@ -5,7 +5,7 @@ use super::state::{IntegratorKind, Readouts, RenderSettings};
 use crate::gpu::{Context, GpuResult};
 use crate::integrator::Integrator;
 use crate::layout::GpuFrame;
-use crate::mlt::MltSettings;
+use crate::mlt::{MltSettings, MltStart};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use std::sync::Arc;
@@ -30,8 +30,13 @@ pub struct Progressive {
     pub elapsed: f64,
     /// Paths per second, smoothed over recent slices.
     pub paths_per_second: f64,
-    /// Bumped on every restart, so a display knows to rebind.
+    /// Bumped whenever `integrator` is replaced, so a display knows to rebind.
     pub generation: u64,
+    /// A Metropolis restart whose bootstrap runs in the coming slices (the render it replaces
+    /// stays on show meanwhile), with its settings and the seconds spent on it so far.
+    pending: Option<(MltStart, RenderSettings, f64)>,
+    /// Bootstrap paths per second, smoothed.
+    bootstrap_per_second: f64,
 }
 
 impl Progressive {
@@ -57,6 +62,8 @@ impl Progressive {
             elapsed: started.elapsed().as_secs_f64(),
             paths_per_second: 0.0,
             generation: 0,
+            pending: None,
+            bootstrap_per_second: 0.0,
         })
     }
 
@@ -78,20 +85,48 @@ impl Progressive {
         }
     }
 
-    /// Starts again with `settings`; on an error the render running now is kept.
+    /// Starts again with `settings`; on an error the render running now is kept. A path tracer
+    /// starts at once; Metropolis prepares here and bootstraps in the following slices.
     pub fn restart(&mut self, settings: RenderSettings) -> GpuResult<()> {
         let started = Instant::now();
-        let integrator = Self::start(&self.ctx, &self.scene, &self.frame, &self.features, &self.mlt_base, &settings)?;
-        self.integrator = integrator;
-        self.settings = settings;
-        self.elapsed = started.elapsed().as_secs_f64();
-        self.paths_per_second = 0.0;
-        self.generation += 1;
+        let frame = GpuFrame { max_depth: settings.max_depth, ..self.frame };
+        self.pending = None;
+        match settings.integrator {
+            IntegratorKind::Pt => {
+                self.integrator = Integrator::path_tracer(&self.ctx, &self.scene, &frame, &self.features)?;
+                self.started(settings, started.elapsed().as_secs_f64());
+            }
+            IntegratorKind::Mlt => {
+                let mlt =
+                    MltSettings { chains: settings.chains, large_step: settings.large_step, ..self.mlt_base.clone() };
+                let start = MltStart::new(&self.ctx, &self.scene, &frame, &self.features, &mlt)?;
+                self.pending = Some((start, settings, started.elapsed().as_secs_f64()));
+            }
+        }
         Ok(())
     }
 
-    /// Renders for about `seconds`.
+    fn started(&mut self, settings: RenderSettings, seconds: f64) {
+        self.settings = settings;
+        self.elapsed = seconds;
+        self.paths_per_second = 0.0;
+        self.generation += 1;
+    }
+
+    /// The fraction of a pending Metropolis start's bootstrap that is done.
+    pub fn starting(&self) -> Option<f64> {
+        self.pending.as_ref().map(|(s, _, _)| s.done as f64 / (s.done + s.remaining()).max(1) as f64)
+    }
+
+    /// Renders for about `seconds` (or bootstraps a pending start for that long).
     pub fn slice(&mut self, seconds: f64) -> GpuResult<()> {
+        if self.pending.is_some() {
+            let result = self.bootstrap_slice(seconds);
+            if result.is_err() {
+                self.pending = None;
+            }
+            return result;
+        }
         let paths = if self.paths_per_second > 0.0 {
             (self.paths_per_second * seconds).max(1.0) as u64
         } else {
@@ -107,6 +142,28 @@ impl Progressive {
         } else {
             rate
         };
+        Ok(())
+    }
+
+    /// One slice of a pending Metropolis start; the render replaces the old one once done.
+    fn bootstrap_slice(&mut self, seconds: f64) -> GpuResult<()> {
+        let Some((start, _, spent)) = &mut self.pending else { return Ok(()) };
+        let paths = if self.bootstrap_per_second > 0.0 {
+            (self.bootstrap_per_second * seconds).clamp(1.0, u32::MAX as f64) as u32
+        } else {
+            FIRST_SLICE_PATHS as u32
+        };
+        let t = Instant::now();
+        start.bootstrap(paths)?;
+        let dt = t.elapsed().as_secs_f64().max(1e-6);
+        *spent += dt;
+        self.bootstrap_per_second = paths as f64 / dt;
+        if start.remaining() == 0 {
+            let (start, settings, spent) = self.pending.take().unwrap();
+            let t = Instant::now();
+            self.integrator = Integrator::Mlt(Box::new(start.finish()?));
+            self.started(settings, spent + t.elapsed().as_secs_f64());
+        }
         Ok(())
     }
 
@@ -131,6 +188,7 @@ impl Progressive {
             acceptance,
             b,
             guarded: i.guarded(),
+            starting: self.starting(),
             ..Default::default()
         }
     }

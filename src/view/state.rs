@@ -66,6 +66,8 @@ pub struct Readouts {
     pub guarded: u64,
     /// Frames per second of the window.
     pub frames_per_second: f64,
+    /// A Metropolis restart under way: the share of its bootstrap done.
+    pub starting: Option<f64>,
 }
 
 /// The linear RGB of the pixel under the cursor.

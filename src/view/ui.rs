@@ -109,7 +109,10 @@ fn controls(ui: &mut Ui, state: &mut ViewerState, actions: &mut Vec<Action>) {
 
 fn readouts(ui: &mut Ui, state: &ViewerState) {
     let r = &state.readouts;
-    let mlt = state.active.integrator == IntegratorKind::Mlt;
+    if let Some(done) = r.starting {
+        ui.label(format!("starting Metropolis: bootstrap {:.0}%", 100.0 * done));
+    }
+    let mlt = r.acceptance.is_some();
     egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
         let mut row = |name: &str, value: String| {
             ui.label(name);

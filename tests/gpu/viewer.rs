@@ -141,6 +141,14 @@ fn a_restart_switches_integrator_and_settings() {
     assert!(p.readouts().acceptance.is_none());
     let next = RenderSettings { integrator: IntegratorKind::Mlt, chains: 256, large_step: 0.5, max_depth: 4 };
     p.restart(next).unwrap();
+    // The bootstrap (4096 paths) runs in slices; the path tracer stays meanwhile.
+    assert!(p.starting().is_some() && p.settings == start);
+    let mut slices = 0;
+    while p.starting().is_some() {
+        p.slice(0.01).unwrap();
+        slices += 1;
+    }
+    assert!(slices > 1, "the bootstrap ran in one slice");
     assert_eq!((p.generation, p.settings), (1, next));
     assert_eq!(p.readouts().per_pixel, 0.0);
     let Integrator::Mlt(m) = &p.integrator else { panic!("not Metropolis after the restart") };

@@ -64,7 +64,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     let session = Session::open(&args.scene)?;
     metrics::check_reference(&reference, session.width, session.height)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.reference.display()))?;
-    let mlt = args.mlt.settings(args.chains)?;
+    let mlt = args.mlt.settings(args.chains, session.pixels())?;
     let moments: Vec<f64> = (0..args.points)
         .map(|k| {
             let f = if args.points == 1 { 1.0 } else { k as f64 / (args.points - 1) as f64 };

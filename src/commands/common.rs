@@ -88,9 +88,10 @@ pub struct MltArgs {
     /// Kelemen's small-step sizes LO,HI (exponentially distributed between them).
     #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625")]
     pub mutation_size: (f32, f32),
-    /// Independent paths that estimate b and seed the chains.
-    #[arg(long, default_value_t = settings::DEFAULT_BOOTSTRAP)]
-    pub bootstrap: u32,
+    /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within
+    /// 65536..=16777216].
+    #[arg(long)]
+    pub bootstrap: Option<u32>,
     /// Path segments whose primary samples each chain stores (later ones are drawn fresh for
     /// every proposal); bounds the memory per chain.
     #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH)]
@@ -98,10 +99,11 @@ pub struct MltArgs {
 }
 
 impl MltArgs {
-    pub fn settings(&self, chains: u32) -> Result<MltSettings> {
+    /// The settings for `chains` chains on an image of `pixels` pixels.
+    pub fn settings(&self, chains: u32, pixels: u64) -> Result<MltSettings> {
         let s = MltSettings {
             chains,
-            bootstrap: self.bootstrap,
+            bootstrap: self.bootstrap.unwrap_or_else(|| settings::default_bootstrap(pixels)),
             large_step: self.large_step,
             mutation_size: self.mutation_size,
             state_depth: self.state_depth,

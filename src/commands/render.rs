@@ -66,8 +66,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if args.time.is_none() && per_pixel == 0 {
         bail!("the sample count (--spp or --mutations-per-pixel) must be at least 1");
     }
-    let mlt_settings = args.mlt.settings(args.chains)?;
+    // Checked before the scene loads (the bootstrap's default depends on the image size).
+    args.mlt.settings(args.chains, 1)?;
     let session = Session::open(&args.scene)?;
+    let mlt_settings = args.mlt.settings(args.chains, session.pixels())?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());
     let start = Instant::now();
     let mut integrator = session.integrator(args.integrator, &mlt_settings)?;

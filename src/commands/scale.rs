@@ -90,7 +90,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
     }
     let total = args.mutations_per_pixel as u64 * session.pixels();
-    let state_dims = args.mlt.settings(1)?.state_dims(args.scene.max_depth);
+    let state_dims = args.mlt.settings(1, session.pixels())?.state_dims(args.scene.max_depth);
     let fits = mlt::max_chains(&session.ctx, state_dims);
 
     println!(
@@ -108,7 +108,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
             rows.push(Row { chains, bytes_per_chain, ..Default::default() });
             continue;
         }
-        let settings = args.mlt.settings(chains)?;
+        let settings = args.mlt.settings(chains, session.pixels())?;
         let start = Instant::now();
         let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
         let bootstrap_seconds = start.elapsed().as_secs_f64();
@@ -153,7 +153,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
     if reference.is_some() && equal_time.is_finite() {
         println!("equal time, {equal_time:.2} s each:");
         for row in rows.iter_mut().filter(|r| r.fits) {
-            let settings = args.mlt.settings(row.chains)?;
+            let settings = args.mlt.settings(row.chains, session.pixels())?;
             let start = Instant::now();
             let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
             let setup = start.elapsed().as_secs_f64();

@@ -49,7 +49,8 @@ pub struct ViewArgs {
 }
 
 pub fn run(args: ViewArgs) -> Result<()> {
-    let mlt = args.mlt.settings(args.chains)?;
+    // Checked before a window opens; the bootstrap's default is set once the image size is known.
+    let mlt = args.mlt.settings(args.chains, 1)?;
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
     })?;
@@ -174,8 +175,9 @@ impl Viewer {
             large_step: args.mlt.large_step,
             max_depth: args.scene.max_depth,
         };
+        let mlt = args.mlt.settings(mlt.chains, session.pixels())?;
         let progressive =
-            Progressive::new(&session.ctx, &session.buffers, &session.frame, session.features, mlt.clone(), settings)?;
+            Progressive::new(&session.ctx, &session.buffers, &session.frame, session.features, mlt, settings)?;
         let display = Display::new(&session.ctx, &progressive.integrator, session.width, session.height)?;
         let mut presenter = Presenter::new(&session.ctx)?;
         let texture = presenter.register(&display.image)?;

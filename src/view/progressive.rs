@@ -49,7 +49,11 @@ impl Progressive {
         settings: RenderSettings,
     ) -> GpuResult<Self> {
         let started = Instant::now();
-        let integrator = Self::start(ctx, scene, frame, &features, &mlt_base, &settings)?;
+        let (frame_s, mlt) = Self::settings_for(frame, &mlt_base, &settings);
+        let integrator = match settings.integrator {
+            IntegratorKind::Pt => Integrator::path_tracer(ctx, scene, &frame_s, &features)?,
+            IntegratorKind::Mlt => Integrator::metropolis(ctx, scene, &frame_s, &features, &mlt)?,
+        };
         Ok(Progressive {
             ctx: ctx.clone(),
             scene: scene.clone(),
@@ -67,29 +71,17 @@ impl Progressive {
         })
     }
 
-    fn start(
-        ctx: &Arc<Context>,
-        scene: &Arc<SceneBuffers>,
-        frame: &GpuFrame,
-        features: &Features,
-        mlt_base: &MltSettings,
-        s: &RenderSettings,
-    ) -> GpuResult<Integrator> {
-        let frame = GpuFrame { max_depth: s.max_depth, ..*frame };
-        match s.integrator {
-            IntegratorKind::Pt => Integrator::path_tracer(ctx, scene, &frame, features),
-            IntegratorKind::Mlt => {
-                let mlt = MltSettings { chains: s.chains, large_step: s.large_step, ..mlt_base.clone() };
-                Integrator::metropolis(ctx, scene, &frame, features, &mlt)
-            }
-        }
+    /// The frame and Metropolis settings of a render with `s`.
+    fn settings_for(frame: &GpuFrame, mlt_base: &MltSettings, s: &RenderSettings) -> (GpuFrame, MltSettings) {
+        let mlt = MltSettings { chains: s.chains, large_step: s.large_step, ..mlt_base.clone() };
+        (GpuFrame { max_depth: s.max_depth, ..*frame }, mlt)
     }
 
     /// Starts again with `settings`; on an error the render running now is kept. A path tracer
     /// starts at once; Metropolis prepares here and bootstraps in the following slices.
     pub fn restart(&mut self, settings: RenderSettings) -> GpuResult<()> {
         let started = Instant::now();
-        let frame = GpuFrame { max_depth: settings.max_depth, ..self.frame };
+        let (frame, mlt) = Self::settings_for(&self.frame, &self.mlt_base, &settings);
         self.pending = None;
         match settings.integrator {
             IntegratorKind::Pt => {
@@ -97,8 +89,6 @@ impl Progressive {
                 self.started(settings, started.elapsed().as_secs_f64());
             }
             IntegratorKind::Mlt => {
-                let mlt =
-                    MltSettings { chains: settings.chains, large_step: settings.large_step, ..self.mlt_base.clone() };
                 let start = MltStart::new(&self.ctx, &self.scene, &frame, &self.features, &mlt)?;
                 self.pending = Some((start, settings, started.elapsed().as_secs_f64()));
             }

@@ -33,9 +33,9 @@ pub struct BenchArgs {
     pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub mlt: MltArgs,
-    /// Metropolis chains run in parallel.
-    #[arg(long, default_value_t = vkmlt::mlt::settings::DEFAULT_CHAINS)]
-    pub chains: u32,
+    /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
+    #[arg(long)]
+    pub chains: Option<u32>,
 }
 
 /// One measurement of a bench run.
@@ -64,7 +64,8 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     let session = Session::open(&args.scene)?;
     metrics::check_reference(&reference, session.width, session.height)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.reference.display()))?;
-    let mlt = args.mlt.settings(args.chains, session.pixels())?;
+    let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
+    let mlt = args.mlt.settings(chains, session.pixels())?;
     let moments: Vec<f64> = (0..args.points)
         .map(|k| {
             let f = if args.points == 1 { 1.0 } else { k as f64 / (args.points - 1) as f64 };

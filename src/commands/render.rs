@@ -32,9 +32,9 @@ pub struct RenderArgs {
     pub time: Option<f64>,
     #[command(flatten)]
     pub mlt: MltArgs,
-    /// Metropolis chains run in parallel.
-    #[arg(long, default_value_t = vkmlt::mlt::settings::DEFAULT_CHAINS)]
-    pub chains: u32,
+    /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
+    #[arg(long)]
+    pub chains: Option<u32>,
     /// Also write an sRGB PNG preview.
     #[arg(long)]
     pub png: Option<PathBuf>,
@@ -67,9 +67,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
         bail!("the sample count (--spp or --mutations-per-pixel) must be at least 1");
     }
     // Checked before the scene loads (the bootstrap's default depends on the image size).
-    args.mlt.settings(args.chains, 1)?;
+    args.mlt.settings(args.chains.unwrap_or(1), 1)?;
     let session = Session::open(&args.scene)?;
-    let mlt_settings = args.mlt.settings(args.chains, session.pixels())?;
+    let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
+    let mlt_settings = args.mlt.settings(chains, session.pixels())?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());
     let start = Instant::now();
     let mut integrator = session.integrator(args.integrator, &mlt_settings)?;

@@ -32,9 +32,9 @@ pub struct ViewArgs {
     pub integrator: IntegratorArg,
     #[command(flatten)]
     pub mlt: MltArgs,
-    /// Metropolis chains run in parallel.
-    #[arg(long, default_value_t = vkmlt::mlt::settings::DEFAULT_CHAINS)]
-    pub chains: u32,
+    /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
+    #[arg(long)]
+    pub chains: Option<u32>,
     /// Exposure at start, in stops.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
@@ -50,11 +50,11 @@ pub struct ViewArgs {
 
 pub fn run(args: ViewArgs) -> Result<()> {
     // Checked before a window opens; the bootstrap's default is set once the image size is known.
-    let mlt = args.mlt.settings(args.chains, 1)?;
+    args.mlt.settings(args.chains.unwrap_or(1), 1)?;
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
     })?;
-    let mut app = App { args, mlt, viewer: None, error: None, summary: None };
+    let mut app = App { args, viewer: None, error: None, summary: None };
     event_loop.run_app(&mut app).context("the window's event loop failed")?;
     if let Some(summary) = app.summary {
         println!("{summary}");
@@ -67,7 +67,6 @@ pub fn run(args: ViewArgs) -> Result<()> {
 
 struct App {
     args: ViewArgs,
-    mlt: vkmlt::mlt::MltSettings,
     viewer: Option<Viewer>,
     error: Option<anyhow::Error>,
     /// What the viewer did, printed when it closes.
@@ -79,7 +78,7 @@ impl ApplicationHandler for App {
         if self.viewer.is_some() {
             return;
         }
-        match Viewer::new(event_loop, &self.args, &self.mlt) {
+        match Viewer::new(event_loop, &self.args) {
             Ok(v) => self.viewer = Some(v),
             Err(e) => {
                 self.error = Some(e);
@@ -150,7 +149,7 @@ fn window_target(window: &Window) -> Result<WindowTarget> {
 }
 
 impl Viewer {
-    fn new(event_loop: &ActiveEventLoop, args: &ViewArgs, mlt: &vkmlt::mlt::MltSettings) -> Result<Self> {
+    fn new(event_loop: &ActiveEventLoop, args: &ViewArgs) -> Result<Self> {
         let scene_path = args.scene.scene.display().to_string();
         let mut window = None;
         let session = Session::open_with(&args.scene, |choice| {
@@ -166,16 +165,17 @@ impl Viewer {
             ctx
         })?;
         let window = window.expect("the device was opened for the window");
+        let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
+        let mlt = args.mlt.settings(chains, session.pixels())?;
         let settings = RenderSettings {
             integrator: match args.integrator {
                 IntegratorArg::Pt => IntegratorKind::Pt,
                 IntegratorArg::Mlt => IntegratorKind::Mlt,
             },
-            chains: args.chains,
+            chains: mlt.chains,
             large_step: args.mlt.large_step,
             max_depth: args.scene.max_depth,
         };
-        let mlt = args.mlt.settings(mlt.chains, session.pixels())?;
         let progressive =
             Progressive::new(&session.ctx, &session.buffers, &session.frame, session.features, mlt, settings)?;
         let display = Display::new(&session.ctx, &progressive.integrator, session.width, session.height)?;

@@ -1,7 +1,21 @@
 //! Metropolis settings, with their defaults and units in one place.
 
 /// Defaults of `MltSettings`.
+/// Chains on a GPU, where many are needed to fill the device (see `default_chains`).
 pub const DEFAULT_CHAINS: u32 = 65536;
+/// Chains on a CPU device (lavapipe), which a few thousand fill: fewer, longer chains leave
+/// bright peaks sooner (caustic-sphere at 512x512, 60 s: relMSE 0.55 with 16384 chains, 1.95
+/// with 65536).
+pub const DEFAULT_CPU_CHAINS: u32 = 16384;
+
+/// The default chain count for a device.
+pub fn default_chains(device: &crate::gpu::DeviceInfo) -> u32 {
+    if device.kind == ash::vk::PhysicalDeviceType::CPU {
+        DEFAULT_CPU_CHAINS
+    } else {
+        DEFAULT_CHAINS
+    }
+}
 /// Bootstrap paths per image pixel by default. Where no chain leaves a bright, rare path during
 /// a render (a caustic firefly), its pixel keeps that path's bootstrap weight, pixels / paths:
 /// at one path per pixel, as much as one path-traced sample per pixel would give it. Four cut

@@ -127,7 +127,7 @@ fn readouts_show_the_state() {
     let mut h = Harness::new();
     let mut s = state();
     let f = h.frame(&mut s, vec![]);
-    for text in ["test device", "256 x 128", "12.5 s", "3.25", "123.456k", "0.612", "24.0", "mutations/s"] {
+    for text in ["device: test device", "256 x 128", "12.5 s", "3.25", "123.456k", "0.612", "24.0", "mutations/s"] {
         assert!(f.has(text), "readout '{text}' missing");
     }
     // b with its 95% interval.

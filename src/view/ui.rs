@@ -113,13 +113,14 @@ fn readouts(ui: &mut Ui, state: &ViewerState) {
         ui.label(format!("starting Metropolis: bootstrap {:.0}%", 100.0 * done));
     }
     let mlt = r.acceptance.is_some();
+    // On its own line: device names are long (lavapipe's names its LLVM and vector width).
+    ui.label(format!("device: {}", r.device));
     egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
         let mut row = |name: &str, value: String| {
             ui.label(name);
             ui.monospace(value);
             ui.end_row();
         };
-        row("device", r.device.clone());
         row("image", format!("{} x {}", r.width, r.height));
         row("elapsed", format!("{:.1} s{}", r.elapsed, if state.paused { " (paused)" } else { "" }));
         if mlt {

@@ -253,3 +253,25 @@ fn missing_or_unreadable_textures_are_clear_errors() {
     let e = load_err(&with_image(json!({"uri": "data:image/png;base64,AAAAAAAA"})), "tex-corrupt");
     assert!(e.contains("cannot load image 0"), "{e}");
 }
+
+#[test]
+fn a_textured_scene_renders_the_same_with_the_all_features_kernel() {
+    use vkmlt::scene::features::Features;
+    use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+    let mut d = Direct::new(checker(), 2, 2);
+    d.sampler = json!({"magFilter": 9729});
+    let scene = d.write("tex-features");
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    assert!(buffers.features.textures && buffers.features != Features::all());
+    let fs = FrameSettings { width: SIDE, height: SIDE, max_depth: 3, rr_depth: 0, seed: 1 };
+    let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+    let (own, _) = vkmlt::pt::render(&ctx, &buffers, &frame, &buffers.features, 4, 4).unwrap();
+    let (all, _) = vkmlt::pt::render(&ctx, &buffers, &frame, &Features::all(), 4, 4).unwrap();
+    // Same seed, same numbers; only the compiled-out code differs.
+    for (a, b) in own.pixels.iter().zip(&all.pixels) {
+        for c in 0..3 {
+            assert!((a[c] - b[c]).abs() <= 1e-6 * b[c].abs().max(1e-3), "{a:?} vs {b:?}");
+        }
+    }
+}

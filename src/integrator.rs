@@ -80,8 +80,8 @@ impl Integrator {
     /// Steps done so far, with the fraction of the step in progress.
     pub fn progress(&self) -> f64 {
         match self {
-            Integrator::Pt(p) => p.stats.samples as f64 + p.sweep_pixels as f64 / p.pixels() as f64,
-            Integrator::Mlt(m) => m.stats.iterations as f64 + m.sweep_chains as f64 / m.chain_count as f64,
+            Integrator::Pt(p) => p.stats.samples as f64 + p.sweep.fraction(),
+            Integrator::Mlt(m) => m.stats.iterations as f64 + m.sweep.fraction(),
         }
     }
 
@@ -123,7 +123,7 @@ impl Integrator {
                 fixed_point: false,
                 scale: 1.0,
                 samples: p.stats.samples,
-                sweep_pixels: p.sweep_pixels,
+                sweep_pixels: p.sweep.done,
             },
             Integrator::Mlt(m) => FilmView {
                 buffer: m.film(),

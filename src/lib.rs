@@ -9,4 +9,5 @@ pub mod plot;
 pub mod pt;
 pub mod scene;
 pub mod scene_gpu;
+pub mod sweep;
 pub mod view;

@@ -5,6 +5,7 @@ use crate::gpu::{Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Ker
 use crate::layout::GpuFrame;
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
+use crate::sweep::{Slice, Sweep};
 use std::sync::Arc;
 
 /// Totals of a render so far.
@@ -28,7 +29,7 @@ pub struct PathTracer {
     width: u32,
     height: u32,
     /// Pixels that already have the sample in progress (a viewer slice may end inside a sample).
-    pub sweep_pixels: u32,
+    pub sweep: Sweep,
     pub stats: PtStats,
 }
 
@@ -75,7 +76,7 @@ impl PathTracer {
             _scene: scene.clone(),
             width: frame.width,
             height: frame.height,
-            sweep_pixels: 0,
+            sweep: Sweep::new(frame.width * frame.height),
             stats: PtStats::default(),
         })
     }
@@ -88,8 +89,8 @@ impl PathTracer {
     /// depends only on the seed and the total: sample k of a pixel uses the same numbers
     /// whatever passes or slices it was split into.
     pub fn pass(&mut self, samples: u32) -> GpuResult<()> {
-        if self.sweep_pixels > 0 {
-            self.slice(self.pixels() - self.sweep_pixels)?;
+        if self.sweep.done > 0 {
+            self.slice(self.pixels() - self.sweep.done)?;
         }
         self.dispatch(samples, 0, self.pixels())?;
         self.stats.samples += samples;
@@ -99,20 +100,19 @@ impl PathTracer {
     /// Traces up to `paths` paths: the next pixels of the sample in progress, or whole samples
     /// when starting one and `paths` covers them. Returns the paths traced (at least one).
     pub fn slice(&mut self, paths: u32) -> GpuResult<u32> {
-        let pixels = self.pixels();
-        if self.sweep_pixels == 0 && paths >= pixels {
-            let samples = paths / pixels;
-            self.pass(samples)?;
-            return Ok(samples * pixels);
+        match self.sweep.plan(paths) {
+            Slice::Steps(samples) => {
+                self.pass(samples)?;
+                Ok(samples * self.pixels())
+            }
+            Slice::Items { first, count } => {
+                self.dispatch(1, first, count)?;
+                if self.sweep.advance(count) {
+                    self.stats.samples += 1;
+                }
+                Ok(count)
+            }
         }
-        let count = paths.clamp(1, pixels - self.sweep_pixels);
-        self.dispatch(1, self.sweep_pixels, count)?;
-        self.sweep_pixels += count;
-        if self.sweep_pixels == pixels {
-            self.sweep_pixels = 0;
-            self.stats.samples += 1;
-        }
-        Ok(count)
     }
 
     fn dispatch(&mut self, samples: u32, first_pixel: u32, count: u32) -> GpuResult<()> {
@@ -143,9 +143,9 @@ impl PathTracer {
         Ok(())
     }
 
-    /// Samples each pixel has: `stats.samples`, one more below `sweep_pixels`.
+    /// Samples each pixel has: `stats.samples`, one more below `sweep.done`.
     pub fn samples_of(&self, pixel: u32) -> u32 {
-        self.stats.samples + (pixel < self.sweep_pixels) as u32
+        self.stats.samples + (pixel < self.sweep.done) as u32
     }
 
     /// The film's per-pixel sums (linear RGB and an unused fourth float), on the GPU.

@@ -4,7 +4,7 @@
 use super::common::{IntegratorArg, MltArgs, SceneArgs, Session};
 use anyhow::{anyhow, Context as _, Result};
 use clap::Args;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 use vkmlt::film::ToneCurve;
@@ -333,17 +333,13 @@ impl Viewer {
             integrator,
         )?;
         integrator.image()?.write_exr(&self.output, &metadata)?;
-        Ok(display_name(&self.output))
+        Ok(self.output.display().to_string())
     }
 
     fn save_png(&self) -> Result<String> {
         let path = self.output.with_extension("png");
         let view = self.state.view;
         self.progressive.integrator.image()?.write_png(&path, view.exposure, view.curve)?;
-        Ok(display_name(&path))
+        Ok(path.display().to_string())
     }
-}
-
-fn display_name(path: &Path) -> String {
-    path.display().to_string()
 }

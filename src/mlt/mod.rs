@@ -13,6 +13,7 @@ use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, Gp
 use crate::layout::{GpuChain, GpuFrame, GpuMltParams};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
+use crate::sweep::{Slice, Sweep};
 pub use settings::MltSettings;
 use std::sync::Arc;
 use std::time::Instant;
@@ -68,7 +69,7 @@ pub struct Mlt {
     height: u32,
     pub chain_count: u32,
     /// Chains that already ran the iteration in progress (a viewer slice may end inside one).
-    pub sweep_chains: u32,
+    pub sweep: Sweep,
     pub state_dims: u32,
     /// b = mean(I) over the bootstrap: the image's mean luminance.
     pub b: f64,
@@ -316,7 +317,7 @@ impl MltStart {
             width: self.width,
             height: self.height,
             chain_count: self.settings.chains,
-            sweep_chains: 0,
+            sweep: Sweep::new(self.settings.chains),
             state_dims: self.state_dims,
             b,
             b_error,
@@ -345,8 +346,8 @@ impl Mlt {
     /// Runs `iterations` Metropolis iterations on every chain (first finishing an iteration in
     /// progress).
     pub fn iterate(&mut self, iterations: u32) -> GpuResult<()> {
-        if self.sweep_chains > 0 {
-            self.slice(self.chain_count - self.sweep_chains)?;
+        if self.sweep.done > 0 {
+            self.slice(self.chain_count - self.sweep.done)?;
         }
         self.dispatch(iterations, 0, self.chain_count)?;
         self.stats.iterations += iterations;
@@ -358,20 +359,19 @@ impl Mlt {
     /// keys its random numbers by its own iteration count, so the image does not depend on the
     /// split. Returns the mutations run (at least one).
     pub fn slice(&mut self, mutations: u32) -> GpuResult<u32> {
-        let n = self.chain_count;
-        if self.sweep_chains == 0 && mutations >= n {
-            let iterations = mutations / n;
-            self.iterate(iterations)?;
-            return Ok(iterations * n);
+        match self.sweep.plan(mutations) {
+            Slice::Steps(iterations) => {
+                self.iterate(iterations)?;
+                Ok(iterations * self.chain_count)
+            }
+            Slice::Items { first, count } => {
+                self.dispatch(1, first, count)?;
+                if self.sweep.advance(count) {
+                    self.stats.iterations += 1;
+                }
+                Ok(count)
+            }
         }
-        let count = mutations.clamp(1, n - self.sweep_chains);
-        self.dispatch(1, self.sweep_chains, count)?;
-        self.sweep_chains += count;
-        if self.sweep_chains == n {
-            self.sweep_chains = 0;
-            self.stats.iterations += 1;
-        }
-        Ok(count)
     }
 
     fn dispatch(&mut self, iterations: u32, first: u32, count: u32) -> GpuResult<()> {

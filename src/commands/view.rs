@@ -266,8 +266,12 @@ impl Viewer {
             IntegratorKind::Pt => ("samples/pixel", "samples/s"),
             IntegratorKind::Mlt => ("mutations/pixel", "mutations/s"),
         };
+        let starting = match self.progressive.starting() {
+            Some(done) => format!(" (Metropolis still starting: bootstrap {:.0}%)", 100.0 * done),
+            None => String::new(),
+        };
         format!(
-            "view: {} frames in {seconds:.2} s ({:.1} frames/s); {} {:.2} {per_pixel} in {:.2} s of rendering, {} {rate}, {} guarded",
+            "view: {} frames in {seconds:.2} s ({:.1} frames/s); {} {:.2} {per_pixel} in {:.2} s of rendering, {} {rate}, {} guarded{starting}",
             self.frames,
             self.frames as f64 / seconds,
             self.progressive.settings.integrator.name(),

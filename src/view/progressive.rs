@@ -50,9 +50,15 @@ impl Progressive {
     ) -> GpuResult<Self> {
         let started = Instant::now();
         let (frame_s, mlt) = Self::settings_for(frame, &mlt_base, &settings);
-        let integrator = match settings.integrator {
-            IntegratorKind::Pt => Integrator::path_tracer(ctx, scene, &frame_s, &features)?,
-            IntegratorKind::Mlt => Integrator::metropolis(ctx, scene, &frame_s, &features, &mlt)?,
+        // A Metropolis start bootstraps in the first slices, like a restart; meanwhile an empty
+        // path-traced film (black) is on show, and stays the render if the start fails.
+        let integrator = Integrator::path_tracer(ctx, scene, &frame_s, &features)?;
+        let pending = match settings.integrator {
+            IntegratorKind::Pt => None,
+            IntegratorKind::Mlt => {
+                let start = MltStart::new(ctx, scene, &frame_s, &features, &mlt)?;
+                Some((start, settings, started.elapsed().as_secs_f64()))
+            }
         };
         Ok(Progressive {
             ctx: ctx.clone(),
@@ -60,13 +66,12 @@ impl Progressive {
             frame: *frame,
             features,
             mlt_base,
-            settings,
+            settings: RenderSettings { integrator: IntegratorKind::Pt, ..settings },
             integrator,
-            // The Metropolis bootstrap is part of the render's time.
-            elapsed: started.elapsed().as_secs_f64(),
+            elapsed: if pending.is_some() { 0.0 } else { started.elapsed().as_secs_f64() },
             paths_per_second: 0.0,
             generation: 0,
-            pending: None,
+            pending,
             bootstrap_per_second: 0.0,
         })
     }

@@ -162,3 +162,19 @@ fn a_restart_switches_integrator_and_settings() {
     assert_eq!((p.generation, p.settings), (1, next));
     common::assert_no_validation_errors();
 }
+
+#[test]
+fn a_metropolis_start_bootstraps_in_slices_behind_a_black_image() {
+    let ctx = common::ctx();
+    let (buffers, frame) = cornell();
+    let want = RenderSettings { integrator: IntegratorKind::Mlt, chains: 300, large_step: 0.3, max_depth: 16 };
+    let mut p = Progressive::new(&ctx, &buffers, &frame, buffers.features, mlt_settings(), want).unwrap();
+    assert!(p.starting().is_some() && p.settings.integrator == IntegratorKind::Pt);
+    assert!(p.integrator.image().unwrap().pixels.iter().all(|px| *px == [0.0; 3]));
+    while p.starting().is_some() {
+        p.slice(0.01).unwrap();
+    }
+    assert_eq!((p.generation, p.settings), (1, want));
+    assert!(matches!(p.integrator, Integrator::Mlt(_)));
+    common::assert_no_validation_errors();
+}

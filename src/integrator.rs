@@ -138,18 +138,8 @@ impl Integrator {
     /// The linear RGB of one pixel so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
         match self {
-            Integrator::Pt(p) => {
-                let words = p.film().download_range(index as u64 * 16, 12)?;
-                let sum: &[f32] = bytemuck::cast_slice(&words);
-                let n = p.samples_of(index).max(1) as f32;
-                Ok([sum[0] / n, sum[1] / n, sum[2] / n])
-            }
-            Integrator::Mlt(m) => {
-                let bytes = m.film().download_range(index as u64 * 24, 24)?;
-                let w: &[u32] = bytemuck::cast_slice(&bytes);
-                let value = |c: usize| ((w[2 * c + 1] as u64) << 32 | w[2 * c] as u64) as f64 * m.film_scale();
-                Ok([value(0) as f32, value(1) as f32, value(2) as f32])
-            }
+            Integrator::Pt(p) => p.pixel(index),
+            Integrator::Mlt(m) => m.pixel(index),
         }
     }
 

@@ -117,8 +117,6 @@ impl PathTracer {
 
     fn dispatch(&mut self, samples: u32, first_pixel: u32, count: u32) -> GpuResult<()> {
         let groups = crate::gpu::groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-        // See DeviceInfo::bounded_loops.
-        let per_dispatch = if self.ctx.info.bounded_loops { 1 } else { samples };
         let what = format!(
             "path tracing samples {}..{} of pixels {first_pixel}..{}",
             self.stats.samples,
@@ -128,13 +126,10 @@ impl PathTracer {
         self.ctx.run(&what, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
-            let mut done = 0;
-            while done < samples {
-                let n = per_dispatch.min(samples - done);
+            for (done, n) in self.ctx.info.dispatch_steps(samples) {
                 let immediates: [u32; 4] = [self.stats.samples + done, n, first_pixel, count];
                 rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
                 rec.barrier();
-                done += n;
             }
         })?;
         let counts: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
@@ -157,14 +152,19 @@ impl PathTracer {
     pub fn image(&self) -> GpuResult<Image> {
         let data = self.film.download()?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        let pixels = (0..self.pixels())
-            .map(|p| {
-                let s = sums[p as usize];
-                let scale = 1.0 / self.samples_of(p).max(1) as f32;
-                [s[0] * scale, s[1] * scale, s[2] * scale]
-            })
-            .collect();
+        let pixels = sums.iter().enumerate().map(|(p, sum)| self.mean(p as u32, sum)).collect();
         Ok(Image { width: self.width, height: self.height, pixels })
+    }
+
+    /// One pixel's mean so far (reads back that pixel only).
+    pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
+        let data = self.film.download_range(index as u64 * 16, 16)?;
+        Ok(self.mean(index, &bytemuck::pod_read_unaligned(&data)))
+    }
+
+    fn mean(&self, pixel: u32, sum: &[f32; 4]) -> [f32; 3] {
+        let scale = 1.0 / self.samples_of(pixel).max(1) as f32;
+        [sum[0] * scale, sum[1] * scale, sum[2] * scale]
     }
 }
 

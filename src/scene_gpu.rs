@@ -104,16 +104,7 @@ impl SceneBuffers {
                 _pad: [0; 2],
             });
         }
-        let (texture_refs, texels) = texture_tables(scene);
-        // Material k's textures take table entries in the order texture_tables lists them.
-        let mut next_texture = 0u32;
-        let mut texture_index = |t: &Option<crate::scene::TextureRef>| match t {
-            Some(_) => {
-                next_texture += 1;
-                next_texture - 1
-            }
-            None => NO_TEXTURE,
-        };
+        let (texture_refs, material_textures, texels) = texture_tables(scene);
         let uvs: Vec<GpuTriangleUv> = if scene.uvs.is_empty() {
             vec![GpuTriangleUv::default()]
         } else {
@@ -122,7 +113,8 @@ impl SceneBuffers {
         let materials: Vec<GpuMaterial> = scene
             .materials
             .iter()
-            .map(|m| GpuMaterial {
+            .zip(&material_textures)
+            .map(|(m, &[base_color_texture, metallic_roughness_texture, emissive_texture])| GpuMaterial {
                 base_color: v4(m.base_color),
                 specular_color: v4(m.specular_color),
                 emission: v4(m.emission),
@@ -133,10 +125,10 @@ impl SceneBuffers {
                 double_sided: m.double_sided as u32,
                 transmission: m.transmission,
                 roughness: m.roughness,
-                base_color_texture: texture_index(&m.base_color_texture),
+                base_color_texture,
                 absorption: v4(m.absorption),
-                metallic_roughness_texture: texture_index(&m.metallic_roughness_texture),
-                emissive_texture: texture_index(&m.emissive_texture),
+                metallic_roughness_texture,
+                emissive_texture,
                 _pad: [0; 2],
             })
             .collect();
@@ -203,9 +195,10 @@ impl SceneBuffers {
     }
 }
 
-/// The texture table (one entry per material texture, materials in order, each material's
-/// base color, metallic-roughness, emissive) and every image's texels, packed RGBA8.
-fn texture_tables(scene: &Scene) -> (Vec<GpuTextureRef>, Vec<u32>) {
+/// The texture table (one entry per material texture), each material's indices into it (base
+/// color, metallic-roughness, emissive; NO_TEXTURE where it has none), and every image's texels,
+/// packed RGBA8.
+fn texture_tables(scene: &Scene) -> (Vec<GpuTextureRef>, Vec<[u32; 3]>, Vec<u32>) {
     let mut offsets = Vec::with_capacity(scene.images.len());
     let mut texels: Vec<u32> = Vec::new();
     for image in &scene.images {
@@ -217,26 +210,30 @@ fn texture_tables(scene: &Scene) -> (Vec<GpuTextureRef>, Vec<u32>) {
         Wrap::Clamp => 1,
         Wrap::Mirror => 2,
     };
-    let refs = scene
+    let mut refs = Vec::new();
+    let material_textures = scene
         .materials
         .iter()
-        .flat_map(|m| m.textures())
-        .map(|t| {
-            let image = &scene.images[t.image as usize];
-            let [r0, r1] = t.transform;
-            GpuTextureRef {
-                row0: [r0[0], r0[1], r0[2], 0.0],
-                row1: [r1[0], r1[1], r1[2], 0.0],
-                offset: offsets[t.image as usize],
-                width: image.width,
-                height: image.height,
-                flags: wrap(t.wrap[0]) | wrap(t.wrap[1]) << 2 | (t.nearest as u32) << 4 | t.texcoord.min(1) << 5,
-            }
+        .map(|m| {
+            [&m.base_color_texture, &m.metallic_roughness_texture, &m.emissive_texture].map(|t| {
+                let Some(t) = t else { return NO_TEXTURE };
+                let image = &scene.images[t.image as usize];
+                let [r0, r1] = t.transform;
+                refs.push(GpuTextureRef {
+                    row0: [r0[0], r0[1], r0[2], 0.0],
+                    row1: [r1[0], r1[1], r1[2], 0.0],
+                    offset: offsets[t.image as usize],
+                    width: image.width,
+                    height: image.height,
+                    flags: wrap(t.wrap[0]) | wrap(t.wrap[1]) << 2 | (t.nearest as u32) << 4 | t.texcoord.min(1) << 5,
+                });
+                refs.len() as u32 - 1
+            })
         })
-        .collect::<Vec<_>>();
+        .collect();
     let refs = if refs.is_empty() { vec![GpuTextureRef::default()] } else { refs };
     let texels = if texels.is_empty() { vec![0] } else { texels };
-    (refs, texels)
+    (refs, material_textures, texels)
 }
 
 /// Settings shared by every integrator, with their defaults.

@@ -64,8 +64,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     let session = Session::open(&args.scene)?;
     metrics::check_reference(&reference, session.width, session.height)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.reference.display()))?;
-    let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
-    let mlt = args.mlt.settings(chains, session.pixels())?;
+    let mlt = session.mlt_settings(&args.mlt, args.chains)?;
     let moments: Vec<f64> = (0..args.points)
         .map(|k| {
             let f = if args.points == 1 { 1.0 } else { k as f64 / (args.points - 1) as f64 };

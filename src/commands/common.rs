@@ -99,6 +99,12 @@ pub struct MltArgs {
 }
 
 impl MltArgs {
+    /// Checks these settings before a scene is open (the chain count and bootstrap defaults,
+    /// which depend on the device and the image, come with `Session::mlt_settings`).
+    pub fn check(&self, chains: Option<u32>) -> Result<()> {
+        self.settings(chains.unwrap_or(1), 1).map(|_| ())
+    }
+
     /// The settings for `chains` chains on an image of `pixels` pixels.
     pub fn settings(&self, chains: u32, pixels: u64) -> Result<MltSettings> {
         let s = MltSettings {
@@ -164,6 +170,12 @@ impl Session {
 
     pub fn pixels(&self) -> u64 {
         self.width as u64 * self.height as u64
+    }
+
+    /// The Metropolis settings of `args` for this device and image: `chains`, or the device's
+    /// default count.
+    pub fn mlt_settings(&self, args: &MltArgs, chains: Option<u32>) -> Result<MltSettings> {
+        args.settings(chains.unwrap_or_else(|| settings::default_chains(&self.ctx.info)), self.pixels())
     }
 
     /// What an EXR written from `integrator` records (see `vkmlt.*` attributes).

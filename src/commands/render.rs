@@ -67,10 +67,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         bail!("the sample count (--spp or --mutations-per-pixel) must be at least 1");
     }
     // Checked before the scene loads (the bootstrap's default depends on the image size).
-    args.mlt.settings(args.chains.unwrap_or(1), 1)?;
+    args.mlt.check(args.chains)?;
     let session = Session::open(&args.scene)?;
-    let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
-    let mlt_settings = args.mlt.settings(chains, session.pixels())?;
+    let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());
     let start = Instant::now();
     let mut integrator = session.integrator(args.integrator, &mlt_settings)?;

@@ -50,7 +50,7 @@ pub struct ViewArgs {
 
 pub fn run(args: ViewArgs) -> Result<()> {
     // Checked before a window opens; the bootstrap's default is set once the image size is known.
-    args.mlt.settings(args.chains.unwrap_or(1), 1)?;
+    args.mlt.check(args.chains)?;
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
     })?;
@@ -165,8 +165,7 @@ impl Viewer {
             ctx
         })?;
         let window = window.expect("the device was opened for the window");
-        let chains = args.chains.unwrap_or_else(|| vkmlt::mlt::settings::default_chains(&session.ctx.info));
-        let mlt = args.mlt.settings(chains, session.pixels())?;
+        let mlt = session.mlt_settings(&args.mlt, args.chains)?;
         let settings = RenderSettings {
             integrator: match args.integrator {
                 IntegratorArg::Pt => IntegratorKind::Pt,

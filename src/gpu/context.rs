@@ -42,6 +42,13 @@ pub struct DeviceInfo {
 }
 
 impl DeviceInfo {
+    /// `steps` steps per invocation split into dispatches this device runs correctly: as
+    /// (first step, steps) pairs, one step each where loops are bounded (see `bounded_loops`).
+    pub fn dispatch_steps(&self, steps: u32) -> impl Iterator<Item = (u32, u32)> {
+        let per_dispatch = if self.bounded_loops { 1 } else { steps.max(1) };
+        (0..steps).step_by(per_dispatch as usize).map(move |first| (first, per_dispatch.min(steps - first)))
+    }
+
     pub fn kind_name(&self) -> &'static str {
         match self.kind {
             vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",

@@ -99,6 +99,8 @@ pub struct MltStart {
     settings: MltSettings,
     constants: Vec<(&'static str, f64)>,
     bootstrap: Arc<Kernel>,
+    /// Made on the first piece of the bootstrap (it binds the buffers below).
+    bootstrap_bindings: Option<Bindings>,
     film: Buffer,
     counters: Buffer,
     chains: Buffer,
@@ -190,6 +192,7 @@ impl MltStart {
             settings: settings.clone(),
             constants,
             bootstrap,
+            bootstrap_bindings: None,
             film,
             counters,
             chains,
@@ -234,7 +237,10 @@ impl MltStart {
     /// Runs up to `paths` more bootstrap paths (at least one while any remain).
     pub fn bootstrap(&mut self, paths: u32) -> GpuResult<()> {
         let start = Instant::now();
-        let bindings = Bindings::from_available(&self.ctx, &self.bootstrap, &self.named())?;
+        if self.bootstrap_bindings.is_none() {
+            self.bootstrap_bindings = Some(Bindings::from_available(&self.ctx, &self.bootstrap, &self.named())?);
+        }
+        let bindings = self.bootstrap_bindings.as_ref().unwrap();
         let end = self.done + paths.clamp(1, self.remaining().max(1)).min(self.remaining());
         while self.done < end {
             let (first, count) = (self.done, BOOTSTRAP_BATCH.min(end - self.done));
@@ -243,7 +249,7 @@ impl MltStart {
                 rec.fill(&self.counters, 0);
                 rec.barrier();
                 rec.timestamp();
-                rec.dispatch(&self.bootstrap, &bindings, bytemuck::bytes_of(&[first, count]), groups);
+                rec.dispatch(&self.bootstrap, bindings, bytemuck::bytes_of(&[first, count]), groups);
                 rec.timestamp();
             })?;
             self.gpu.bootstrap += t.iter().sum::<f64>();
@@ -381,18 +387,13 @@ impl Mlt {
         let groups = groups_for(count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
         let it = self.stats.iterations;
         let what = format!("Metropolis iterations {it}..{} of chains {first}..{}", it + iterations, first + count);
-        // See DeviceInfo::bounded_loops.
-        let per_dispatch = if self.ctx.info.bounded_loops { 1 } else { iterations };
         let t = self.ctx.run_timed(&what, 2, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
             rec.timestamp();
-            let mut done = 0;
-            while done < iterations {
-                let n = per_dispatch.min(iterations - done);
+            for (_, n) in self.ctx.info.dispatch_steps(iterations) {
                 rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&[n, first, count]), groups);
                 rec.barrier();
-                done += n;
             }
             rec.timestamp();
         })?;
@@ -422,12 +423,20 @@ impl Mlt {
     /// The image so far: splat sums * b * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
         let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
-        let scale = self.film_scale();
-        let value = |i: usize| ((words[2 * i + 1] as u64) << 32 | words[2 * i] as u64) as f64 * scale;
-        let pixels = (0..(self.width * self.height) as usize)
-            .map(|p| [value(3 * p) as f32, value(3 * p + 1) as f32, value(3 * p + 2) as f32])
-            .collect();
+        let pixels = words.chunks_exact(6).map(|w| self.film_pixel(w)).collect();
         Ok(Image { width: self.width, height: self.height, pixels })
+    }
+
+    /// One pixel so far (reads back that pixel only).
+    pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
+        let bytes = self.film.download_range(index as u64 * 24, 24)?;
+        Ok(self.film_pixel(&bytemuck::pod_read_unaligned::<[u32; 6]>(&bytes)))
+    }
+
+    /// A pixel's value from its six film words (per channel a 64-bit sum, low word first).
+    fn film_pixel(&self, w: &[u32]) -> [f32; 3] {
+        let scale = self.film_scale();
+        [0, 1, 2].map(|c| ((w[2 * c + 1] as u64) << 32 | w[2 * c] as u64) as f64 * scale).map(|v| v as f32)
     }
 
     /// Replaces every chain's state: its record and its stored samples (dimension-major:

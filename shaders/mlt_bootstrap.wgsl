@@ -12,7 +12,8 @@ struct Pass {
 // [0]: rays traced, [1]: paths dropped by the guard (NaN, infinite or negative radiance).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>, 2>;
 
-var<immediate> pass_info: Pass;
+// Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
+@group(0) @binding(31) var<storage, read> pass_info: Pass;
 var<private> stream_key: u32;
 
 fn primary_sample(dim: u32) -> f32 {

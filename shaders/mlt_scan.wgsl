@@ -8,7 +8,8 @@ struct ScanInfo {
 @group(0) @binding(8) var<storage, read> contributions: array<f32>;
 @group(0) @binding(10) var<storage, read_write> cdf: array<f32>;
 
-var<immediate> scan_info: ScanInfo;
+// Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
+@group(0) @binding(31) var<storage, read> scan_info: ScanInfo;
 var<workgroup> totals: array<f32, 256>;
 
 @compute @workgroup_size(256)

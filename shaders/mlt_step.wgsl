@@ -20,7 +20,8 @@ struct Pass {
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
 @group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
 
-var<immediate> pass_info: Pass;
+// Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
+@group(0) @binding(31) var<storage, read> pass_info: Pass;
 
 var<private> chain_index: u32;
 var<private> proposal_key_value: u32;

@@ -16,7 +16,8 @@ struct Pass {
 // [0]: rays traced, [1]: samples dropped by the guard (NaN, infinite or negative radiance).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>, 2>;
 
-var<immediate> pass_info: Pass;
+// Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
+@group(0) @binding(31) var<storage, read> pass_info: Pass;
 
 var<private> sample_key: u32;
 var<private> pixel_xy: vec2<f32>;

@@ -20,7 +20,8 @@ struct Display {
 @group(0) @binding(0) var<storage, read> film: array<u32>;
 @group(0) @binding(1) var image: texture_storage_2d<rgba8unorm, write>;
 
-var<immediate> display: Display;
+// Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
+@group(0) @binding(31) var<storage, read> display: Display;
 
 fn film_value(pixel: u32) -> vec3<f32> {
     if FIXED_POINT_FILM {

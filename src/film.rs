@@ -1,9 +1,9 @@
-//! Images: linear RGB pixels, written as OpenEXR (float32, with render metadata) and PNG previews.
-//! Every file is written to a temporary name beside its target and renamed, so a reader never
-//! sees half a file and an old file is replaced only by a whole new one.
+//! Images: linear RGB pixels, written as OpenEXR (float32, with render metadata) and PNG previews,
+//! each whole or not at all (`output::write_atomically`).
 
-use anyhow::{bail, Context as _, Result};
-use std::path::{Path, PathBuf};
+use crate::output::write_atomically;
+use anyhow::{Context as _, Result};
+use std::path::Path;
 
 /// Linear RGB pixels, row-major from the top-left.
 #[derive(Clone, Debug, PartialEq)]
@@ -141,22 +141,4 @@ pub fn srgb_encode(linear: f32) -> f32 {
     } else {
         1.055 * v.powf(1.0 / 2.4) - 0.055
     }
-}
-
-/// Runs `write` on a temporary path in the target's directory, then renames it onto `path`.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        bail!("cannot write {}: directory {} does not exist", path.display(), dir.display());
-    }
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write {}", path.display()))
 }

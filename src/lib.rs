@@ -5,6 +5,7 @@ pub mod integrator;
 pub mod layout;
 pub mod metrics;
 pub mod mlt;
+pub mod output;
 pub mod plot;
 pub mod pt;
 pub mod scene;

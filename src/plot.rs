@@ -44,7 +44,7 @@ fn compact(v: f64) -> String {
 
 /// Draws the panels side by side into a PNG at `path` (written whole or not at all).
 pub fn write_png(path: &Path, panels: &[Panel]) -> Result<()> {
-    crate::film::write_atomically(path, |tmp| {
+    crate::output::write_atomically(path, |tmp| {
         let tmp_png = tmp.with_extension("png");
         let result = draw(&tmp_png, panels).and_then(|_| std::fs::rename(&tmp_png, tmp).map_err(anyhow::Error::from));
         let _ = std::fs::remove_file(&tmp_png);

@@ -57,7 +57,7 @@ impl PathTracer {
         let kernel = ctx.kernel("pt", &features.constants())?;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("pt film", pixels * 16))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("pt counters", 8))?;
-        let mut frame_buf = Buffer::new(ctx, BufferDesc::uniform("frame", std::mem::size_of::<GpuFrame>() as u64))?;
+        let mut frame_buf = Buffer::new(ctx, BufferDesc::constants("frame", std::mem::size_of::<GpuFrame>() as u64))?;
         frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);

@@ -107,7 +107,7 @@ fn index_out_of_range() {
     let mut g = GltfWriter::default();
     let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 7], None, None);
     g.mesh_node(mesh);
-    assert_error(&g.embedded_json(), "index", &["index 7 is out of range"]);
+    assert_error(&g.embedded_json(), "index", &["index 2 of its index list is out of range"]);
     // An index into the document itself (a node's mesh) that does not exist.
     let mut j = one_triangle().embedded_json();
     j["nodes"][0]["mesh"] = json!(5);
@@ -156,9 +156,12 @@ fn a_camera_asked_for_by_name_must_exist() {
     let mut g = one_triangle();
     g.camera("front", [0.0, 0.0, 5.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.8, None);
     let path = write_json(&g.embedded_json(), "camera");
-    let s = scene::load(&path, &LoadOptions { camera: Some("front".into()) }).unwrap();
+    let s = scene::load(&path, &LoadOptions { camera: Some("front".into()), ..Default::default() }).unwrap();
     assert_eq!(s.camera.name, "front");
-    let e = format!("{:#}", scene::load(&path, &LoadOptions { camera: Some("back".into()) }).err().unwrap());
+    let e = format!(
+        "{:#}",
+        scene::load(&path, &LoadOptions { camera: Some("back".into()), ..Default::default() }).err().unwrap()
+    );
     assert!(e.contains("no camera named 'back'") && e.contains("'front'"), "{e}");
 }
 

@@ -46,7 +46,7 @@ struct Chain {
     _pad: u32,
 }
 
-@group(0) @binding(6) var<uniform> mlt: MltParams;
+@group(0) @binding(6) var<storage, read> mlt: MltParams;
 
 // 2^24: the fixed-point scale of the film. A splat's channel is at most 1 / 0.0722 (F/I of pure
 // blue) times a weight in [0,1], so one splat is below 2^28 and never overflows a u32 word.

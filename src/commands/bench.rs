@@ -21,10 +21,10 @@ pub struct BenchArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,mlt")]
     pub integrators: Vec<IntegratorArg>,
     /// Seconds of rendering per integrator (set-up such as the bootstrap included).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub time: f64,
     /// Moments at which the error is measured, log-spaced from time/64 to time.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
     pub points: u32,
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -34,7 +34,7 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub mlt: MltArgs,
     /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub chains: Option<u32>,
 }
 
@@ -56,6 +56,8 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
+    let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
+    vkmlt::output::check_outputs(&[&args.scene.scene, &args.reference], &outputs)?;
     let reference = Image::read_exr(&args.reference)?;
     if args.scene.width.is_none() && args.scene.height.is_none() {
         args.scene.width = Some(reference.width);
@@ -126,7 +128,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
                 e.luminance_difference()
             );
         }
-        vkmlt::film::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
+        vkmlt::output::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
     }
     if let Some(path) = &args.plot {
         let series = args

@@ -46,21 +46,21 @@ pub struct SceneArgs {
     /// The glTF 2.0 scene (.gltf or .glb).
     pub scene: PathBuf,
     /// Image width in pixels [default: from the camera's aspect, 512 on the long side].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub width: Option<u32>,
     /// Image height in pixels.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub height: Option<u32>,
     /// Most path segments, the camera segment included (1: emitters only; 2: direct lighting).
-    #[arg(long, default_value_t = scene_gpu::DEFAULT_MAX_DEPTH)]
+    #[arg(long, default_value_t = scene_gpu::DEFAULT_MAX_DEPTH, allow_negative_numbers = true)]
     pub max_depth: u32,
     /// Russian roulette on paths longer than --rr-depth segments.
     #[arg(long, value_enum, default_value = "on")]
     pub rr: RussianRoulette,
     /// Path length (segments) from which Russian roulette applies.
-    #[arg(long, default_value_t = scene_gpu::DEFAULT_RR_DEPTH)]
+    #[arg(long, default_value_t = scene_gpu::DEFAULT_RR_DEPTH, allow_negative_numbers = true)]
     pub rr_depth: u32,
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub seed: u32,
     /// Vulkan device: an index or part of its name (see `vkmlt info`); env VKMLT_DEVICE.
     #[arg(long)]
@@ -72,6 +72,16 @@ pub struct SceneArgs {
     /// what specialization saves).
     #[arg(long)]
     pub all_features: bool,
+    /// Let the scene's buffer and image URIs name files outside its directory (absolute paths,
+    /// file: URIs, '..'); without it a scene reads only the files beside it.
+    #[arg(long)]
+    pub allow_outside_files: bool,
+}
+
+impl SceneArgs {
+    pub fn load_options(&self) -> LoadOptions {
+        LoadOptions { camera: self.camera.clone(), allow_outside_files: self.allow_outside_files }
+    }
 }
 
 fn parse_pair(s: &str) -> Result<(f32, f32), String> {
@@ -86,15 +96,15 @@ pub struct MltArgs {
     #[arg(long, default_value_t = settings::DEFAULT_LARGE_STEP, allow_negative_numbers = true)]
     pub large_step: f32,
     /// Kelemen's small-step sizes LO,HI (exponentially distributed between them).
-    #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625")]
+    #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625", allow_hyphen_values = true)]
     pub mutation_size: (f32, f32),
     /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within
     /// 65536..=16777216].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub bootstrap: Option<u32>,
     /// Path segments whose primary samples each chain stores (later ones are drawn fresh for
     /// every proposal); bounds the memory per chain.
-    #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH)]
+    #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH, allow_negative_numbers = true)]
     pub state_depth: u32,
 }
 
@@ -146,7 +156,7 @@ impl Session {
         if args.max_depth == 0 {
             bail!("--max-depth must be at least 1 (1 renders the emitters seen directly)");
         }
-        let scene = scene::load(&args.scene, &LoadOptions { camera: args.camera.clone() })?;
+        let scene = scene::load(&args.scene, &args.load_options())?;
         for w in &scene.warnings {
             eprintln!("warning: {}: {w}", args.scene.display());
         }
@@ -269,11 +279,14 @@ impl Driver {
     }
 }
 
+/// Longest time budget, in seconds (30 days): beyond it a render is a mistyped value.
+pub const MAX_SECONDS: f64 = 30.0 * 24.0 * 3600.0;
+
 /// Checks an optional time budget.
 pub fn check_seconds(name: &str, value: Option<f64>) -> Result<()> {
     if let Some(t) = value {
-        if !(t.is_finite() && t > 0.0) {
-            bail!("{name} must be a positive number of seconds, not {t}");
+        if !(t.is_finite() && t > 0.0 && t <= MAX_SECONDS) {
+            bail!("{name} must be a number of seconds in (0, {MAX_SECONDS}] (30 days), not {t}");
         }
     }
     Ok(())

@@ -12,6 +12,9 @@ pub struct InfoArgs {
     /// Camera to describe, by name.
     #[arg(long)]
     pub camera: Option<String>,
+    /// Let the scene read files outside its directory (see `render --help`).
+    #[arg(long)]
+    pub allow_outside_files: bool,
 }
 
 pub fn run(args: InfoArgs) -> Result<()> {
@@ -39,7 +42,8 @@ pub fn run(args: InfoArgs) -> Result<()> {
     let Some(path) = args.scene else {
         return Ok(());
     };
-    let scene = scene::load(&path, &LoadOptions { camera: args.camera })?;
+    let options = LoadOptions { camera: args.camera, allow_outside_files: args.allow_outside_files };
+    let scene = scene::load(&path, &options)?;
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
     }

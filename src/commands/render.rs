@@ -22,18 +22,18 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "pt")]
     pub integrator: IntegratorArg,
     /// Samples per pixel (pt) [default: 64].
-    #[arg(long, conflicts_with_all = ["time", "mutations_per_pixel"])]
+    #[arg(long, conflicts_with_all = ["time", "mutations_per_pixel"], allow_negative_numbers = true)]
     pub spp: Option<u32>,
     /// Mutations per pixel (mlt): chains x iterations / pixels [default: 64].
-    #[arg(long, conflicts_with = "time")]
+    #[arg(long, conflicts_with = "time", allow_negative_numbers = true)]
     pub mutations_per_pixel: Option<u32>,
     /// Render for this many seconds instead of a fixed sample count.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub time: Option<f64>,
     #[command(flatten)]
     pub mlt: MltArgs,
     /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub chains: Option<u32>,
     /// Also write an sRGB PNG preview.
     #[arg(long)]
@@ -45,7 +45,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "linear")]
     pub tonemap: ToneCurve,
     /// Write the image so far (atomically) every this many seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub checkpoint: Option<f64>,
     /// No progress bar and no summary line.
     #[arg(long)]
@@ -68,6 +68,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     // Checked before the scene loads (the bootstrap's default depends on the image size).
     args.mlt.check(args.chains)?;
+    let outputs = [("-o", Some(args.output.as_path())), ("--png", args.png.as_deref())];
+    vkmlt::output::check_outputs(&[&args.scene.scene], &outputs)?;
     let session = Session::open(&args.scene)?;
     let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());

@@ -19,13 +19,13 @@ pub struct ScaleArgs {
     #[arg(long = "chains", value_delimiter = ',', value_parser = parse_count, default_value = "1k,4k,16k,64k,256k")]
     pub counts: Vec<u32>,
     /// Mutations per pixel of each run (equal total mutations across chain counts).
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, allow_negative_numbers = true)]
     pub mutations_per_pixel: u32,
     /// Reference image: adds relMSE at equal mutations and at equal time.
     #[arg(long)]
     pub reference: Option<PathBuf>,
     /// Seconds of the equal-time runs [default: the shortest equal-mutation run].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub equal_time: Option<f64>,
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -79,6 +79,10 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
     if args.mutations_per_pixel == 0 {
         bail!("--mutations-per-pixel must be at least 1");
     }
+    let mut inputs = vec![args.scene.scene.as_path()];
+    inputs.extend(args.reference.as_deref());
+    let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
+    vkmlt::output::check_outputs(&inputs, &outputs)?;
     let reference = args.reference.as_ref().map(|p| Image::read_exr(p)).transpose()?;
     if let (Some(r), None, None) = (&reference, args.scene.width, args.scene.height) {
         args.scene.width = Some(r.width);
@@ -193,7 +197,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
                 opt(r.relmse_time)
             );
         }
-        vkmlt::film::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
+        vkmlt::output::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
     }
     if let Some(path) = &args.plot {
         let fitted: Vec<&Row> = rows.iter().filter(|r| r.fits).collect();

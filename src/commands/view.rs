@@ -33,7 +33,7 @@ pub struct ViewArgs {
     #[command(flatten)]
     pub mlt: MltArgs,
     /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub chains: Option<u32>,
     /// Exposure at start, in stops.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -51,6 +51,10 @@ pub struct ViewArgs {
 pub fn run(args: ViewArgs) -> Result<()> {
     // Checked before a window opens; the bootstrap's default is set once the image size is known.
     args.mlt.check(args.chains)?;
+    if let Some(exr) = &args.output {
+        let png = exr.with_extension("png");
+        vkmlt::output::check_outputs(&[&args.scene.scene], &[("-o", Some(exr)), ("its PNG", Some(&png))])?;
+    }
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
     })?;

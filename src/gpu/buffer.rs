@@ -28,12 +28,13 @@ impl BufferDesc {
             location: MemoryLocation::GpuOnly,
         }
     }
-    /// A uniform buffer the host writes directly.
-    pub fn uniform(name: &str, size: u64) -> Self {
+    /// Read-only constants the host writes directly: a storage buffer (kernels use no uniform
+    /// buffers; see `DISPATCH_PARAMS_BINDING`).
+    pub fn constants(name: &str, size: u64) -> Self {
         BufferDesc {
             name: name.into(),
             size,
-            usage: vk::BufferUsageFlags::UNIFORM_BUFFER,
+            usage: vk::BufferUsageFlags::STORAGE_BUFFER,
             location: MemoryLocation::CpuToGpu,
         }
     }

@@ -87,12 +87,22 @@ pub struct WindowTarget {
 /// Which device to open: `None` picks a discrete GPU, else an integrated one, else any (lavapipe).
 /// `Some(s)`: an index into the device list, or a case-insensitive substring of the name.
 #[derive(Clone, Debug, Default)]
-pub struct DeviceChoice(pub Option<String>);
+pub struct DeviceChoice {
+    pub want: Option<String>,
+    /// Where `want` came from, for errors: "--device" or "VKMLT_DEVICE".
+    pub origin: &'static str,
+}
 
 impl DeviceChoice {
     /// The choice from `--device`, else from the environment variable `VKMLT_DEVICE`.
     pub fn from_arg_or_env(arg: Option<&str>) -> Self {
-        DeviceChoice(arg.map(str::to_string).or_else(|| std::env::var("VKMLT_DEVICE").ok().filter(|s| !s.is_empty())))
+        match arg {
+            Some(a) => DeviceChoice { want: Some(a.to_string()), origin: "--device" },
+            None => DeviceChoice {
+                want: std::env::var("VKMLT_DEVICE").ok().filter(|s| !s.is_empty()),
+                origin: "VKMLT_DEVICE",
+            },
+        }
     }
 }
 
@@ -259,7 +269,7 @@ fn pick(
     if candidates.is_empty() {
         return Err(GpuError::NoDevice(String::new()));
     }
-    let Some(want) = &choice.0 else {
+    let Some(want) = &choice.want else {
         let rank = |k: vk::PhysicalDeviceType| match k {
             vk::PhysicalDeviceType::DISCRETE_GPU => 0,
             vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
@@ -275,7 +285,11 @@ fn pick(
         let lower = want.to_lowercase();
         candidates.into_iter().find(|c| c.2.name.to_lowercase().contains(&lower))
     };
-    found.ok_or_else(|| GpuError::NoDevice(format!(" matching '{want}' (devices: {})", names.join(", "))))
+    found.ok_or_else(|| GpuError::NoMatchingDevice {
+        want: want.clone(),
+        origin: choice.origin,
+        devices: names.join(", "),
+    })
 }
 
 impl Context {
@@ -316,6 +330,9 @@ impl Context {
                 let e = match (e, &surface) {
                     (GpuError::NoDevice(which), Some(_)) => GpuError::NoPresentation(format!(
                         "no Vulkan device{which} can both compute and present to this window"
+                    )),
+                    (GpuError::NoMatchingDevice { want, origin, .. }, Some(_)) => GpuError::NoPresentation(format!(
+                        "no Vulkan device matching '{want}' ({origin}) can both compute and present to this window"
                     )),
                     (e, _) => e,
                 };

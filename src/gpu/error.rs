@@ -8,6 +8,8 @@ pub enum GpuError {
     Loader(#[from] ash::LoadingError),
     #[error("no Vulkan device found{0}; install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers (lavapipe)")]
     NoDevice(String),
+    #[error("no Vulkan device matches '{want}' (from {origin}); the devices are: {devices} (`vkmlt info` lists them)")]
+    NoMatchingDevice { want: String, origin: &'static str, devices: String },
     #[error("the GPU device was lost while running '{0}'")]
     DeviceLost(String),
     #[error("'{what}' timed out after {seconds} s on the GPU")]

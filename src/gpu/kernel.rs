@@ -1,7 +1,7 @@
 //! Compute pipelines built from reflected WGSL, cached per (kernel, override constants), and the
 //! descriptor sets that bind named buffers to them.
 
-use super::buffer::Buffer;
+use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
 use super::image::StorageImage;
@@ -43,8 +43,9 @@ impl Kernel {
 
 fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
     match kind {
-        BindingKind::Uniform => vk::DescriptorType::UNIFORM_BUFFER,
-        BindingKind::StorageRead | BindingKind::StorageReadWrite => vk::DescriptorType::STORAGE_BUFFER,
+        BindingKind::StorageRead | BindingKind::StorageReadWrite | BindingKind::DispatchParams => {
+            vk::DescriptorType::STORAGE_BUFFER
+        }
         BindingKind::StorageImage => vk::DescriptorType::STORAGE_IMAGE,
     }
 }
@@ -87,13 +88,8 @@ impl Context {
         let set_layout = unsafe {
             d.create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&set_bindings), None)?
         };
-        let ranges =
-            [vk::PushConstantRange::default().stage_flags(vk::ShaderStageFlags::COMPUTE).size(compiled.immediate_size)];
         let set_layouts = [set_layout];
-        let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
-        if compiled.immediate_size > 0 {
-            layout_info = layout_info.push_constant_ranges(&ranges);
-        }
+        let layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         let layout = unsafe { d.create_pipeline_layout(&layout_info, None)? };
         let module =
             unsafe { d.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&compiled.spirv), None)? };
@@ -121,6 +117,8 @@ impl Context {
 /// A descriptor set binding named buffers to every binding a kernel declares.
 pub struct Bindings {
     pub(crate) set: vk::DescriptorSet,
+    /// The kernel's per-dispatch parameters, which `Recorder::dispatch` writes (None without).
+    pub(crate) params: Option<Buffer>,
     pool: vk::DescriptorPool,
     ctx: Arc<Context>,
 }
@@ -153,24 +151,27 @@ impl Bindings {
         images: &[(&str, &StorageImage)],
     ) -> GpuResult<Self> {
         let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
+        let params = match kernel.immediate_size {
+            0 => None,
+            size => Some(Buffer::new(ctx, BufferDesc::gpu_only(&format!("{} parameters", kernel.name), size as u64))?),
+        };
         let mut resolved = Vec::new();
         for b in &kernel.bindings {
-            let resource = if b.kind == BindingKind::StorageImage {
-                images.iter().find(|(n, _)| *n == b.name).map(|(_, i)| Resource::Image(i))
-            } else {
-                buffers.iter().find(|(n, _)| *n == b.name).map(|(_, buf)| Resource::Buffer(buf))
+            let resource = match b.kind {
+                BindingKind::StorageImage => images.iter().find(|(n, _)| *n == b.name).map(|(_, i)| Resource::Image(i)),
+                BindingKind::DispatchParams => params.as_ref().map(Resource::Buffer),
+                _ => buffers.iter().find(|(n, _)| *n == b.name).map(|(_, buf)| Resource::Buffer(buf)),
             };
             let resource = resource.ok_or_else(|| err(format!("binding '{}' was not given a resource", b.name)))?;
             resolved.push((b, resource));
         }
-        let sizes: Vec<_> =
-            [vk::DescriptorType::UNIFORM_BUFFER, vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::STORAGE_IMAGE]
-                .into_iter()
-                .map(|ty| {
-                    let n = resolved.iter().filter(|(b, _)| descriptor_type(b.kind) == ty).count() as u32;
-                    vk::DescriptorPoolSize::default().ty(ty).descriptor_count(n.max(1))
-                })
-                .collect();
+        let sizes: Vec<_> = [vk::DescriptorType::STORAGE_BUFFER, vk::DescriptorType::STORAGE_IMAGE]
+            .into_iter()
+            .map(|ty| {
+                let n = resolved.iter().filter(|(b, _)| descriptor_type(b.kind) == ty).count() as u32;
+                vk::DescriptorPoolSize::default().ty(ty).descriptor_count(n.max(1))
+            })
+            .collect();
         let d = &ctx.device;
         let pool = unsafe {
             d.create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)?
@@ -221,7 +222,7 @@ impl Bindings {
             })
             .collect();
         unsafe { d.update_descriptor_sets(&writes, &[]) };
-        Ok(Bindings { set, pool, ctx: ctx.clone() })
+        Ok(Bindings { set, params, pool, ctx: ctx.clone() })
     }
 }
 

@@ -87,14 +87,22 @@ fn expand(name: &str, sources: Sources, out: &mut Preprocessed, seen: &mut HashS
     Ok(())
 }
 
+/// The binding of a kernel's per-dispatch parameters: a read-only storage block that each
+/// dispatch fills in the command stream (`Recorder::dispatch`). Kernels use neither push
+/// constants nor uniform buffers: Mesa 22's lavapipe inlines their values into a freshly
+/// compiled copy of a large kernel at every dispatch and never frees it (about 0.9 MB per
+/// dispatch of the path tracer: memory grew without bound over a long render).
+pub const DISPATCH_PARAMS_BINDING: u32 = 31;
+
 /// The kind of resource a binding is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BindingKind {
-    Uniform,
     StorageRead,
     StorageReadWrite,
     /// A write-only `texture_storage_2d` (see `gpu::StorageImage`).
     StorageImage,
+    /// The per-dispatch parameters at `DISPATCH_PARAMS_BINDING`.
+    DispatchParams,
 }
 
 /// One buffer binding a kernel's entry point uses, reflected from the WGSL.
@@ -109,7 +117,7 @@ pub struct BindingInfo {
 pub struct CompiledKernel {
     pub spirv: Vec<u32>,
     pub bindings: Vec<BindingInfo>,
-    /// Size in bytes of the `var<immediate>` block (push constants), 0 if none.
+    /// Size in bytes of the per-dispatch parameters (`DISPATCH_PARAMS_BINDING`), 0 if none.
     pub immediate_size: u32,
     pub workgroup_size: [u32; 3],
 }
@@ -190,18 +198,28 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
             continue; // declared in a shared file, unused by this kernel
         }
         let var_name = var.name.clone().unwrap_or_default();
+        let params = var.binding.as_ref().is_some_and(|b| b.binding == DISPATCH_PARAMS_BINDING);
         let kind = match var.space {
-            naga::AddressSpace::Uniform => BindingKind::Uniform,
+            naga::AddressSpace::Uniform | naga::AddressSpace::Immediate => {
+                return Err(GpuError::Shader(format!(
+                    "shaders/{name}.wgsl: '{var_name}': use var<storage, read> (uniform and immediate data leak memory on lavapipe; see DISPATCH_PARAMS_BINDING)"
+                )))
+            }
+            naga::AddressSpace::Storage { access } if params => {
+                if access.contains(naga::StorageAccess::STORE) {
+                    return Err(GpuError::Shader(format!(
+                        "shaders/{name}.wgsl: '{var_name}': the per-dispatch parameters at @binding({DISPATCH_PARAMS_BINDING}) are read-only"
+                    )));
+                }
+                immediate_size = layouter[var.ty].size;
+                BindingKind::DispatchParams
+            }
             naga::AddressSpace::Storage { access } => {
                 if access.contains(naga::StorageAccess::STORE) {
                     BindingKind::StorageReadWrite
                 } else {
                     BindingKind::StorageRead
                 }
-            }
-            naga::AddressSpace::Immediate => {
-                immediate_size = layouter[var.ty].size;
-                continue;
             }
             naga::AddressSpace::Handle => match module.types[var.ty].inner {
                 naga::TypeInner::Image { class: naga::ImageClass::Storage { .. }, .. } => BindingKind::StorageImage,

@@ -81,8 +81,23 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    /// Dispatches `groups` workgroups of `kernel` with `immediates` as its `var<immediate>` data.
+    /// Dispatches `groups` workgroups of `kernel` with `immediates` as its per-dispatch
+    /// parameters (see `DISPATCH_PARAMS_BINDING`), written into `bindings`' parameter buffer in
+    /// the command stream, between barriers.
     pub fn dispatch(&mut self, kernel: &Kernel, bindings: &Bindings, immediates: &[u8], groups: [u32; 3]) {
+        assert_eq!(
+            immediates.len(),
+            kernel.immediate_size as usize,
+            "kernel '{}' takes {} bytes of per-dispatch parameters",
+            kernel.name,
+            kernel.immediate_size
+        );
+        if let Some(params) = &bindings.params {
+            // Earlier dispatches have read the old values; this one must see the new ones.
+            self.barrier();
+            unsafe { self.ctx.device.cmd_update_buffer(self.cmd, params.raw, 0, immediates) };
+            self.barrier();
+        }
         let d = &self.ctx.device;
         unsafe {
             d.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::COMPUTE, kernel.pipeline);
@@ -94,9 +109,6 @@ impl<'a> Recorder<'a> {
                 &[bindings.set],
                 &[],
             );
-            if kernel.immediate_size > 0 {
-                d.cmd_push_constants(self.cmd, kernel.layout, vk::ShaderStageFlags::COMPUTE, 0, immediates);
-            }
             d.cmd_dispatch(self.cmd, groups[0], groups[1], groups[2]);
         }
     }

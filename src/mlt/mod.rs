@@ -86,7 +86,7 @@ pub fn max_chains(ctx: &Context, state_dims: u32) -> u64 {
 }
 
 fn uniform<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuResult<Buffer> {
-    let mut b = Buffer::new(ctx, BufferDesc::uniform(name, std::mem::size_of::<T>() as u64))?;
+    let mut b = Buffer::new(ctx, BufferDesc::constants(name, std::mem::size_of::<T>() as u64))?;
     b.write_mapped(bytemuck::bytes_of(value))?;
     Ok(b)
 }

@@ -1,6 +1,8 @@
 //! glTF 2.0 loading: every node of the default scene, flattened to world-space triangles.
 
+use super::files::{read_regular, SceneFiles, UriData};
 use super::textures::TextureLoader;
+use super::validate;
 use super::{Camera, Material, PunctualKind, PunctualLight, Scene, Triangle};
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec3};
@@ -22,32 +24,130 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
 pub struct LoadOptions {
     /// Use the camera with this name instead of the first one.
     pub camera: Option<String>,
+    /// Let buffer and image URIs name files outside the scene's directory (absolute paths,
+    /// `file:` URIs, `..` past the directory); off, a scene reads only the files beside it.
+    pub allow_outside_files: bool,
 }
 
+/// Largest scene file (.gltf or .glb), in bytes.
+const MAX_SCENE_FILE_BYTES: u64 = 1 << 34;
+/// Largest emitted radiance (W/(m² sr)) or punctual intensity (W/sr, W/m²) per channel: film
+/// sums of f32 radiance stay finite for over 10^8 samples per pixel, with room for the
+/// geometric factors of light sampling.
+pub const MAX_EMISSION: f32 = 1e30;
+/// Largest distance of any vertex, camera or light from the origin, in meters: squared
+/// distances between points stay within f32 (the kernels compute them in f32).
+pub const MAX_COORDINATE: f32 = 1e15;
+/// Largest squared length of a triangle's unnormalized normal (twice its area, squared): its
+/// dot product in f32 must stay finite, with a margin of 8 (edges up to about 2.5e9 m).
+const MAX_TWICE_AREA_SQUARED: f64 = f32::MAX as f64 / 8.0;
+
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read scene file {}", path.display()))?;
-    load_bytes(path, &bytes, options).with_context(|| format!("cannot load scene {}", path.display()))
+    let bytes = read_regular(path, MAX_SCENE_FILE_BYTES, "scene file")
+        .with_context(|| format!("cannot read scene file {}", path.display()))?;
+    catching_panics(|| load_bytes(path, &bytes, options))
+        .with_context(|| format!("cannot load scene {}", path.display()))
+}
+
+/// Runs `f`, turning a panic inside it (the gltf crate asserts on input it did not validate)
+/// into an error; the panic's message goes into the error instead of to stderr.
+fn catching_panics<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
+    use std::cell::Cell;
+    thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(Cell::get) {
+                previous(info)
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(false));
+    result.unwrap_or_else(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        bail!("the glTF reader failed on malformed data that vkmlt's checks did not catch ({message})")
+    })
+}
+
+/// The document, its binary chunk (GLB) and any warnings about the file's form.
+fn parse(bytes: &[u8], warnings: &mut Vec<String>) -> Result<gltf::Gltf> {
+    let bytes = match bytes.strip_prefix(b"\xEF\xBB\xBF") {
+        Some(rest) => {
+            warnings.push("the file starts with a UTF-8 byte order mark, which glTF forbids; ignored".into());
+            rest
+        }
+        None => bytes,
+    };
+    let glb = bytes.starts_with(b"glTF");
+    gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| {
+        let json_like = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+        match e {
+            _ if glb => anyhow::anyhow!("not a valid GLB (binary glTF) file: {e}"),
+            gltf::Error::Deserialize(e) if json_like => anyhow::anyhow!("not a valid glTF 2.0 file: its JSON is malformed ({e})"),
+            _ if !json_like => anyhow::anyhow!(
+                "not a glTF 2.0 file: it is neither GLB (which starts with the magic 'glTF') nor glTF JSON (which starts with '{{')"
+            ),
+            e => anyhow::anyhow!("not a valid glTF 2.0 file: {e}"),
+        }
+    })
+}
+
+/// Every buffer's bytes: its data URI, its file beside the scene or the GLB's binary chunk, of
+/// exactly the length it declares (a GLB chunk may carry up to 3 bytes of padding).
+fn load_buffers(document: &gltf::Document, mut blob: Option<Vec<u8>>, files: &SceneFiles) -> Result<Vec<Vec<u8>>> {
+    document
+        .buffers()
+        .map(|buffer| {
+            let what = format!("buffer {}", buffer.index());
+            let declared = buffer.length();
+            let (data, padding) = match buffer.source() {
+                gltf::buffer::Source::Bin => {
+                    let data = blob.take().with_context(|| {
+                        format!("{what} refers to the GLB binary chunk, which the file does not have")
+                    })?;
+                    (data, 3)
+                }
+                gltf::buffer::Source::Uri(uri) => match files.resolve(uri, &what)? {
+                    UriData::Inline { bytes, .. } => (bytes, 0),
+                    UriData::File(path) => (read_regular(&path, declared as u64, &what)?, 0),
+                },
+            };
+            if data.len() < declared || data.len() > declared + padding {
+                bail!("{what} holds {} bytes but declares a byteLength of {declared}", data.len());
+            }
+            Ok(data)
+        })
+        .collect()
 }
 
 fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene> {
-    let unvalidated = gltf::Gltf::from_slice_without_validation(bytes).context("not a valid glTF 2.0 file")?;
+    let mut warnings = Vec::new();
+    let unvalidated = parse(bytes, &mut warnings)?;
     for ext in unvalidated.extensions_required() {
         if !SUPPORTED_EXTENSIONS.contains(&ext) {
             bail!("requires the glTF extension {ext}, which vkmlt does not support");
         }
     }
-    let mut warnings = Vec::new();
     for ext in unvalidated.extensions_used() {
         if !SUPPORTED_EXTENSIONS.contains(&ext) {
             warnings.push(format!("ignoring optional glTF extension {ext}"));
         }
     }
     let gltf::Gltf { document, blob } = unvalidated;
+    validate::before_crate_validation(document.as_json())?;
     let document = gltf::Document::from_json(document.into_json()).context("the glTF document is not valid")?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&document, Some(base), blob).context("cannot load buffers")?;
+    validate::document(&document)?;
+    let files = SceneFiles::new(path, options.allow_outside_files)?;
+    let buffers = load_buffers(&document, blob, &files)?;
 
-    let mut textures = TextureLoader::new(base, &buffers);
+    let mut textures = TextureLoader::new(&files, &buffers);
     let materials = load_materials(&document, &mut textures, &mut warnings)?;
     let default_material = materials.len() as u32;
 
@@ -60,6 +160,9 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let mut materials = materials;
     materials.push(Material::gltf_default());
     if out.triangles.is_empty() {
+        if out.degenerate > 0 {
+            bail!("the scene has no triangles with an area: all {} of its triangles are degenerate", out.degenerate);
+        }
         bail!("the scene has no triangles (meshes with triangle primitives in the default scene)");
     }
     let camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
@@ -140,7 +243,9 @@ fn load_materials(
                     1.5
                 }
             };
-            let strength = m.emissive_strength().unwrap_or(1.0);
+            let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
+            let emission = (Vec3::from(m.emissive_factor()) * strength).max(Vec3::ZERO);
+            check_emission(emission, || format!("material '{name}': emissive factor x strength"))?;
             Ok(Material {
                 base_color: Vec3::new(base[0], base[1], base[2]).clamp(Vec3::ZERO, Vec3::ONE),
                 metallic: finite_or(pbr.metallic_factor(), 1.0).clamp(0.0, 1.0),
@@ -150,7 +255,7 @@ fn load_materials(
                 ior,
                 transmission,
                 absorption,
-                emission: (Vec3::from(m.emissive_factor()) * finite_or(strength, 0.0).max(0.0)).max(Vec3::ZERO),
+                emission,
                 double_sided: m.double_sided(),
                 base_color_texture,
                 metallic_roughness_texture,
@@ -178,7 +283,7 @@ const MAX_NODE_DEPTH: usize = 256;
 fn visit(
     node: &gltf::Node,
     parent: Mat4,
-    buffers: &[gltf::buffer::Data],
+    buffers: &[Vec<u8>],
     default_material: u32,
     out: &mut Collected,
     warnings: &mut Vec<String>,
@@ -202,13 +307,24 @@ fn visit(
     if let Some(cam) = node.camera() {
         match cam.projection() {
             gltf::camera::Projection::Perspective(p) => {
+                let name = cam.name().unwrap_or("").to_string();
                 let position = world.transform_point3(Vec3::ZERO);
-                let forward = world.transform_vector3(Vec3::NEG_Z).normalize();
-                let up0 = world.transform_vector3(Vec3::Y);
+                let (forward, up0) = (world.transform_vector3(Vec3::NEG_Z), world.transform_vector3(Vec3::Y));
+                // Relative to the axes' lengths, so a uniformly scaled camera is fine.
+                let sine = forward.cross(up0).length() / (forward.length() * up0.length());
+                if !(sine.is_finite() && sine > 1e-4) {
+                    bail!(
+                        "camera {} ('{name}') on node {}: its transform has no view direction (a scale of 0, or its up axis along its view direction)",
+                        cam.index(),
+                        node.index()
+                    );
+                }
+                check_position(position, || format!("camera {} ('{name}')", cam.index()))?;
+                let forward = forward.normalize();
                 let right = forward.cross(up0).normalize();
                 let up = right.cross(forward);
                 out.cameras.push(Camera {
-                    name: cam.name().unwrap_or("").to_string(),
+                    name,
                     position,
                     forward,
                     up,
@@ -223,7 +339,7 @@ fn visit(
         }
     }
     if let Some(light) = node.light() {
-        out.lights.push(punctual_light(&light, world, warnings));
+        out.lights.push(punctual_light(&light, world, warnings)?);
     }
     for child in node.children() {
         visit(&child, world, buffers, default_material, out, warnings, depth + 1)?;
@@ -231,7 +347,11 @@ fn visit(
     Ok(())
 }
 
-fn punctual_light(light: &gltf::khr_lights_punctual::Light, world: Mat4, warnings: &mut Vec<String>) -> PunctualLight {
+fn punctual_light(
+    light: &gltf::khr_lights_punctual::Light,
+    world: Mat4,
+    warnings: &mut Vec<String>,
+) -> Result<PunctualLight> {
     use gltf::khr_lights_punctual::Kind;
     let name = light.name().map(str::to_string).unwrap_or_else(|| format!("light {}", light.index()));
     let kind = match light.kind() {
@@ -249,44 +369,33 @@ fn punctual_light(light: &gltf::khr_lights_punctual::Light, world: Mat4, warning
             PunctualKind::Spot { cos_inner: inner.cos(), cos_outer: outer.cos() }
         }
     };
-    let intensity = Vec3::from(light.color()).max(Vec3::ZERO) * finite_or(light.intensity(), 0.0).max(0.0);
-    PunctualLight {
+    let intensity = Vec3::from(light.color()).max(Vec3::ZERO) * light.intensity().max(0.0);
+    check_emission(intensity, || format!("light {} ('{name}'): color x intensity", light.index()))?;
+    let position = world.transform_point3(Vec3::ZERO);
+    check_position(position, || format!("light {} ('{name}')", light.index()))?;
+    Ok(PunctualLight {
         kind,
-        position: world.transform_point3(Vec3::ZERO),
+        position,
         direction: world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z),
         intensity,
-    }
+    })
 }
 
-/// Checks that an accessor lies inside its buffer view and that view inside its buffer, so that
-/// reading it cannot run past the data.
-fn check_accessor(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data], what: &str) -> Result<()> {
-    if acc.sparse().is_some() {
-        bail!("{what}: accessor {} is sparse, which is not supported", acc.index());
+/// Emission that the kernels can carry: finite and at most `MAX_EMISSION` per channel.
+fn check_emission(value: Vec3, what: impl Fn() -> String) -> Result<()> {
+    if !(value.is_finite() && value.max_element() <= MAX_EMISSION) {
+        bail!("{} is {:?}, beyond the {MAX_EMISSION:e} per channel vkmlt can render", what(), value.to_array());
     }
-    let view = acc.view().with_context(|| format!("{what}: accessor {} has no buffer view", acc.index()))?;
-    let elem = acc.size();
-    let stride = view.stride().unwrap_or(elem);
-    let need = match acc.count() {
-        0 => 0,
-        n => acc.offset() + stride * (n - 1) + elem,
-    };
-    if need > view.length() {
+    Ok(())
+}
+
+/// A point the kernels can compute distances to (see `MAX_COORDINATE`).
+fn check_position(p: Vec3, what: impl Fn() -> String) -> Result<()> {
+    if !(p.is_finite() && p.abs().max_element() <= MAX_COORDINATE) {
         bail!(
-            "{what}: accessor {} needs {need} bytes but its buffer view {} holds {}",
-            acc.index(),
-            view.index(),
-            view.length()
-        );
-    }
-    let buffer = &buffers[view.buffer().index()];
-    if view.offset() + view.length() > buffer.len() {
-        bail!(
-            "{what}: buffer view {} ends at byte {} but buffer {} holds {} bytes",
-            view.index(),
-            view.offset() + view.length(),
-            view.buffer().index(),
-            buffer.len()
+            "{} is at {:?}, farther than {MAX_COORDINATE:e} m from the origin, where squared distances overflow 32-bit floats; scale the scene down",
+            what(),
+            p.to_array()
         );
     }
     Ok(())
@@ -297,7 +406,7 @@ fn add_primitive(
     what: &str,
     world: Mat4,
     material: u32,
-    buffers: &[gltf::buffer::Data],
+    buffers: &[Vec<u8>],
     out: &mut Collected,
     warnings: &mut Vec<String>,
 ) -> Result<()> {
@@ -306,28 +415,23 @@ fn add_primitive(
         warnings.push(format!("{what}: {mode:?} primitives are not triangles; skipped"));
         return Ok(());
     }
-    let pos_acc = prim.get(&gltf::Semantic::Positions).with_context(|| format!("{what}: has no POSITION"))?;
-    check_accessor(&pos_acc, buffers, what)?;
-    let normal_acc = prim.get(&gltf::Semantic::Normals);
-    if let Some(acc) = &normal_acc {
-        check_accessor(acc, buffers, what)?;
-    }
-    if let Some(acc) = prim.indices() {
-        check_accessor(&acc, buffers, what)?;
+    if prim.get(&gltf::Semantic::Positions).is_none() {
+        bail!("{what}: has no POSITION");
     }
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
     let positions: Vec<Vec3> =
         reader.read_positions().with_context(|| format!("{what}: unreadable POSITION"))?.map(Vec3::from).collect();
+    // Its index only: with --allow-outside-files a buffer may be any file, and errors never
+    // repeat what a file holds.
     if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
-        bail!("{what}: POSITION {i} is not finite ({:?})", positions[i]);
+        bail!("{what}: POSITION {i} is not finite");
     }
     let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
     let textured = out.textured.contains(&true);
     let mut uv_sets: [Option<Vec<[f32; 2]>>; 2] = [None, None];
     if textured {
         for (set, slot) in uv_sets.iter_mut().enumerate() {
-            if let Some(acc) = prim.get(&gltf::Semantic::TexCoords(set as u32)) {
-                check_accessor(&acc, buffers, what)?;
+            if prim.get(&gltf::Semantic::TexCoords(set as u32)).is_some() {
                 let uv: Vec<[f32; 2]> = reader
                     .read_tex_coords(set as u32)
                     .with_context(|| format!("{what}: unreadable TEXCOORD_{set}"))?
@@ -349,8 +453,9 @@ fn add_primitive(
         Some(i) => i.into_u32().collect(),
         None => (0..positions.len() as u32).collect(),
     };
-    if let Some(&bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-        bail!("{what}: index {bad} is out of range (the primitive has {} vertices)", positions.len());
+    // Its position, not its value (see POSITION above).
+    if let Some(k) = indices.iter().position(|&i| i as usize >= positions.len()) {
+        bail!("{what}: index {k} of its index list is out of range (the primitive has {} vertices)", positions.len());
     }
     let corners: Vec<[u32; 3]> = match mode {
         Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
@@ -373,8 +478,21 @@ fn add_primitive(
     for c in corners {
         let c = if mirrored { [c[0], c[2], c[1]] } else { c };
         let p = c.map(|i| world.transform_point3(positions[i as usize]));
+        for &q in &p {
+            check_position(q, || format!("{what}: a vertex"))?;
+        }
         let geometric = (p[1] - p[0]).cross(p[2] - p[0]);
-        if !geometric.is_finite() || geometric.length_squared() <= 0.0 {
+        // In f64 (finite: the vertices are bounded): in f32 the squared length of a large
+        // triangle's normal overflows to infinity.
+        let twice_area_sq = geometric.as_dvec3().length_squared();
+        if twice_area_sq > MAX_TWICE_AREA_SQUARED {
+            let size = (p[1] - p[0]).length().max((p[2] - p[0]).length());
+            bail!(
+                "{what}: a triangle with edges of {size:.3e} m is too large: the kernels compute its normal in 32-bit floats, \
+                 which hold triangles with edges up to about 2.5e9 m; scale the scene down"
+            );
+        }
+        if twice_area_sq <= 0.0 {
             out.degenerate += 1;
             continue;
         }

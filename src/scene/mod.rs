@@ -2,10 +2,13 @@
 
 pub mod bvh;
 pub mod features;
+mod files;
 mod load;
 mod textures;
+mod validate;
 
-pub use load::{load, LoadOptions};
+pub use load::{load, LoadOptions, MAX_COORDINATE, MAX_EMISSION};
+pub use validate::MIN_YFOV;
 
 use glam::Vec3;
 use std::path::PathBuf;

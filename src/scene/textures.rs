@@ -2,17 +2,21 @@
 //! (wrap modes, nearest or linear) and KHR_texture_transform. Only images a material's base
 //! color, metallic-roughness or emissive texture uses are decoded.
 
+use super::files::{read_regular, SceneFiles, UriData};
 use super::{TextureImage, TextureRef, Wrap};
 use anyhow::{bail, Context as _, Result};
 use std::collections::HashMap;
-use std::path::Path;
 
 /// Most texels of one image (a 16k x 16k texture); larger images are refused.
 const MAX_TEXELS: u64 = 1 << 28;
+/// Longest side of an image, in texels.
+const MAX_SIDE: u32 = 1 << 16;
+/// Largest encoded image file, in bytes.
+const MAX_IMAGE_FILE_BYTES: u64 = 1 << 30;
 
 pub struct TextureLoader<'a> {
-    base: &'a Path,
-    buffers: &'a [gltf::buffer::Data],
+    files: &'a SceneFiles,
+    buffers: &'a [Vec<u8>],
     pub images: Vec<TextureImage>,
     /// glTF image index -> index into `images`.
     decoded: HashMap<usize, u32>,
@@ -41,8 +45,8 @@ fn transform_rows(t: Option<gltf::texture::TextureTransform>) -> [[f32; 3]; 2] {
 }
 
 impl<'a> TextureLoader<'a> {
-    pub fn new(base: &'a Path, buffers: &'a [gltf::buffer::Data]) -> Self {
-        TextureLoader { base, buffers, images: Vec::new(), decoded: HashMap::new() }
+    pub fn new(files: &'a SceneFiles, buffers: &'a [Vec<u8>]) -> Self {
+        TextureLoader { files, buffers, images: Vec::new(), decoded: HashMap::new() }
     }
 
     /// The texture a material's texture info names, decoding its image on first use.
@@ -78,78 +82,62 @@ impl<'a> TextureLoader<'a> {
         }
         let name = image.name().map(str::to_string).unwrap_or_else(|| format!("image {}", image.index()));
         let context = || format!("{what}: cannot load {name}");
-        let source = image.source();
-        match &source {
-            gltf::image::Source::View { view, mime_type } => {
-                let buffer = &self.buffers[view.buffer().index()];
-                if view.offset() + view.length() > buffer.len() {
-                    bail!("{}: its buffer view {} runs past the end of its buffer", context(), view.index());
-                }
-                check_mime(mime_type).with_context(context)?;
-            }
-            gltf::image::Source::Uri { mime_type: Some(m), .. } => check_mime(m).with_context(context)?,
-            gltf::image::Source::Uri { .. } => {}
-        }
-        let data = gltf::image::Data::from_source(source, Some(self.base), self.buffers)
-            .map_err(|e| anyhow::anyhow!("{e} (vkmlt reads PNG and JPEG images)"))
-            .with_context(context)?;
-        if data.width as u64 * data.height as u64 > MAX_TEXELS || data.width == 0 || data.height == 0 {
-            bail!("{}: {}x{} texels is outside 1..={MAX_TEXELS} texels", context(), data.width, data.height);
-        }
-        let rgba = to_rgba8(&data).with_context(context)?;
+        let (bytes, mime) = self.encoded(&image).with_context(context)?;
+        let rgba = decode(&bytes, mime.as_deref()).with_context(context)?;
         let index = self.images.len() as u32;
-        self.images.push(TextureImage { name, width: data.width, height: data.height, rgba });
+        self.images.push(TextureImage { name, width: rgba.width(), height: rgba.height(), rgba: rgba.into_raw() });
         self.decoded.insert(image.index(), index);
         Ok(index)
     }
+
+    /// The encoded bytes of an image (its source was checked by `validate`) and its MIME type
+    /// where the file gives one.
+    fn encoded(&self, image: &gltf::Image) -> Result<(Vec<u8>, Option<String>)> {
+        let what = format!("image {}", image.index());
+        match image.source() {
+            gltf::image::Source::View { view, mime_type } => {
+                let range = view.offset()..view.offset() + view.length();
+                let bytes = self.buffers[view.buffer().index()]
+                    .get(range)
+                    .with_context(|| format!("its buffer view {} runs past the end of its buffer", view.index()))?;
+                Ok((bytes.to_vec(), Some(mime_type.to_string())))
+            }
+            gltf::image::Source::Uri { uri, mime_type } => match self.files.resolve(uri, &what)? {
+                UriData::Inline { media_type, bytes } => {
+                    let mime = mime_type.map(str::to_string).or((!media_type.is_empty()).then_some(media_type));
+                    Ok((bytes, mime))
+                }
+                UriData::File(path) => {
+                    Ok((read_regular(&path, MAX_IMAGE_FILE_BYTES, &what)?, mime_type.map(str::to_string)))
+                }
+            },
+        }
+    }
 }
 
-fn check_mime(mime: &str) -> Result<()> {
-    match mime {
-        "image/png" | "image/jpeg" => Ok(()),
-        other => bail!("its format {other} is not supported (vkmlt reads image/png and image/jpeg)"),
-    }
-}
-
-/// Any of the decoder's pixel formats as 8-bit RGBA (grey spread to RGB, opaque where no alpha).
-fn to_rgba8(data: &gltf::image::Data) -> Result<Vec<u8>> {
-    use gltf::image::Format;
-    let p = &data.pixels;
-    let from_u16 = |i: usize| (u16::from_le_bytes([p[2 * i], p[2 * i + 1]]) >> 8) as u8;
-    let from_f32 = |i: usize| {
-        let v = f32::from_le_bytes([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]]);
-        (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
+/// Decodes PNG or JPEG (by MIME type, else by the data's signature) within the texel limit.
+fn decode(bytes: &[u8], mime: Option<&str>) -> Result<image::RgbaImage> {
+    let format = match mime {
+        Some("image/png") => image::ImageFormat::Png,
+        Some("image/jpeg") => image::ImageFormat::Jpeg,
+        Some(other) if other != "application/octet-stream" => {
+            bail!("its format {other} is not supported (vkmlt reads image/png and image/jpeg)")
+        }
+        _ => match image::guess_format(bytes) {
+            Ok(f @ (image::ImageFormat::Png | image::ImageFormat::Jpeg)) => f,
+            _ => bail!("its data is neither PNG nor JPEG (vkmlt reads image/png and image/jpeg)"),
+        },
     };
-    let n = data.width as usize * data.height as usize;
-    let (channels, read): (usize, &dyn Fn(usize) -> u8) = match data.format {
-        Format::R8 => (1, &|i| p[i]),
-        Format::R8G8 => (2, &|i| p[i]),
-        Format::R8G8B8 => (3, &|i| p[i]),
-        Format::R8G8B8A8 => (4, &|i| p[i]),
-        Format::R16 => (1, &from_u16),
-        Format::R16G16 => (2, &from_u16),
-        Format::R16G16B16 => (3, &from_u16),
-        Format::R16G16B16A16 => (4, &from_u16),
-        Format::R32G32B32FLOAT => (3, &from_f32),
-        Format::R32G32B32A32FLOAT => (4, &from_f32),
-    };
-    let bytes_per_channel = match data.format {
-        Format::R16 | Format::R16G16 | Format::R16G16B16 | Format::R16G16B16A16 => 2,
-        Format::R32G32B32FLOAT | Format::R32G32B32A32FLOAT => 4,
-        _ => 1,
-    };
-    if p.len() < n * channels * bytes_per_channel {
-        bail!("the decoded image is shorter than {}x{} texels", data.width, data.height);
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_SIDE);
+    limits.max_image_height = Some(MAX_SIDE);
+    // The decoded image at 16 bits per channel and its RGBA8 copy.
+    limits.max_alloc = Some(MAX_TEXELS * 12);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(|e| anyhow::anyhow!("{e} (vkmlt reads PNG and JPEG images)"))?;
+    if decoded.width() as u64 * decoded.height() as u64 > MAX_TEXELS || decoded.width() == 0 || decoded.height() == 0 {
+        bail!("{}x{} texels is outside 1..={MAX_TEXELS} texels", decoded.width(), decoded.height());
     }
-    let mut out = Vec::with_capacity(4 * n);
-    for t in 0..n {
-        let c = |k: usize| read(t * channels + k);
-        out.extend_from_slice(&match channels {
-            1 => [c(0), c(0), c(0), 255],
-            2 => [c(0), c(0), c(0), c(1)],
-            3 => [c(0), c(1), c(2), 255],
-            _ => [c(0), c(1), c(2), c(3)],
-        });
-    }
-    Ok(out)
+    Ok(decoded.to_rgba8())
 }

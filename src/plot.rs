@@ -33,6 +33,12 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     lo..hi
 }
 
+/// Every power of ten in a range from `log_range`: the axis' labelled ticks.
+fn decades(range: &std::ops::Range<f64>) -> Vec<f64> {
+    let (lo, hi) = (range.start.log10().round() as i32, range.end.log10().round() as i32);
+    (lo..=hi).map(|k| 10f64.powi(k)).collect()
+}
+
 /// A tick label: 3 significant digits, exponent form outside [0.01, 10^4).
 fn compact(v: f64) -> String {
     if v != 0.0 && !(0.01..1e4).contains(&v.abs()) {
@@ -67,7 +73,10 @@ fn draw(path: &Path, panels: &[Panel]) -> Result<()> {
             .margin(16)
             .x_label_area_size(48)
             .y_label_area_size(72)
-            .build_cartesian_2d(xs.log_scale(), ys.log_scale())
+            .build_cartesian_2d(
+                xs.clone().log_scale().with_key_points(decades(&xs)),
+                ys.clone().log_scale().with_key_points(decades(&ys)),
+            )
             .map_err(|e| err(&e))?;
         chart
             .configure_mesh()

@@ -269,7 +269,7 @@ fn bench_writes_its_table_csv_and_plot() {
         "--reference",
         reference.to_str().unwrap(),
         "--time",
-        "1.5",
+        "3",
         "--points",
         "4",
         "--csv",
@@ -287,17 +287,25 @@ fn bench_writes_its_table_csv_and_plot() {
     let (header, rows) = csv_rows(&csv);
     assert_eq!(
         header.join(","),
-        "integrator,point,seconds,samples_per_pixel,rmse,relmse,mrse,mean_luminance,luminance_difference"
+        "integrator,point,seconds,per_pixel,per_pixel_unit,rmse,relmse,mrse,mean_luminance,luminance_difference,b,\
+b_low,b_high"
     );
-    assert_eq!(rows.len(), 8, "4 points for each of pt and mlt");
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    for integrator in ["pt", "mlt"] {
+    for (integrator, unit) in [("pt", "samples"), ("mlt", "mutations")] {
         let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == integrator).collect();
+        // Moments inside the set-up (kernels, bootstrap) are left out: at most 4 rows, each new.
+        assert!(!mine.is_empty() && mine.len() <= 4, "{integrator}: {} rows", mine.len());
         let seconds: Vec<f64> = mine.iter().map(|r| r[col("seconds")].parse().unwrap()).collect();
         assert!(seconds.windows(2).all(|w| w[1] >= w[0]), "{integrator}: time must not go back: {seconds:?}");
+        let per_pixel: Vec<f64> = mine.iter().map(|r| r[col("per_pixel")].parse().unwrap()).collect();
+        assert!(per_pixel[0] > 0.0 && per_pixel.windows(2).all(|w| w[1] > w[0]), "{integrator}: {per_pixel:?}");
+        assert!(mine.iter().all(|r| r[col("per_pixel_unit")] == unit));
+        let has_b = mine.iter().all(|r| !r[col("b")].is_empty() && !r[col("b_low")].is_empty());
+        assert_eq!(has_b, integrator == "mlt", "b and its interval are Metropolis'");
         if integrator == "pt" {
+            assert!(mine.len() >= 2, "pt starts within 0.75 s");
             let first: f64 = mine[0][col("relmse")].parse().unwrap();
-            let last: f64 = mine[3][col("relmse")].parse().unwrap();
+            let last: f64 = mine[mine.len() - 1][col("relmse")].parse().unwrap();
             assert!(last < first, "pt error must fall from the first row ({first}) to the last ({last})");
         }
     }
@@ -361,4 +369,83 @@ fn a_reference_of_another_size_is_a_clear_error() {
     let o =
         vkmlt(&["scale", &cornell(), "--reference", reference.to_str().unwrap(), "--width", "8", "--chains", "256"]);
     assert_fails_with(&o, "the reference is 16x16");
+}
+
+#[test]
+fn render_says_its_phases_and_the_files_it_wrote() {
+    let dir = common::temp_dir("cli-phases");
+    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_vkmlt")).current_dir(&dir).args(args).output().unwrap();
+    // No -o: SCENE_STEM.exr in the working directory; --png alone: beside it.
+    let o = run(&["render", &cornell(), "--spp", "2", "--width", "8", "--height", "8", "--png"]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(dir.join("cornell-box.exr").is_file() && dir.join("cornell-box.png").is_file());
+    assert!(out.contains("wrote cornell-box.exr, cornell-box.png"), "{out}");
+    // Not a terminal: plain lines, one per phase and per tenth of the render, in its units.
+    assert!(err.contains("compiling kernels\n"), "{err}");
+    assert!(err.contains("rendering 100%: 2.0/2 samples per pixel"), "{err}");
+    let o = run(&[
+        "render",
+        &cornell(),
+        "-o",
+        "m.exr",
+        "--integrator",
+        "mlt",
+        "--mutations-per-pixel",
+        "4",
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--chains",
+        "64",
+        "--bootstrap",
+        "65536",
+    ]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let phases =
+        ["compiling kernels", "bootstrap 0%", "bootstrap 50%", "bootstrap 100%", "starting chains", "rendering 100%"];
+    let mut at = 0;
+    for p in phases {
+        let found = err[at..].find(p).unwrap_or_else(|| panic!("'{p}' missing or out of order in: {err}"));
+        at += found;
+    }
+    assert!(err.contains("mutations per pixel") && err.contains("mutations/s"), "{err}");
+    assert!(out.contains("wrote m.exr"), "{out}");
+    // --quiet: nothing on either stream.
+    let o = run(&["render", &cornell(), "-o", "q.exr", "--spp", "1", "--width", "8", "--height", "8", "--quiet"]);
+    assert!(o.status.success() && o.stdout.is_empty() && o.stderr.is_empty(), "{:?}", text(&o));
+}
+
+#[test]
+fn time_is_the_wall_time_of_the_whole_render() {
+    let dir = common::temp_dir("cli-time");
+    let exr = dir.join("t.exr");
+    let start = std::time::Instant::now();
+    let o =
+        vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--time", "2", "--width", "16", "--height", "16"]);
+    let wall = start.elapsed().as_secs_f64();
+    assert!(o.status.success(), "{:?}", text(&o));
+    // Process start-up, device opening and the last pass may add a little; the budget is wall
+    // time from the start of the render, set-up included, not 2 s of passes after it.
+    assert!(wall < 2.0 + 1.5, "--time 2 took {wall:.2} s");
+    let seconds: f64 = vkmlt::film::Image::read_exr_metadata(&exr)
+        .unwrap()
+        .iter()
+        .find(|(k, _)| k == "seconds")
+        .map(|(_, v)| v.parse().unwrap())
+        .unwrap();
+    assert!((1.5..2.6).contains(&seconds), "recorded {seconds} s for --time 2");
+}
+
+#[test]
+fn completions_are_printed_for_each_shell() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = vkmlt(&["completions", shell]);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        assert!(out.contains("vkmlt") && out.contains("render") && out.contains("mutations-per-pixel"), "{shell}");
+    }
+    assert_fails_with(&vkmlt(&["completions", "tcsh"]), "invalid value 'tcsh'");
 }

@@ -189,10 +189,15 @@ fn without_a_display_the_viewer_says_so_and_suggests_render() {
         .args(["view", &scene.display().to_string(), "--frames", "1"])
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
         .output()
         .unwrap();
     let (_, err) = text(&output);
     assert!(!output.status.success(), "should fail without a display: {err}");
-    assert!(err.contains("error:") && err.contains("vkmlt render"), "{err}");
+    // One clean sentence: no source path of winit's, no doubled period.
+    assert_eq!(
+        err.trim(),
+        "error: cannot open a window: no display is set (DISPLAY or WAYLAND_DISPLAY); `vkmlt render` renders without one"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }

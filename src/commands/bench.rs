@@ -6,6 +6,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use vkmlt::film::Image;
+use vkmlt::integrator::Integrator;
 use vkmlt::metrics;
 use vkmlt::plot::{self, Panel};
 
@@ -20,12 +21,14 @@ pub struct BenchArgs {
     /// Integrators to compare.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,mlt")]
     pub integrators: Vec<IntegratorArg>,
-    /// Seconds of rendering per integrator (set-up such as the bootstrap included).
+    /// Seconds of wall time per integrator (set-up such as kernel compilation and the
+    /// bootstrap included).
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub time: f64,
     /// Moments at which the error is measured, log-spaced from time/64 to time.
     #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
     pub points: u32,
+    /// Write the table as CSV (one row per integrator and moment).
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Error (relMSE) against time, log-log, one line per integrator.
@@ -46,10 +49,15 @@ pub struct Row {
     /// Samples (pt) or mutations (mlt) per pixel.
     pub per_pixel: f64,
     pub errors: metrics::Errors,
+    /// Metropolis: b and its 95% interval.
+    pub b: Option<(f64, f64, f64)>,
+    /// Steps done (samples per pixel, or iterations per chain).
+    pub steps: u64,
 }
 
-pub const CSV_HEADER: &str =
-    "integrator,point,seconds,samples_per_pixel,rmse,relmse,mrse,mean_luminance,luminance_difference";
+/// `per_pixel` counts samples (pt) or mutations (mlt), as `per_pixel_unit` says.
+pub const CSV_HEADER: &str = "integrator,point,seconds,per_pixel,per_pixel_unit,rmse,relmse,mrse,mean_luminance,\
+luminance_difference,b,b_low,b_high";
 
 pub fn run(mut args: BenchArgs) -> Result<()> {
     check_seconds("--time", Some(args.time))?;
@@ -76,7 +84,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
 
     let mut rows = Vec::new();
     println!(
-        "{:<4} {:>5} {:>9} {:>12} {:>11} {:>11} {:>11} {:>10}",
+        "{:<4} {:>5} {:>9} {:>12} {:>11} {:>11} {:>11} {:>10}  b (95% interval)",
         "int", "point", "seconds", "per pixel", "rmse", "relmse", "mrse", "mean lum"
     );
     for &kind in &args.integrators {
@@ -84,20 +92,34 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
         let mut integrator = session.integrator(kind, &mlt)?;
         let setup = start.elapsed().as_secs_f64();
         let mut driver = Driver::new();
+        let mut skipped = 0;
         for (k, &t) in moments.iter().enumerate() {
             while driver.pass(&mut integrator, Budget::Seconds((t - setup).max(0.0)))? {}
+            // A moment inside the set-up, or one no pass reached since the last, has no new image.
+            let steps = integrator.steps();
+            if steps == 0 || rows.last().is_some_and(|r: &Row| r.integrator == kind.name() && r.steps == steps) {
+                skipped += 1;
+                continue;
+            }
             let image = integrator.image()?;
-            let paths = integrator.steps() * integrator.paths_per_step(session.pixels());
+            let paths = steps * integrator.paths_per_step(session.pixels());
+            let b = match &integrator {
+                Integrator::Mlt(m) => Some((m.b, m.b - 1.96 * m.b_error, m.b + 1.96 * m.b_error)),
+                Integrator::Pt(_) => None,
+            };
             let row = Row {
                 integrator: kind.name(),
                 point: k as u32,
                 seconds: setup + driver.seconds,
                 per_pixel: paths as f64 / session.pixels() as f64,
                 errors: metrics::compare(&image, &reference)?,
+                b,
+                steps,
             };
             let e = &row.errors;
+            let b_text = row.b.map(|(b, lo, hi)| format!("{b:.5} ({lo:.5} .. {hi:.5})")).unwrap_or_default();
             println!(
-                "{:<4} {:>5} {:>9.3} {:>12} {:>11.4e} {:>11.4e} {:>11.4e} {:>10.5}",
+                "{:<4} {:>5} {:>9.3} {:>12} {:>11.4e} {:>11.4e} {:>11.4e} {:>10.5}  {b_text}",
                 row.integrator,
                 row.point,
                 row.seconds,
@@ -109,14 +131,22 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             );
             rows.push(row);
         }
+        if skipped > 0 {
+            println!(
+                "{:<4} {skipped} moments before the first step or without a new step (set-up {setup:.2} s) left out",
+                kind.name()
+            );
+        }
     }
     if let Some(path) = &args.csv {
         let mut text = String::from(CSV_HEADER);
         text.push('\n');
         for r in &rows {
             let e = &r.errors;
+            let unit = if r.b.is_some() { "mutations" } else { "samples" };
+            let b = r.b.map(|(b, lo, hi)| format!("{b:.6e},{lo:.6e},{hi:.6e}")).unwrap_or_else(|| ",,".into());
             text += &format!(
-                "{},{},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
+                "{},{},{:.6},{:.6},{unit},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{b}\n",
                 r.integrator,
                 r.point,
                 r.seconds,
@@ -135,16 +165,13 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             .integrators
             .iter()
             .map(|k| {
-                // Moments before the first sample (during the bootstrap) have no image to plot.
-                let points = rows
-                    .iter()
-                    .filter(|r| r.integrator == k.name() && r.per_pixel > 0.0)
-                    .map(|r| (r.seconds, r.errors.relmse))
-                    .collect();
+                let points =
+                    rows.iter().filter(|r| r.integrator == k.name()).map(|r| (r.seconds, r.errors.relmse)).collect();
                 (k.name().to_string(), points)
             })
             .collect();
-        let title = format!("{} at {}x{}", args.scene.scene.display(), session.width, session.height);
+        let name = args.scene.scene.file_name().unwrap_or(args.scene.scene.as_os_str()).to_string_lossy();
+        let title = format!("{name} at {}x{}", session.width, session.height);
         let panel =
             Panel { title, x_label: "time (s)".into(), y_label: "relMSE (relative squared error)".into(), series };
         plot::write_png(path, &[panel])?;

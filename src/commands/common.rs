@@ -1,6 +1,7 @@
 //! What the render, bench and scale commands share: scene and Metropolis options, opening a
 //! scene on a device, and advancing an integrator toward a sample or time budget.
 
+use super::progress::Phase;
 use anyhow::{bail, Context as _, Result};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -10,7 +11,7 @@ pub use vkmlt::format::si;
 use vkmlt::gpu::{Context, DeviceChoice};
 use vkmlt::integrator::Integrator;
 use vkmlt::layout::GpuFrame;
-use vkmlt::mlt::{settings, MltSettings};
+use vkmlt::mlt::{settings, MltSettings, MltStart};
 use vkmlt::scene::features::Features;
 use vkmlt::scene::{self, LoadOptions, Scene};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
@@ -48,7 +49,7 @@ pub struct SceneArgs {
     /// Image width in pixels [default: from the camera's aspect, 512 on the long side].
     #[arg(long, allow_negative_numbers = true)]
     pub width: Option<u32>,
-    /// Image height in pixels.
+    /// Image height in pixels [default: from the camera's aspect, 512 on the long side].
     #[arg(long, allow_negative_numbers = true)]
     pub height: Option<u32>,
     /// Most path segments, the camera segment included (1: emitters only; 2: direct lighting).
@@ -60,9 +61,11 @@ pub struct SceneArgs {
     /// Path length (segments) from which Russian roulette applies.
     #[arg(long, default_value_t = scene_gpu::DEFAULT_RR_DEPTH, allow_negative_numbers = true)]
     pub rr_depth: u32,
+    /// Seed of every random number of the render: the same seed gives the same image.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub seed: u32,
-    /// Vulkan device: an index or part of its name (see `vkmlt info`); env VKMLT_DEVICE.
+    /// Vulkan device: an index or part of its name (see `vkmlt info`); env VKMLT_DEVICE
+    /// [default: a discrete GPU, else an integrated one, else any, e.g. lavapipe].
     #[arg(long)]
     pub device: Option<String>,
     /// Camera to render, by name [default: the first one].
@@ -95,7 +98,8 @@ pub struct MltArgs {
     /// Probability of a large step (fresh samples) per mutation.
     #[arg(long, default_value_t = settings::DEFAULT_LARGE_STEP, allow_negative_numbers = true)]
     pub large_step: f32,
-    /// Kelemen's small-step sizes LO,HI (exponentially distributed between them).
+    /// Kelemen's small-step sizes LO,HI, as fractions of the unit interval of each primary
+    /// sample (exponentially distributed between them).
     #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625", allow_hyphen_values = true)]
     pub mutation_size: (f32, f32),
     /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within
@@ -212,9 +216,33 @@ impl Session {
     }
 
     pub fn integrator(&self, kind: IntegratorArg, mlt: &MltSettings) -> Result<Integrator> {
+        self.start_integrator(kind, mlt, &mut |_| {})
+    }
+
+    /// As [`Session::integrator`], saying each phase of the start as it begins (the bootstrap
+    /// runs in pieces, so its progress shows).
+    pub fn start_integrator(
+        &self,
+        kind: IntegratorArg,
+        mlt: &MltSettings,
+        report: &mut dyn FnMut(Phase),
+    ) -> Result<Integrator> {
+        report(Phase::Compiling);
+        let (ctx, buffers, frame, features) = (&self.ctx, &self.buffers, &self.frame, &self.features);
         Ok(match kind {
-            IntegratorArg::Pt => Integrator::path_tracer(&self.ctx, &self.buffers, &self.frame, &self.features)?,
-            IntegratorArg::Mlt => Integrator::metropolis(&self.ctx, &self.buffers, &self.frame, &self.features, mlt)?,
+            IntegratorArg::Pt => Integrator::path_tracer(ctx, buffers, frame, features)?,
+            IntegratorArg::Mlt => {
+                let mut start = MltStart::new(ctx, buffers, frame, features, mlt)?;
+                // Twenty pieces: a bootstrap is seconds long on a CPU device.
+                let piece = mlt.bootstrap.div_ceil(20).max(1);
+                while start.remaining() > 0 {
+                    report(Phase::Bootstrap(start.done as f64 / mlt.bootstrap as f64));
+                    start.bootstrap(piece)?;
+                }
+                report(Phase::Bootstrap(1.0));
+                report(Phase::StartingChains);
+                Integrator::Mlt(Box::new(start.finish()?))
+            }
         })
     }
 }

@@ -1,11 +1,11 @@
 //! `vkmlt render`: a headless render to OpenEXR (and optionally PNG).
 
 use super::common::{check_seconds, si, Budget, Driver, IntegratorArg, MltArgs, SceneArgs, Session};
+use super::progress::{Phase, Progress};
 use anyhow::{bail, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 use vkmlt::film::{Image, ToneCurve};
 use vkmlt::integrator::Integrator;
 
@@ -16,9 +16,10 @@ const DEFAULT_PER_PIXEL: u32 = 64;
 pub struct RenderArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Output OpenEXR file (linear RGB, float32).
+    /// Output OpenEXR file (linear RGB, float32) [default: SCENE_STEM.exr in the working
+    /// directory].
     #[arg(short, long)]
-    pub output: PathBuf,
+    pub output: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "pt")]
     pub integrator: IntegratorArg,
     /// Samples per pixel (pt) [default: 64].
@@ -27,7 +28,8 @@ pub struct RenderArgs {
     /// Mutations per pixel (mlt): chains x iterations / pixels [default: 64].
     #[arg(long, conflicts_with = "time", allow_negative_numbers = true)]
     pub mutations_per_pixel: Option<u32>,
-    /// Render for this many seconds instead of a fixed sample count.
+    /// Render for this many seconds of wall time (loading, kernel compilation and the bootstrap
+    /// included) instead of a fixed sample count.
     #[arg(long, allow_negative_numbers = true)]
     pub time: Option<f64>,
     #[command(flatten)]
@@ -35,21 +37,34 @@ pub struct RenderArgs {
     /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
     #[arg(long, allow_negative_numbers = true)]
     pub chains: Option<u32>,
-    /// Also write an sRGB PNG preview.
-    #[arg(long)]
-    pub png: Option<PathBuf>,
-    /// Exposure of the PNG preview, in stops.
+    /// Also write an sRGB PNG preview, to FILE or, without a value, beside the EXR.
+    #[arg(long, value_name = "FILE", num_args = 0..=1)]
+    pub png: Option<Option<PathBuf>>,
+    /// Exposure of the PNG preview, in stops (factor 2^STOPS).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
     /// Tone curve of the PNG preview.
     #[arg(long, value_enum, default_value = "linear")]
     pub tonemap: ToneCurve,
-    /// Write the image so far (atomically) every this many seconds.
+    /// Write the image so far (atomically) every this many seconds (wall time).
     #[arg(long, allow_negative_numbers = true)]
     pub checkpoint: Option<f64>,
-    /// No progress bar and no summary line.
+    /// No progress, no summary and no list of the files written.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `-o`, or SCENE_STEM.exr in the working directory.
+fn output_path(args: &RenderArgs) -> PathBuf {
+    args.output.clone().unwrap_or_else(|| {
+        let stem = args.scene.scene.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "render".into());
+        PathBuf::from(stem).with_extension("exr")
+    })
+}
+
+/// `--png FILE`, or with `--png` alone the EXR's name with .png.
+fn png_path(args: &RenderArgs, exr: &Path) -> Option<PathBuf> {
+    args.png.as_ref().map(|p| p.clone().unwrap_or_else(|| exr.with_extension("png")))
 }
 
 pub fn run(args: RenderArgs) -> Result<()> {
@@ -68,47 +83,60 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     // Checked before the scene loads (the bootstrap's default depends on the image size).
     args.mlt.check(args.chains)?;
-    let outputs = [("-o", Some(args.output.as_path())), ("--png", args.png.as_deref())];
+    let exr = output_path(&args);
+    let png = png_path(&args, &exr);
+    let outputs = [("-o", Some(exr.as_path())), ("--png", png.as_deref())];
     vkmlt::output::check_outputs(&[&args.scene.scene], &outputs)?;
+    // --time is the wall time of the whole render, loading and set-up included.
+    let start = Instant::now();
+    let mut progress = Progress::new(args.quiet);
+    progress.phase(Phase::Compiling);
     let session = Session::open(&args.scene)?;
     let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());
-    let start = Instant::now();
-    let mut integrator = session.integrator(args.integrator, &mlt_settings)?;
+    let mut integrator = session.start_integrator(args.integrator, &mlt_settings, &mut |p| progress.phase(p))?;
     if let Integrator::Mlt(m) = &integrator {
         if m.b == 0.0 {
             eprintln!("note: the bootstrap found no light (b = 0): the image is black");
         }
     }
-    // Steps: samples per pixel (pt) or iterations per chain (mlt).
+    // Steps: samples per pixel (pt) or iterations per chain (mlt). A time budget leaves at
+    // least one step after the set-up.
     let budget = match args.time {
-        Some(t) => Budget::Seconds(t),
+        Some(t) => Budget::Seconds((t - start.elapsed().as_secs_f64()).max(1e-9)),
         None => Budget::Steps((per_pixel as u64 * pixels).div_ceil(integrator.paths_per_step(pixels)).max(1)),
     };
     let metadata = |integrator: &Integrator, seconds: f64| {
         session.metadata(&args.scene, args.scene.max_depth, seconds, integrator)
     };
-
-    let progress = progress_bar(&args, budget);
+    let unit = if mlt { "mutations" } else { "samples" };
     let mut driver = Driver::new();
     let mut last_checkpoint = Instant::now();
     while driver.pass(&mut integrator, budget)? {
         let paths = integrator.steps() * integrator.paths_per_step(pixels);
-        progress.set_message(format!("{} paths/s", si(paths as f64 / driver.seconds)));
-        progress.set_position(match budget {
-            Budget::Seconds(t) => (driver.seconds.min(t) * 1000.0) as u64,
-            Budget::Steps(_) => integrator.steps(),
-        });
+        let per_pixel_done = paths as f64 / pixels as f64;
+        let rate = format!("{} {unit}/s", si(paths as f64 / driver.seconds));
+        let (fraction, status) = match (budget, args.time) {
+            (Budget::Seconds(_), Some(t)) => {
+                let elapsed = start.elapsed().as_secs_f64();
+                (elapsed / t, format!("{elapsed:.1}/{t} s, {per_pixel_done:.1} {unit} per pixel, {rate}"))
+            }
+            _ => {
+                (per_pixel_done / per_pixel as f64, format!("{per_pixel_done:.1}/{per_pixel} {unit} per pixel, {rate}"))
+            }
+        };
+        progress.render(fraction, &status);
         if let Some(c) = args.checkpoint {
             if last_checkpoint.elapsed().as_secs_f64() >= c {
-                write_outputs(&args, &integrator.image()?, &metadata(&integrator, start.elapsed().as_secs_f64())?)?;
+                let meta = metadata(&integrator, start.elapsed().as_secs_f64())?;
+                write_outputs(&exr, png.as_deref(), &args, &integrator.image()?, &meta)?;
                 last_checkpoint = Instant::now();
             }
         }
     }
     let seconds = start.elapsed().as_secs_f64();
-    progress.finish_and_clear();
-    write_outputs(&args, &integrator.image()?, &metadata(&integrator, seconds)?)?;
+    progress.finish();
+    write_outputs(&exr, png.as_deref(), &args, &integrator.image()?, &metadata(&integrator, seconds)?)?;
     if !session.scene.has_light() {
         eprintln!("note: the scene has no light, so the image is black");
     }
@@ -143,30 +171,23 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 );
             }
         }
+        let written: Vec<String> = std::iter::once(&exr).chain(png.as_ref()).map(|p| p.display().to_string()).collect();
+        println!("wrote {}", written.join(", "));
     }
     Ok(())
 }
 
 /// Writes the EXR and, if asked, the PNG; each file whole or not at all.
-fn write_outputs(args: &RenderArgs, image: &Image, metadata: &[(String, String)]) -> Result<()> {
-    image.write_exr(&args.output, metadata)?;
-    if let Some(png) = &args.png {
+fn write_outputs(
+    exr: &Path,
+    png: Option<&Path>,
+    args: &RenderArgs,
+    image: &Image,
+    metadata: &[(String, String)],
+) -> Result<()> {
+    image.write_exr(exr, metadata)?;
+    if let Some(png) = png {
         image.write_png(png, args.exposure, args.tonemap)?;
     }
     Ok(())
-}
-
-fn progress_bar(args: &RenderArgs, budget: Budget) -> ProgressBar {
-    if args.quiet {
-        return ProgressBar::hidden();
-    }
-    let (len, unit) = match budget {
-        Budget::Seconds(t) => ((t * 1000.0) as u64, "ms"),
-        Budget::Steps(n) => (n, if args.integrator == IntegratorArg::Mlt { "iterations" } else { "spp" }),
-    };
-    let bar = ProgressBar::new(len);
-    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}  {{msg}}  ETA {{eta}}");
-    bar.set_style(ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()));
-    bar.enable_steady_tick(Duration::from_millis(200));
-    bar
 }

@@ -27,6 +27,7 @@ pub struct ScaleArgs {
     /// Seconds of the equal-time runs [default: the shortest equal-mutation run].
     #[arg(long, allow_negative_numbers = true)]
     pub equal_time: Option<f64>,
+    /// Write the table as CSV (one row per chain count).
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Throughput and error against chain count.
@@ -210,16 +211,19 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
                 fitted.iter().map(|r| (r.chains as f64, r.mutations as f64 / r.iteration_seconds)).collect(),
             )],
         };
-        let mut series = Vec::new();
         let by = |f: fn(&Row) -> Option<f64>| {
             fitted.iter().filter_map(|r| f(r).map(|e| (r.chains as f64, e))).collect::<Vec<_>>()
         };
+        let mut panels = vec![throughput];
+        // Without a reference there is no error to draw.
         if reference.is_some() {
-            series.push(("equal mutations".to_string(), by(|r| r.relmse_mutations)));
-            series.push((format!("equal time ({equal_time:.1} s)"), by(|r| r.relmse_time)));
+            let series = vec![
+                ("equal mutations".to_string(), by(|r| r.relmse_mutations)),
+                (format!("equal time ({equal_time:.1} s)"), by(|r| r.relmse_time)),
+            ];
+            panels.push(Panel { title: "error".into(), x_label: "chains".into(), y_label: "relMSE".into(), series });
         }
-        let error = Panel { title: "error".into(), x_label: "chains".into(), y_label: "relMSE".into(), series };
-        plot::write_png(path, &[throughput, error])?;
+        plot::write_png(path, &panels)?;
     }
     Ok(())
 }

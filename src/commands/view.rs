@@ -2,7 +2,7 @@
 //! short slice; the film is tonemapped on the GPU into the image egui draws, on the same device.
 
 use super::common::{IntegratorArg, MltArgs, SceneArgs, Session};
-use anyhow::{anyhow, Context as _, Result};
+use anyhow::{anyhow, bail, Context as _, Result};
 use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -55,8 +55,17 @@ pub fn run(args: ViewArgs) -> Result<()> {
         let png = exr.with_extension("png");
         vkmlt::output::check_outputs(&[&args.scene.scene], &[("-o", Some(exr)), ("its PNG", Some(&png))])?;
     }
+    let no_display = ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"].iter().all(|v| std::env::var_os(v).is_none());
+    if no_display {
+        bail!(
+            "cannot open a window: no display is set (DISPLAY or WAYLAND_DISPLAY); `vkmlt render` renders without one"
+        );
+    }
     let event_loop = EventLoop::new().map_err(|e| {
-        anyhow!("cannot open a window: {e}. Is a display available (DISPLAY or WAYLAND_DISPLAY)? `vkmlt render` renders without one")
+        // winit's message carries its source location: keep what it says, not where.
+        let text = e.to_string();
+        let reason = text.rsplit_once(": ").map_or(text.as_str(), |(_, r)| r).trim_end_matches('.');
+        anyhow!("cannot open a window on this display ({reason}); `vkmlt render` renders without one")
     })?;
     let mut app = App { args, viewer: None, error: None, summary: None };
     event_loop.run_app(&mut app).context("the window's event loop failed")?;

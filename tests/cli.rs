@@ -382,7 +382,7 @@ fn render_says_its_phases_and_the_files_it_wrote() {
     assert!(dir.join("cornell-box.exr").is_file() && dir.join("cornell-box.png").is_file());
     assert!(out.contains("wrote cornell-box.exr, cornell-box.png"), "{out}");
     // Not a terminal: plain lines, one per phase and per tenth of the render, in its units.
-    assert!(err.contains("compiling kernels\n"), "{err}");
+    assert!(err.starts_with("loading the scene\ncompiling kernels\n"), "{err}");
     assert!(err.contains("rendering 100%: 2.0/2 samples per pixel"), "{err}");
     let o = run(&[
         "render",
@@ -404,8 +404,15 @@ fn render_says_its_phases_and_the_files_it_wrote() {
     ]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
-    let phases =
-        ["compiling kernels", "bootstrap 0%", "bootstrap 50%", "bootstrap 100%", "starting chains", "rendering 100%"];
+    let phases = [
+        "loading the scene",
+        "compiling kernels",
+        "bootstrap 0%",
+        "bootstrap 50%",
+        "bootstrap 100%",
+        "starting chains",
+        "rendering 100%",
+    ];
     let mut at = 0;
     for p in phases {
         let found = err[at..].find(p).unwrap_or_else(|| panic!("'{p}' missing or out of order in: {err}"));

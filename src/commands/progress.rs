@@ -10,6 +10,8 @@ use std::time::Duration;
 /// A phase of starting a render.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Phase {
+    /// Loading the scene, building its BVH and opening the device.
+    Loading,
     /// Compiling the kernels and making the buffers.
     Compiling,
     /// Metropolis' bootstrap, with the fraction done.
@@ -48,6 +50,7 @@ impl Progress {
 
     pub fn phase(&mut self, phase: Phase) {
         let text = match phase {
+            Phase::Loading => "loading the scene".to_string(),
             Phase::Compiling => "compiling kernels".to_string(),
             Phase::Bootstrap(f) => {
                 let percent = (f * 100.0).floor() as i64;

@@ -90,7 +90,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     // --time is the wall time of the whole render, loading and set-up included.
     let start = Instant::now();
     let mut progress = Progress::new(args.quiet);
-    progress.phase(Phase::Compiling);
+    progress.phase(Phase::Loading);
     let session = Session::open(&args.scene)?;
     let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());

@@ -127,8 +127,8 @@ impl PathTracer {
             rec.fill(&self.counters, 0);
             rec.barrier();
             for (done, n) in self.ctx.info.dispatch_steps(samples) {
-                let immediates: [u32; 4] = [self.stats.samples + done, n, first_pixel, count];
-                rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&immediates), groups);
+                let params: [u32; 4] = [self.stats.samples + done, n, first_pixel, count];
+                rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&params), groups);
                 rec.barrier();
             }
         })?;

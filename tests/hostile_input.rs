@@ -4,18 +4,10 @@
 
 mod common;
 
-use common::gltf_writer::{GltfWriter, MaterialDesc};
+use common::gltf_writer::{one_triangle, GltfWriter};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use vkmlt::scene::{self, LoadOptions};
-
-fn one_triangle() -> GltfWriter {
-    let mut g = GltfWriter::default();
-    let m = g.material(&MaterialDesc::diffuse("lamp", [0.5; 3]).emitting([1.0; 3]));
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, Some(m));
-    g.mesh_node(mesh);
-    g
-}
 
 fn write_json_in(dir: &Path, json: &Value) -> PathBuf {
     let path = dir.join("scene.gltf");

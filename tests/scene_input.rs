@@ -2,18 +2,10 @@
 
 mod common;
 
-use common::gltf_writer::{GltfWriter, MaterialDesc};
+use common::gltf_writer::{one_triangle, GltfWriter, MaterialDesc};
 use serde_json::{json, Value};
 use std::path::PathBuf;
 use vkmlt::scene::{self, LoadOptions};
-
-fn one_triangle() -> GltfWriter {
-    let mut g = GltfWriter::default();
-    let m = g.material(&MaterialDesc::diffuse("lamp", [0.5; 3]).emitting([1.0; 3]));
-    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, Some(m));
-    g.mesh_node(mesh);
-    g
-}
 
 fn write_json(json: &Value, tag: &str) -> PathBuf {
     let path = common::temp_dir(tag).join("scene.gltf");

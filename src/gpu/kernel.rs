@@ -22,7 +22,7 @@ pub struct Kernel {
     pub layout: vk::PipelineLayout,
     pub set_layout: vk::DescriptorSetLayout,
     pub bindings: Vec<BindingInfo>,
-    pub immediate_size: u32,
+    pub params_size: u32,
     pub workgroup_size: [u32; 3],
 }
 
@@ -108,7 +108,7 @@ impl Context {
             layout,
             set_layout,
             bindings: compiled.bindings,
-            immediate_size: compiled.immediate_size,
+            params_size: compiled.params_size,
             workgroup_size: compiled.workgroup_size,
         })
     }
@@ -151,7 +151,7 @@ impl Bindings {
         images: &[(&str, &StorageImage)],
     ) -> GpuResult<Self> {
         let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
-        let params = match kernel.immediate_size {
+        let params = match kernel.params_size {
             0 => None,
             size => Some(Buffer::new(ctx, BufferDesc::gpu_only(&format!("{} parameters", kernel.name), size as u64))?),
         };

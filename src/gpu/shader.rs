@@ -118,7 +118,7 @@ pub struct CompiledKernel {
     pub spirv: Vec<u32>,
     pub bindings: Vec<BindingInfo>,
     /// Size in bytes of the per-dispatch parameters (`DISPATCH_PARAMS_BINDING`), 0 if none.
-    pub immediate_size: u32,
+    pub params_size: u32,
     pub workgroup_size: [u32; 3],
 }
 
@@ -192,7 +192,7 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: layout: {e}")))?;
     let mut bindings = Vec::new();
-    let mut immediate_size = 0;
+    let mut params_size = 0;
     for (handle, var) in module.global_variables.iter() {
         if ep_info[handle].is_empty() {
             continue; // declared in a shared file, unused by this kernel
@@ -211,7 +211,7 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
                         "shaders/{name}.wgsl: '{var_name}': the per-dispatch parameters at @binding({DISPATCH_PARAMS_BINDING}) are read-only"
                     )));
                 }
-                immediate_size = layouter[var.ty].size;
+                params_size = layouter[var.ty].size;
                 BindingKind::DispatchParams
             }
             naga::AddressSpace::Storage { access } => {
@@ -256,5 +256,5 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
         naga::back::spv::PipelineOptions { shader_stage: naga::ShaderStage::Compute, entry_point: "main".into() };
     let spirv = naga::back::spv::write_vec(&module, &info, &options, Some(&pipeline))
         .map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: SPIR-V output: {e}")))?;
-    Ok(CompiledKernel { spirv, bindings, immediate_size, workgroup_size })
+    Ok(CompiledKernel { spirv, bindings, params_size, workgroup_size })
 }

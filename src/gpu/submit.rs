@@ -81,21 +81,21 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    /// Dispatches `groups` workgroups of `kernel` with `immediates` as its per-dispatch
+    /// Dispatches `groups` workgroups of `kernel` with `params` as its per-dispatch
     /// parameters (see `DISPATCH_PARAMS_BINDING`), written into `bindings`' parameter buffer in
     /// the command stream, between barriers.
-    pub fn dispatch(&mut self, kernel: &Kernel, bindings: &Bindings, immediates: &[u8], groups: [u32; 3]) {
+    pub fn dispatch(&mut self, kernel: &Kernel, bindings: &Bindings, params: &[u8], groups: [u32; 3]) {
         assert_eq!(
-            immediates.len(),
-            kernel.immediate_size as usize,
+            params.len(),
+            kernel.params_size as usize,
             "kernel '{}' takes {} bytes of per-dispatch parameters",
             kernel.name,
-            kernel.immediate_size
+            kernel.params_size
         );
-        if let Some(params) = &bindings.params {
+        if let Some(buffer) = &bindings.params {
             // Earlier dispatches have read the old values; this one must see the new ones.
             self.barrier();
-            unsafe { self.ctx.device.cmd_update_buffer(self.cmd, params.raw, 0, immediates) };
+            unsafe { self.ctx.device.cmd_update_buffer(self.cmd, buffer.raw, 0, params) };
             self.barrier();
         }
         let d = &self.ctx.device;

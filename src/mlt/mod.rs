@@ -85,7 +85,7 @@ pub fn max_chains(ctx: &Context, state_dims: u32) -> u64 {
     per_binding.min(by_memory).min(u32::MAX as u64)
 }
 
-fn uniform<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuResult<Buffer> {
+fn constants_buffer<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuResult<Buffer> {
     let mut b = Buffer::new(ctx, BufferDesc::constants(name, std::mem::size_of::<T>() as u64))?;
     b.write_mapped(bytemuck::bytes_of(value))?;
     Ok(b)
@@ -167,8 +167,8 @@ impl MltStart {
             film_hi_y: hi_y,
             _pad: 0,
         };
-        let frame_buf = uniform(ctx, "frame", frame)?;
-        let params_buf = uniform(ctx, "mlt params", &params)?;
+        let frame_buf = constants_buffer(ctx, "frame", frame)?;
+        let params_buf = constants_buffer(ctx, "mlt params", &params)?;
         let pixels = frame.width as u64 * frame.height as u64;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", 12))?;

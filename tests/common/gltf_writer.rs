@@ -21,6 +21,15 @@ pub struct GltfWriter {
     pub extensions_used: Vec<String>,
 }
 
+/// One emitting triangle ("lamp", radiance 1) in the z = 0 plane, with no camera.
+pub fn one_triangle() -> GltfWriter {
+    let mut g = GltfWriter::default();
+    let m = g.material(&MaterialDesc::diffuse("lamp", [0.5; 3]).emitting([1.0; 3]));
+    let mesh = g.mesh(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2], None, Some(m));
+    g.mesh_node(mesh);
+    g
+}
+
 /// Linear RGB factors of a metallic-roughness material.
 #[derive(Clone, Debug)]
 pub struct MaterialDesc {

@@ -211,3 +211,63 @@ pub struct GpuChain {
     pub lum_lag_sum: f32,
     pub _pad: u32,
 }
+
+/// The path tracer's per-dispatch parameters (shaders/pt.wgsl `Pass`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct PtPass {
+    /// Index of the dispatch's first sample, per pixel.
+    pub first_sample: u32,
+    /// Samples per pixel in this dispatch.
+    pub samples: u32,
+    /// The dispatch covers pixels first_pixel .. first_pixel + pixel_count.
+    pub first_pixel: u32,
+    pub pixel_count: u32,
+}
+
+/// The bootstrap's per-dispatch parameters (shaders/mlt_bootstrap.wgsl `Pass`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct BootstrapPass {
+    /// Index of the dispatch's first bootstrap path.
+    pub first: u32,
+    /// Paths in this dispatch.
+    pub count: u32,
+}
+
+/// The bootstrap scan's parameters (shaders/mlt_scan.wgsl `ScanInfo`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct ScanInfo {
+    /// Bootstrap contributions to sum.
+    pub count: u32,
+}
+
+/// A Metropolis step's per-dispatch parameters (shaders/mlt_step.wgsl `Pass`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct StepPass {
+    /// Iterations per chain in this dispatch.
+    pub iterations: u32,
+    /// The dispatch runs chains first_chain .. first_chain + chain_count.
+    pub first_chain: u32,
+    pub chain_count: u32,
+}
+
+/// The display kernel's parameters (shaders/view_tonemap.wgsl `Display`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct DisplayParams {
+    /// Image size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// Metropolis: film units to pixel values.
+    pub film_scale: f32,
+    /// 2^exposure.
+    pub exposure_scale: f32,
+    /// `ToneCurve::index`.
+    pub curve: u32,
+    /// Path tracer: samples of every pixel; pixels below `sweep_pixels` have one more.
+    pub samples: u32,
+    pub sweep_pixels: u32,
+}

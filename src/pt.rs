@@ -2,7 +2,7 @@
 
 use crate::film::Image;
 use crate::gpu::{Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::GpuFrame;
+use crate::layout::{GpuFrame, PtPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -127,7 +127,8 @@ impl PathTracer {
             rec.fill(&self.counters, 0);
             rec.barrier();
             for (done, n) in self.ctx.info.dispatch_steps(samples) {
-                let params: [u32; 4] = [self.stats.samples + done, n, first_pixel, count];
+                let params =
+                    PtPass { first_sample: self.stats.samples + done, samples: n, first_pixel, pixel_count: count };
                 rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&params), groups);
                 rec.barrier();
             }

@@ -13,8 +13,10 @@
 
 #import scene
 
-override USE_SPECULAR: bool = true;
-override USE_TRANSMISSION: bool = true;
+// Scene features (scene::features): no default, so a kernel compiled without their values is an
+// error rather than one with every feature on.
+override USE_SPECULAR: bool;
+override USE_TRANSMISSION: bool;
 
 const PI: f32 = 3.14159265358979;
 // At or below this GGX alpha a dielectric interface is smooth (pbrt-v4's "effectively smooth").

@@ -3,7 +3,9 @@
 
 #import surface
 
-override USE_PUNCTUAL: bool = true;
+// A scene feature (scene::features): no default, so a kernel compiled without its value is an
+// error rather than one with every feature on.
+override USE_PUNCTUAL: bool;
 
 // Index into `lights` of the entry whose cdf interval holds u (0 when there is no light: the
 // table then holds one unused entry).

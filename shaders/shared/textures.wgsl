@@ -5,7 +5,9 @@
 
 #import scene
 
-override USE_TEXTURES: bool = true;
+// A scene feature (scene::features): no default, so a kernel compiled without its value is an
+// error rather than one with every feature on.
+override USE_TEXTURES: bool;
 
 const NO_TEXTURE: u32 = 0xffffffffu;
 // src/scene_gpu.rs MIN_ALPHA.

@@ -87,6 +87,19 @@ fn expand(name: &str, sources: Sources, out: &mut Preprocessed, seen: &mut HashS
     Ok(())
 }
 
+/// The names of the override constants some file of shaders/ declares (`override NAME`).
+pub fn declared_overrides() -> &'static HashSet<&'static str> {
+    static NAMES: std::sync::OnceLock<HashSet<&'static str>> = std::sync::OnceLock::new();
+    NAMES.get_or_init(|| {
+        embedded::FILES
+            .iter()
+            .flat_map(|(_, source)| source.lines())
+            .filter_map(|line| line.trim_start().strip_prefix("override "))
+            .filter_map(|rest| rest.split(|c: char| c == ':' || c == '=' || c.is_whitespace()).next())
+            .collect()
+    })
+}
+
 /// The binding of a kernel's per-dispatch parameters: a read-only storage block that each
 /// dispatch fills in the command stream (`Recorder::dispatch`). Kernels use neither push
 /// constants nor uniform buffers: Mesa 22's lavapipe inlines their values into a freshly
@@ -168,7 +181,13 @@ fn validation_message<E: std::error::Error>(pre: &Preprocessed, name: &str, e: &
 /// Compiles kernel `name` to SPIR-V with the given `override` constant values.
 pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKernel> {
     let (_, module, info) = parse_and_validate(name)?;
-    // Constants the kernel does not declare are ignored: callers pass one feature set to all.
+    // Constants the kernel does not declare are ignored (callers pass one feature set to all),
+    // but a name no WGSL file declares is a mistake: misspelt, it would leave the default.
+    if let Some((unknown, _)) = constants.iter().find(|(k, _)| !declared_overrides().contains(k)) {
+        return Err(GpuError::Shader(format!(
+            "shaders/{name}.wgsl: override constant '{unknown}' is declared by no file of shaders/ (misspelt?)"
+        )));
+    }
     let declared: HashSet<&str> = module.overrides.iter().filter_map(|(_, o)| o.name.as_deref()).collect();
     let mut values = naga::back::PipelineConstants::default();
     for (k, v) in constants.iter().filter(|(k, _)| declared.contains(k)) {

@@ -10,7 +10,7 @@ pub mod settings;
 
 use crate::film::Image;
 use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::{GpuChain, GpuFrame, GpuMltParams};
+use crate::layout::{BootstrapPass, GpuChain, GpuFrame, GpuMltParams, ScanInfo, StepPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -249,7 +249,7 @@ impl MltStart {
                 rec.fill(&self.counters, 0);
                 rec.barrier();
                 rec.timestamp();
-                rec.dispatch(&self.bootstrap, bindings, bytemuck::bytes_of(&[first, count]), groups);
+                rec.dispatch(&self.bootstrap, bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
                 rec.timestamp();
             })?;
             self.gpu.bootstrap += t.iter().sum::<f64>();
@@ -289,7 +289,12 @@ impl MltStart {
             let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
             let t = ctx.run_timed("start chains", 3, |rec| {
                 rec.timestamp();
-                rec.dispatch(&scan, &scan_bindings, bytemuck::bytes_of(&settings.bootstrap), [1, 1, 1]);
+                rec.dispatch(
+                    &scan,
+                    &scan_bindings,
+                    bytemuck::bytes_of(&ScanInfo { count: settings.bootstrap }),
+                    [1, 1, 1],
+                );
                 rec.barrier();
                 rec.timestamp();
                 rec.dispatch(&init, &init_bindings, &[], groups);
@@ -392,7 +397,12 @@ impl Mlt {
             rec.barrier();
             rec.timestamp();
             for (_, n) in self.ctx.info.dispatch_steps(iterations) {
-                rec.dispatch(&self.step, bindings, bytemuck::bytes_of(&[n, first, count]), groups);
+                rec.dispatch(
+                    &self.step,
+                    bindings,
+                    bytemuck::bytes_of(&StepPass { iterations: n, first_chain: first, chain_count: count }),
+                    groups,
+                );
                 rec.barrier();
             }
             rec.timestamp();

@@ -73,10 +73,15 @@ impl Default for MltSettings {
     }
 }
 
-/// Primary-sample dimensions of a path of `segments` segments (see shaders/shared/path.wgsl):
-/// two for the film, seven per surface vertex.
+/// Primary samples of the camera segment (the film position): shaders/shared/path.wgsl
+/// CAMERA_DIMS (checked by a test).
+pub const CAMERA_DIMS: u32 = 2;
+/// Primary samples per surface vertex: shaders/shared/path.wgsl DIMS_PER_VERTEX.
+pub const DIMS_PER_VERTEX: u32 = 7;
+
+/// Primary-sample dimensions of a path of `segments` segments.
 pub fn dims_for_depth(segments: u32) -> u32 {
-    2 + 7 * segments.saturating_sub(1)
+    CAMERA_DIMS + DIMS_PER_VERTEX * segments.saturating_sub(1)
 }
 
 impl MltSettings {

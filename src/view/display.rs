@@ -4,21 +4,10 @@
 use crate::film::ToneCurve;
 use crate::gpu::{groups_for, Bindings, Context, GpuResult, ImageUse, Kernel, Recorder, StorageImage};
 use crate::integrator::Integrator;
+use crate::layout::DisplayParams;
 use std::sync::Arc;
 
 /// Immediates of shaders/view_tonemap.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct DisplayParams {
-    width: u32,
-    height: u32,
-    film_scale: f32,
-    exposure_scale: f32,
-    curve: u32,
-    samples: u32,
-    sweep_pixels: u32,
-}
-
 pub struct Display {
     ctx: Arc<Context>,
     kernel: Arc<Kernel>,

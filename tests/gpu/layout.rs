@@ -250,3 +250,100 @@ fn naga_errors_point_at_the_file_and_line_written() {
     let e = shader::parse_and_validate_from("k", &missing).err().unwrap().to_string();
     assert!(e.contains("shaders/k.wgsl:1") && e.contains("'nothing'"), "{e}");
 }
+
+#[test]
+fn per_dispatch_parameters_match_their_rust_twins() {
+    let module = |kernel: &str| shader::parse_and_validate(kernel).unwrap_or_else(|e| panic!("{e}")).1;
+    check(
+        &module("pt"),
+        "Pass",
+        size_of::<PtPass>(),
+        &[
+            ("first_sample", offset_of!(PtPass, first_sample)),
+            ("samples", offset_of!(PtPass, samples)),
+            ("first_pixel", offset_of!(PtPass, first_pixel)),
+            ("pixel_count", offset_of!(PtPass, pixel_count)),
+        ],
+    );
+    check(
+        &module("mlt_bootstrap"),
+        "Pass",
+        size_of::<BootstrapPass>(),
+        &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
+    );
+    check(&module("mlt_scan"), "ScanInfo", size_of::<ScanInfo>(), &[("count", offset_of!(ScanInfo, count))]);
+    check(
+        &module("mlt_step"),
+        "Pass",
+        size_of::<StepPass>(),
+        &[
+            ("iterations", offset_of!(StepPass, iterations)),
+            ("first_chain", offset_of!(StepPass, first_chain)),
+            ("chain_count", offset_of!(StepPass, chain_count)),
+        ],
+    );
+    check(
+        &module("view_tonemap"),
+        "Display",
+        size_of::<DisplayParams>(),
+        &[
+            ("width", offset_of!(DisplayParams, width)),
+            ("height", offset_of!(DisplayParams, height)),
+            ("film_scale", offset_of!(DisplayParams, film_scale)),
+            ("exposure_scale", offset_of!(DisplayParams, exposure_scale)),
+            ("curve", offset_of!(DisplayParams, curve)),
+            ("samples", offset_of!(DisplayParams, samples)),
+            ("sweep_pixels", offset_of!(DisplayParams, sweep_pixels)),
+        ],
+    );
+    // Each kernel with per-dispatch parameters declares them at the binding the host fills.
+    for kernel in ["pt", "mlt_bootstrap", "mlt_scan", "mlt_step", "view_tonemap"] {
+        let compiled = shader::compile(kernel, &vkmlt::scene::features::Features::all().constants()).unwrap();
+        let params: Vec<_> =
+            compiled.bindings.iter().filter(|b| b.kind == shader::BindingKind::DispatchParams).collect();
+        assert_eq!(params.len(), 1, "{kernel}");
+        assert_eq!(params[0].binding, shader::DISPATCH_PARAMS_BINDING, "{kernel}");
+        assert!(compiled.params_size > 0, "{kernel}");
+    }
+}
+
+/// The value of WGSL module constant `name`, as f64.
+fn wgsl_constant(module: &naga::Module, name: &str) -> f64 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("no WGSL constant {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v as f64,
+        naga::Expression::Literal(naga::Literal::F32(v)) => v as f64,
+        ref e => panic!("{name}: not a u32 or f32 literal: {e:?}"),
+    }
+}
+
+#[test]
+fn constants_shared_with_wgsl_agree() {
+    let step = shader::parse_and_validate("mlt_step").unwrap().1;
+    assert_eq!(wgsl_constant(&step, "FILM_SCALE"), vkmlt::mlt::FILM_SCALE, "film fixed-point scale");
+    assert_eq!(wgsl_constant(&step, "CAMERA_DIMS"), vkmlt::mlt::settings::CAMERA_DIMS as f64);
+    assert_eq!(wgsl_constant(&step, "DIMS_PER_VERTEX"), vkmlt::mlt::settings::DIMS_PER_VERTEX as f64);
+    assert_eq!(wgsl_constant(&step, "PUNCTUAL_BIT"), PUNCTUAL_BIT as f64);
+    assert_eq!(wgsl_constant(&step, "NO_TEXTURE"), NO_TEXTURE as f64);
+}
+
+#[test]
+fn the_kernel_contract_is_checked() {
+    // A misspelt feature name is an error, not a kernel with the default.
+    let e = shader::compile("pt", &[("USE_SPECULR", 1.0)]).err().unwrap().to_string();
+    assert!(e.contains("'USE_SPECULR'") && e.contains("declared by no file"), "{e}");
+    // Scene features have no defaults: a kernel compiled without them fails.
+    let e = shader::compile("pt", &[]).err().unwrap().to_string();
+    assert!(e.contains("override"), "{e}");
+    // Two resources at one binding are refused (by naga's validation, before any pipeline).
+    let k = |src: &'static str| move |name: &str| (name == "k").then(|| src.to_string());
+    let twice = "@group(0) @binding(1) var<storage, read_write> a: array<u32>;\n\
+                 @group(0) @binding(1) var<storage, read_write> b: array<u32>;\n\
+                 @compute @workgroup_size(64) fn main() { a[0] = b[0]; }\n";
+    let e = shader::parse_and_validate_from("k", &k(twice)).err().unwrap().to_string();
+    assert!(e.contains("conflict"), "{e}");
+}

@@ -1,9 +1,9 @@
-// Chain starts: chain c picks bootstrap path j with probability I_j / sum(I) (systematic
-// resampling over the prefix sums) and replays it, so no start-up bias remains.
+// Chain starts: chain c replays bootstrap path starts[c], chosen on the host with probability
+// I_j / sum(I) (systematic resampling, src/mlt/resample.rs), so no start-up bias remains.
 
 #import mlt
 
-@group(0) @binding(10) var<storage, read> cdf: array<f32>;
+@group(0) @binding(10) var<storage, read> starts: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
 @group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
 
@@ -13,27 +13,11 @@ fn primary_sample(dim: u32) -> f32 {
     return stream_value(stream_key, dim);
 }
 
-// The first index whose inclusive prefix sum exceeds x.
-fn find(x: f32) -> u32 {
-    var lo = 0u;
-    var hi = mlt.bootstrap_count - 1u;
-    while lo < hi {
-        let mid = (lo + hi) / 2u;
-        if x < cdf[mid] { hi = mid; } else { lo = mid + 1u; }
-    }
-    return lo;
-}
-
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let c = id.x + id.y * groups.x * 64u;
     if c >= mlt.chains { return; }
-    let total = cdf[mlt.bootstrap_count - 1u];
-    // One uniform offset shared by all chains, strata of width 1/chains: each chain's start is
-    // still distributed in proportion to I.
-    let offset = to_unit(pcg_hash(frame.seed ^ SALT_BOOTSTRAP));
-    let j = find((f32(c) + offset) / f32(mlt.chains) * total);
-    stream_key = bootstrap_key(j);
+    stream_key = bootstrap_key(starts[c]);
     let p = evaluate();
     var lum = luminance(p.radiance);
     var f = p.radiance;

@@ -235,14 +235,6 @@ pub struct BootstrapPass {
     pub count: u32,
 }
 
-/// The bootstrap scan's parameters (shaders/mlt_scan.wgsl `ScanInfo`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct ScanInfo {
-    /// Bootstrap contributions to sum.
-    pub count: u32,
-}
-
 /// A Metropolis step's per-dispatch parameters (shaders/mlt_step.wgsl `Pass`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]

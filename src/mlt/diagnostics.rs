@@ -89,8 +89,8 @@ impl Diagnostics {
             (
                 "gpu_seconds".into(),
                 format!(
-                    "bootstrap {:.4} scan {:.4} init {:.4} iterations {:.4}",
-                    self.gpu.bootstrap, self.gpu.scan, self.gpu.init, self.gpu.step
+                    "bootstrap {:.4} init {:.4} iterations {:.4}",
+                    self.gpu.bootstrap, self.gpu.init, self.gpu.step
                 ),
             ),
         ]
@@ -101,7 +101,7 @@ impl Diagnostics {
         format!(
             "acceptance {:.3} (per chain: 5% {:.3}, median {:.3}, 95% {:.3}); stuck chains {} (>= {} rejections in a row)\n\
              b {:.5} (95% CI {:.5} .. {:.5}); effective sample size {:.0} of {} mutations ({:.1}%)\n\
-             GPU time: bootstrap {:.3} s, prefix sum {:.4} s, chain starts {:.3} s, iterations {:.3} s",
+             GPU time: bootstrap {:.3} s, chain starts {:.3} s, iterations {:.3} s",
             self.acceptance,
             self.acceptance_p05,
             self.acceptance_p50,
@@ -115,7 +115,6 @@ impl Diagnostics {
             self.mutations,
             100.0 * self.ess / self.mutations.max(1) as f64,
             self.gpu.bootstrap,
-            self.gpu.scan,
             self.gpu.init,
             self.gpu.step
         )

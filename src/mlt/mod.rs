@@ -1,16 +1,18 @@
 //! Primary-sample-space Metropolis light transport (Kelemen et al. 2002) with many chains in
 //! parallel, started from a resampled bootstrap so that even short chains are unbiased.
 //!
-//! Schedule: bootstrap (N independent paths, I = luminance(F) each) -> prefix sum -> every chain
-//! picks a path in proportion to I and replays it -> iterations (mutate, trace, accept, splat).
+//! Schedule: bootstrap (N independent paths, I = luminance(F) each) -> systematic resampling on
+//! the host (resample.rs) -> every chain replays its path -> iterations (mutate, trace, accept,
+//! splat).
 //! The image is sum(splats) * b * pixels / mutations with b = mean(I).
 
 pub mod diagnostics;
+pub mod resample;
 pub mod settings;
 
 use crate::film::Image;
 use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::{BootstrapPass, GpuChain, GpuFrame, GpuMltParams, ScanInfo, StepPass};
+use crate::layout::{BootstrapPass, GpuChain, GpuFrame, GpuMltParams, StepPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -43,7 +45,6 @@ pub struct MltStats {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct KernelSeconds {
     pub bootstrap: f64,
-    pub scan: f64,
     pub init: f64,
     pub step: f64,
 }
@@ -106,7 +107,10 @@ pub struct MltStart {
     chains: Buffer,
     chain_u: Buffer,
     contributions: Buffer,
-    cdf: Buffer,
+    /// Per chain, the bootstrap path it starts from.
+    starts: Buffer,
+    /// The render's seed (the resampling offset comes from it).
+    seed: u32,
     frame: Buffer,
     params: Buffer,
     scene: Arc<SceneBuffers>,
@@ -180,7 +184,7 @@ impl MltStart {
             Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
         let contributions =
             Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions", settings.bootstrap as u64 * 4))?;
-        let cdf = Buffer::new(ctx, BufferDesc::gpu_only("bootstrap cdf", settings.bootstrap as u64 * 4))?;
+        let starts = Buffer::new(ctx, BufferDesc::gpu_only("chain starts", settings.chains as u64 * 4))?;
 
         let bootstrap = ctx.kernel("mlt_bootstrap", &constants)?;
         ctx.run("clear mlt buffers", |rec| {
@@ -198,7 +202,8 @@ impl MltStart {
             chains,
             chain_u,
             contributions,
-            cdf,
+            starts,
+            seed: frame.seed,
             frame: frame_buf,
             params: params_buf,
             scene: scene.clone(),
@@ -220,7 +225,7 @@ impl MltStart {
             ("frame", &self.frame),
             ("mlt", &self.params),
             ("contributions", &self.contributions),
-            ("cdf", &self.cdf),
+            ("starts", &self.starts),
             ("counters", &self.counters),
             ("film", &self.film),
             ("chains", &self.chains),
@@ -281,29 +286,17 @@ impl MltStart {
         let mut step_bindings = None;
         let mut gpu = self.gpu;
         if b > 0.0 {
-            // Resampled starts.
-            let scan = ctx.kernel("mlt_scan", &self.constants)?;
+            let starts = resample::systematic(&contrib, settings.chains, resample::offset(self.seed));
+            self.starts.upload(bytemuck::cast_slice(&starts))?;
             let init = ctx.kernel("mlt_init", &self.constants)?;
-            let scan_bindings = Bindings::from_available(&ctx, &scan, &all)?;
             let init_bindings = Bindings::from_available(&ctx, &init, &all)?;
             let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
-            let t = ctx.run_timed("start chains", 3, |rec| {
-                rec.timestamp();
-                rec.dispatch(
-                    &scan,
-                    &scan_bindings,
-                    bytemuck::bytes_of(&ScanInfo { count: settings.bootstrap }),
-                    [1, 1, 1],
-                );
-                rec.barrier();
+            let t = ctx.run_timed("start chains", 2, |rec| {
                 rec.timestamp();
                 rec.dispatch(&init, &init_bindings, &[], groups);
                 rec.timestamp();
             })?;
-            if let [scan, init] = t[..] {
-                gpu.scan = scan;
-                gpu.init = init;
-            }
+            gpu.init = t.iter().sum();
             step_bindings = Some(Bindings::from_available(&ctx, &step, &all)?);
         }
         drop(all);

@@ -29,10 +29,8 @@ fn every_kernel_builds_a_pipeline_with_all_features() {
     for name in shader::kernel_names() {
         let kernel =
             ctx.kernel(name, &vkmlt::scene::features::Features::all().constants()).unwrap_or_else(|e| panic!("{e}"));
-        // Kernels over items flatten their id with 64 invocations per group (`groups.x * 64u`);
-        // the scan runs as one group of 256.
-        let width = if name == "mlt_scan" { 256 } else { 64 };
-        assert_eq!(kernel.workgroup_size, [width, 1, 1], "{name}: the WGSL and the host assume {width}x1x1");
+        // Kernels over items flatten their id with 64 invocations per group (`groups.x * 64u`).
+        assert_eq!(kernel.workgroup_size, [64, 1, 1], "{name}: the WGSL and the host assume 64x1x1");
     }
     common::assert_no_validation_errors();
 }
@@ -271,7 +269,6 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         size_of::<BootstrapPass>(),
         &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
     );
-    check(&module("mlt_scan"), "ScanInfo", size_of::<ScanInfo>(), &[("count", offset_of!(ScanInfo, count))]);
     check(
         &module("mlt_step"),
         "Pass",
@@ -297,7 +294,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         ],
     );
     // Each kernel with per-dispatch parameters declares them at the binding the host fills.
-    for kernel in ["pt", "mlt_bootstrap", "mlt_scan", "mlt_step", "view_tonemap"] {
+    for kernel in ["pt", "mlt_bootstrap", "mlt_step", "view_tonemap"] {
         let compiled = shader::compile(kernel, &vkmlt::scene::features::Features::all().constants()).unwrap();
         let params: Vec<_> =
             compiled.bindings.iter().filter(|b| b.kind == shader::BindingKind::DispatchParams).collect();

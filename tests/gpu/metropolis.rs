@@ -288,3 +288,48 @@ fn hard_scenes_render_cleanly_with_both_integrators() {
         assert!(pt_mean > 0.0, "{name}: the view is lit");
     }
 }
+
+#[test]
+fn the_largest_bootstrap_resamples_as_well_as_a_small_one() {
+    // A 2^24-path bootstrap (the documented maximum) used to give a far worse image than 2^16:
+    // its f32 prefix sum in one workgroup lost the running sum's low bits and hit lavapipe's
+    // loop limiter. Three segments keep the 16M bootstrap paths short.
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let (w, h, depth) = (16, 16, 3);
+    let (reference, _) =
+        PtRender { width: w, height: h, spp: 4096, per_pass: 256, max_depth: depth, ..Default::default() }.run(&scene);
+    let render = |bootstrap: u32, seed: u32| {
+        let settings = MltSettings { chains: 4096, bootstrap, ..Default::default() };
+        let ctx = common::ctx();
+        let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+        let fs = FrameSettings { width: w, height: h, max_depth: depth, rr_depth: 0, seed };
+        let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+        let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+        mlt.iterate(16).unwrap();
+        (mlt.image().unwrap(), mlt.b, mlt.b_error)
+    };
+    let (large, b_large, err_large) = render(1 << 24, 5);
+    // b from 16M paths is the better estimate; both must match the path tracer's mean.
+    let (pt_mean, pt_err) = common::mean_and_error(reference.pixels.iter().map(|p| vkmlt::film::luminance(*p)));
+    assert!((b_large - pt_mean).abs() <= 5.0 * (err_large.powi(2) + pt_err.powi(2)).sqrt(), "b {b_large} vs {pt_mean}");
+    // Per block of 4x4 pixels, against the reference: the large bootstrap's image is no worse
+    // than the small one's beyond noise. Single renders here spread over a factor 4 between
+    // seeds (0.9e-3 to 3.5e-3 in 9 renders of both sizes), so the bound is 4 times the mean of
+    // three small-bootstrap renders; the f32 GPU scan gave 2.5, a thousand times more.
+    let blocks = |img: &Image| -> Vec<f64> {
+        (0..16)
+            .map(|b| {
+                let (bx, by) = (b % 4 * 4, b / 4 * 4);
+                (0..16).map(|i| vkmlt::film::luminance(img.pixels[(by + i / 4) * w as usize + bx + i % 4])).sum::<f64>()
+                    / 16.0
+            })
+            .collect()
+    };
+    let error = |img: &Image| -> f64 {
+        blocks(img).iter().zip(blocks(&reference)).map(|(a, r)| (a - r).powi(2) / (r * r + 1e-4)).sum::<f64>() / 16.0
+    };
+    let e_small = [5, 6, 7].iter().map(|&seed| error(&render(1 << 16, seed).0)).sum::<f64>() / 3.0;
+    let e_large = error(&large);
+    eprintln!("per-block relMSE: bootstrap 2^16 {e_small:.3e} (mean of 3), 2^24 {e_large:.3e} (b {b_large:.5})");
+    assert!(e_large <= 4.0 * e_small, "2^24 bootstrap: per-block relMSE {e_large:.3e} against {e_small:.3e} at 2^16");
+}

@@ -429,6 +429,10 @@ fn render_says_its_phases_and_the_files_it_wrote() {
 fn time_is_the_wall_time_of_the_whole_render() {
     let dir = common::temp_dir("cli-time");
     let exr = dir.join("t.exr");
+    // Warm Mesa's shader cache first: a cold compile alone can take seconds on a busy machine.
+    let warm =
+        vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--spp", "1", "--width", "16", "--height", "16"]);
+    assert!(warm.status.success(), "{:?}", text(&warm));
     let start = std::time::Instant::now();
     let o =
         vkmlt(&["render", &cornell(), "-o", exr.to_str().unwrap(), "--time", "2", "--width", "16", "--height", "16"]);

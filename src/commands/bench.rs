@@ -143,7 +143,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
         text.push('\n');
         for r in &rows {
             let e = &r.errors;
-            let unit = if r.b.is_some() { "mutations" } else { "samples" };
+            let unit = if r.integrator == IntegratorArg::Mlt.name() { "mutations" } else { "samples" };
             let b = r.b.map(|(b, lo, hi)| format!("{b:.6e},{lo:.6e},{hi:.6e}")).unwrap_or_else(|| ",,".into());
             text += &format!(
                 "{},{},{:.6},{:.6},{unit},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{b}\n",

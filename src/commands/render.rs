@@ -116,12 +116,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let paths = integrator.steps() * integrator.paths_per_step(pixels);
         let per_pixel_done = paths as f64 / pixels as f64;
         let rate = format!("{} {unit}/s", si(paths as f64 / driver.seconds));
-        let (fraction, status) = match (budget, args.time) {
-            (Budget::Seconds(_), Some(t)) => {
+        let (fraction, status) = match args.time {
+            Some(t) => {
                 let elapsed = start.elapsed().as_secs_f64();
                 (elapsed / t, format!("{elapsed:.1}/{t} s, {per_pixel_done:.1} {unit} per pixel, {rate}"))
             }
-            _ => {
+            None => {
                 (per_pixel_done / per_pixel as f64, format!("{per_pixel_done:.1}/{per_pixel} {unit} per pixel, {rate}"))
             }
         };

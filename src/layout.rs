@@ -164,14 +164,13 @@ pub struct GpuFrame {
     pub _pad2: [u32; 3],
 }
 
-/// Metropolis settings on the GPU (uniform, 64 bytes); see `mlt::MltSettings`.
+/// Metropolis settings on the GPU (read-only storage, 48 bytes); see `mlt::MltSettings`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMltParams {
     pub chains: u32,
     /// Primary-sample dimensions stored per chain.
     pub state_dims: u32,
-    pub bootstrap_count: u32,
     /// Probability of a large step.
     pub large_step: f32,
     /// Kelemen's small-step sizes, in [0,1) units of a primary sample.
@@ -186,7 +185,6 @@ pub struct GpuMltParams {
     pub film_hi_x: f32,
     pub film_lo_y: f32,
     pub film_hi_y: f32,
-    pub _pad: u32,
 }
 
 /// One Metropolis chain's current path and counters (64 bytes).

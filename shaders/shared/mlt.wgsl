@@ -15,7 +15,6 @@ override SMALL_STEP_UNIFORM: bool = false;
 struct MltParams {
     chains: u32,
     state_dims: u32,          // dimensions stored per chain; later ones are drawn fresh per proposal
-    bootstrap_count: u32,
     large_step: f32,          // probability of a large step
     small_lo: f32,            // Kelemen's s1: smallest small-step size, in [0,1) units
     small_hi: f32,            // Kelemen's s2: largest
@@ -26,7 +25,6 @@ struct MltParams {
     film_hi_x: f32,
     film_lo_y: f32,
     film_hi_y: f32,
-    _pad0: u32,
 }
 
 // One chain's current path (64 bytes). Its primary samples are in `chain_u`.

@@ -158,7 +158,6 @@ impl MltStart {
         let params = GpuMltParams {
             chains: settings.chains,
             state_dims,
-            bootstrap_count: settings.bootstrap,
             large_step: settings.large_step,
             small_lo: settings.mutation_size.0,
             small_hi: settings.mutation_size.1,
@@ -169,7 +168,6 @@ impl MltStart {
             film_hi_x: hi_x,
             film_lo_y: lo_y,
             film_hi_y: hi_y,
-            _pad: 0,
         };
         let frame_buf = constants_buffer(ctx, "frame", frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;

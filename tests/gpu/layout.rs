@@ -211,7 +211,6 @@ fn layout_matches_wgsl() {
         &[
             ("chains", offset_of!(GpuMltParams, chains)),
             ("state_dims", offset_of!(GpuMltParams, state_dims)),
-            ("bootstrap_count", offset_of!(GpuMltParams, bootstrap_count)),
             ("large_step", offset_of!(GpuMltParams, large_step)),
             ("small_lo", offset_of!(GpuMltParams, small_lo)),
             ("small_hi", offset_of!(GpuMltParams, small_hi)),

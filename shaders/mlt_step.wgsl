@@ -13,8 +13,6 @@ struct Pass {
     chain_count: u32,
 }
 
-// Fixed-point film: per pixel and channel a 64-bit sum as two u32 words (low, high).
-@group(0) @binding(8) var<storage, read_write> film: array<atomic<u32>>;
 // [0]: rays traced, [1]: proposals dropped by the guard, [2]: proposals accepted.
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>, 3>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
@@ -36,14 +34,10 @@ fn primary_sample(dim: u32) -> f32 {
     return proposal_sample(dim);
 }
 
+// A splat's channel is at most 1 / 0.0722 (F/I of pure blue) times a weight in [0,1]: far
+// inside the film's range. Rounded to nearest.
 fn splat(pixel: u32, value: vec3<f32>) {
-    for (var c = 0u; c < 3u; c++) {
-        let q = u32(round(min(value[c] * FILM_SCALE, 4.0e9)));
-        if q == 0u { continue; }
-        let i = pixel * 6u + c * 2u;
-        let old = atomicAdd(&film[i], q);
-        if old > 0xffffffffu - q { atomicAdd(&film[i + 1u], 1u); }
-    }
+    film_splat(pixel, value, 0.5);
 }
 
 @compute @workgroup_size(64)

@@ -1,41 +1,55 @@
 // The viewer's display: the film so far, times 2^exposure, through a tone curve, sRGB-encoded
-// into the image the UI samples. The film is read as raw words, in either integrator's format.
+// into the image the UI samples. The film is read as raw words, in any integrator's format.
 
-// true: the Metropolis film (per channel a 64-bit fixed-point sum, low word first);
-// false: the path tracer's film (per pixel vec4<f32> sums of `samples` samples).
+#import film
+
+// true: the Metropolis film (fixed point, film.wgsl); false: per pixel vec4<f32> sums of
+// `samples` samples (path tracer, bdpt).
 override FIXED_POINT_FILM: bool = false;
+// bdpt: the light-tracing splats, a fixed-point film at binding 2, are added.
+override LIGHT_SPLATS: bool = false;
 
 struct Display {
     width: u32,
     height: u32,
-    // Metropolis: film units to pixel values (b * pixels / (mutations * FILM_SCALE)).
+    // Fixed-point films (the Metropolis film, bdpt's splats): film units to pixel values.
     film_scale: f32,
     exposure_scale: f32,   // 2^exposure
     curve: u32,            // 0: linear (clipped), 1: filmic (ACES fit)
-    // Path tracer: pixels below sweep_pixels have samples + 1 samples, the others samples.
+    // Float films: pixels below sweep_pixels have samples + 1 samples, the others samples.
     samples: u32,
     sweep_pixels: u32,
 }
 
 @group(0) @binding(0) var<storage, read> film: array<u32>;
 @group(0) @binding(1) var image: texture_storage_2d<rgba8unorm, write>;
+@group(0) @binding(2) var<storage, read> splats: array<u32>;
 
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> display: Display;
 
-fn film_value(pixel: u32) -> vec3<f32> {
-    if FIXED_POINT_FILM {
-        var v = vec3<f32>(0.0);
-        for (var c = 0u; c < 3u; c++) {
-            let i = pixel * 6u + c * 2u;
-            v[c] = (f32(film[i + 1u]) * 4294967296.0 + f32(film[i])) * display.film_scale;
+// A pixel of a fixed-point film: `film` itself, or bdpt's splats.
+fn fixed_point_pixel(pixel: u32, own: bool) -> vec3<f32> {
+    var v = vec3<f32>(0.0);
+    for (var c = 0u; c < 3u; c++) {
+        let i = pixel * FILM_WORDS + c * 2u;
+        if own {
+            v[c] = fixed_point_value(film[i], film[i + 1u]) * display.film_scale;
+        } else {
+            v[c] = fixed_point_value(splats[i], splats[i + 1u]) * display.film_scale;
         }
-        return v;
     }
+    return v;
+}
+
+fn film_value(pixel: u32) -> vec3<f32> {
+    if FIXED_POINT_FILM { return fixed_point_pixel(pixel, true); }
     let n = display.samples + select(0u, 1u, pixel < display.sweep_pixels);
     let sum = vec3<f32>(bitcast<f32>(film[pixel * 4u]), bitcast<f32>(film[pixel * 4u + 1u]),
                         bitcast<f32>(film[pixel * 4u + 2u]));
-    return sum / f32(max(n, 1u));
+    var v = sum / f32(max(n, 1u));
+    if LIGHT_SPLATS { v += fixed_point_pixel(pixel, false); }
+    return v;
 }
 
 // Narkowicz's fit of the ACES filmic curve (2015), as in src/film.rs ToneCurve::Filmic.

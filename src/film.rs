@@ -5,6 +5,16 @@ use crate::output::write_atomically;
 use anyhow::{Context as _, Result};
 use std::path::Path;
 
+/// Fixed-point films (shaders/shared/film.wgsl): units per unit of the splatted value.
+pub const FILM_SCALE: f64 = 16777216.0;
+/// Words per pixel of a fixed-point film: per channel a 64-bit sum, low word first.
+pub const FILM_WORDS: usize = 6;
+
+/// A channel's sum of a fixed-point film, in film units, from its (low, high) words.
+pub fn fixed_point_sum(low: u32, high: u32) -> f64 {
+    ((high as u64) << 32 | low as u64) as f64
+}
+
 /// Linear RGB pixels, row-major from the top-left.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {

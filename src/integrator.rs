@@ -1,32 +1,110 @@
-//! The integrators behind one progressive interface, as the command line and the viewer use them.
+//! The integrators behind one progressive interface, as the command line and the viewer use them:
+//! the path tracer and bdpt (`pt::PathTracer`) and Metropolis (`mlt::Mlt`) implement [`Method`].
 
 use crate::film::Image;
 use crate::gpu::{Buffer, Context, GpuResult};
 use crate::layout::GpuFrame;
 use crate::mlt::{Mlt, MltSettings};
-use crate::pt::PathTracer;
+use crate::pt::{PathTracer, PixelSampler};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use std::sync::Arc;
 
-/// See [`Integrator::film_view`].
-pub struct FilmView<'a> {
-    pub buffer: &'a Buffer,
-    /// The Metropolis fixed-point film (else the path tracer's float sums).
-    pub fixed_point: bool,
-    /// Metropolis: film units to pixel values.
-    pub scale: f32,
-    /// Path tracer: samples every pixel has; pixels below `sweep_pixels` have one more.
-    pub samples: u32,
-    pub sweep_pixels: u32,
+/// Which integrator: the command line's `--integrator` and the viewer's menu.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum IntegratorKind {
+    /// Path tracing with light sampling and multiple importance sampling.
+    Pt,
+    /// Bidirectional path tracing: every connection of camera and light subpaths, MIS-weighted.
+    Bdpt,
+    /// Primary-sample-space Metropolis light transport, many chains in parallel.
+    Mlt,
 }
 
-pub enum Integrator {
-    Pt(Box<PathTracer>),
-    Mlt(Box<Mlt>),
+impl IntegratorKind {
+    pub const ALL: [IntegratorKind; 3] = [IntegratorKind::Pt, IntegratorKind::Bdpt, IntegratorKind::Mlt];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Pt => "pt",
+            IntegratorKind::Bdpt => "bdpt",
+            IntegratorKind::Mlt => "mlt",
+        }
+    }
+
+    /// What one step of it is, per pixel: a sample (pt, bdpt) or a mutation (mlt).
+    pub fn step_unit(self) -> &'static str {
+        match self {
+            IntegratorKind::Pt | IntegratorKind::Bdpt => "samples",
+            IntegratorKind::Mlt => "mutations",
+        }
+    }
+}
+
+/// See [`Method::film_view`].
+pub struct FilmView<'a> {
+    pub buffer: &'a Buffer,
+    /// The Metropolis fixed-point film (else float sums of samples).
+    pub fixed_point: bool,
+    /// Fixed-point films (Metropolis, bdpt's splats): film units to pixel values.
+    pub scale: f32,
+    /// Float films: samples every pixel has; pixels below `sweep_pixels` have one more.
+    pub samples: u32,
+    pub sweep_pixels: u32,
+    /// bdpt: the light-tracing splats, a fixed-point film added to the float one.
+    pub splats: Option<&'a Buffer>,
+}
+
+/// What every integrator does.
+pub trait Method {
+    fn kind(&self) -> IntegratorKind;
+    /// Advances by `steps`: samples per pixel (pt, bdpt) or iterations of every chain (mlt).
+    fn advance(&mut self, steps: u32) -> GpuResult<()>;
+    /// Traces about `paths` paths (the next items of the step in progress); returns how many.
+    fn slice(&mut self, paths: u32) -> GpuResult<u32>;
+    /// Steps done so far, with the fraction of the step in progress.
+    fn progress(&self) -> f64;
+    /// Completed steps so far.
+    fn steps(&self) -> u64;
+    /// Paths traced per step: one per pixel (pt, bdpt) or per chain (mlt).
+    fn paths_per_step(&self, pixels: u64) -> u64;
+    fn rays(&self) -> u64;
+    /// Samples, splats or proposals the guard dropped (NaN, infinite or negative).
+    fn guarded(&self) -> u64;
+    /// The film on the GPU and how its words become pixel values (for the viewer's display).
+    fn film_view(&self) -> FilmView<'_>;
+    /// The linear RGB of one pixel so far (reads back that pixel only).
+    fn pixel(&self, index: u32) -> GpuResult<[f32; 3]>;
+    fn image(&self) -> GpuResult<Image>;
+    /// What the EXR header records of this integrator's own state.
+    fn metadata(&self) -> GpuResult<Vec<(String, String)>>;
+    /// Metropolis' own state (b, chains, diagnostics), for the readouts that show it.
+    fn as_metropolis(&self) -> Option<&Mlt> {
+        None
+    }
+}
+
+/// One integrator, whichever it is.
+pub struct Integrator(Box<dyn Method>);
+
+impl std::ops::Deref for Integrator {
+    type Target = dyn Method;
+    fn deref(&self) -> &Self::Target {
+        &*self.0
+    }
+}
+
+impl std::ops::DerefMut for Integrator {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut *self.0
+    }
 }
 
 impl Integrator {
+    pub fn new(method: impl Method + 'static) -> Self {
+        Integrator(Box::new(method))
+    }
+
     /// A path tracer whose kernels carry `features` (usually the scene's own).
     pub fn path_tracer(
         ctx: &Arc<Context>,
@@ -34,7 +112,18 @@ impl Integrator {
         frame: &GpuFrame,
         features: &Features,
     ) -> GpuResult<Self> {
-        Ok(Integrator::Pt(Box::new(PathTracer::new(ctx, scene, frame, features)?)))
+        Ok(Self::new(PathTracer::new(ctx, scene, frame, features)?))
+    }
+
+    /// A bidirectional path tracer.
+    pub fn bidirectional(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+    ) -> GpuResult<Self> {
+        let sampler = PixelSampler::Bidirectional;
+        Ok(Self::new(PathTracer::with_sampler(ctx, scene, frame, features, sampler)?))
     }
 
     pub fn metropolis(
@@ -44,22 +133,11 @@ impl Integrator {
         features: &Features,
         s: &MltSettings,
     ) -> GpuResult<Self> {
-        Ok(Integrator::Mlt(Box::new(Mlt::new(ctx, scene, frame, features, s)?)))
+        Ok(Self::new(Mlt::new(ctx, scene, frame, features, s)?))
     }
 
     pub fn name(&self) -> &'static str {
-        match self {
-            Integrator::Pt(_) => "pt",
-            Integrator::Mlt(_) => "mlt",
-        }
-    }
-
-    /// Advances by `steps`: samples per pixel (pt) or iterations of every chain (mlt).
-    pub fn advance(&mut self, steps: u32) -> GpuResult<()> {
-        match self {
-            Integrator::Pt(p) => p.pass(steps),
-            Integrator::Mlt(m) => m.iterate(steps),
-        }
+        self.kind().name()
     }
 
     /// Advances by about `paths` traced paths (at least one): a slice of a step for the viewer,
@@ -67,111 +145,129 @@ impl Integrator {
     pub fn advance_paths(&mut self, paths: u64) -> GpuResult<()> {
         let mut left = paths.max(1);
         while left > 0 {
-            let n = left.min(u32::MAX as u64) as u32;
-            let done = match self {
-                Integrator::Pt(p) => p.slice(n)?,
-                Integrator::Mlt(m) => m.slice(n)?,
-            };
+            let done = self.slice(left.min(u32::MAX as u64) as u32)?;
             left = left.saturating_sub(done as u64);
         }
         Ok(())
     }
 
-    /// Steps done so far, with the fraction of the step in progress.
-    pub fn progress(&self) -> f64 {
-        match self {
-            Integrator::Pt(p) => p.stats.samples as f64 + p.sweep.fraction(),
-            Integrator::Mlt(m) => m.stats.iterations as f64 + m.sweep.fraction(),
-        }
-    }
-
-    /// Completed steps so far.
-    pub fn steps(&self) -> u64 {
-        match self {
-            Integrator::Pt(p) => p.stats.samples as u64,
-            Integrator::Mlt(m) => m.stats.iterations as u64,
-        }
-    }
-
-    /// Paths traced per step: one per pixel (pt) or per chain (mlt).
-    pub fn paths_per_step(&self, pixels: u64) -> u64 {
-        match self {
-            Integrator::Pt(_) => pixels,
-            Integrator::Mlt(m) => m.chain_count as u64,
-        }
-    }
-
-    pub fn rays(&self) -> u64 {
-        match self {
-            Integrator::Pt(p) => p.stats.rays,
-            Integrator::Mlt(m) => m.stats.rays,
-        }
-    }
-
-    pub fn guarded(&self) -> u64 {
-        match self {
-            Integrator::Pt(p) => p.stats.guarded,
-            Integrator::Mlt(m) => m.stats.guarded + m.stats.bootstrap_guarded,
-        }
-    }
-
-    /// The film on the GPU and how its words become pixel values (for the viewer's display).
-    pub fn film_view(&self) -> FilmView<'_> {
-        match self {
-            Integrator::Pt(p) => FilmView {
-                buffer: p.film(),
-                fixed_point: false,
-                scale: 1.0,
-                samples: p.stats.samples,
-                sweep_pixels: p.sweep.done,
-            },
-            Integrator::Mlt(m) => FilmView {
-                buffer: m.film(),
-                fixed_point: true,
-                scale: m.film_scale() as f32,
-                samples: 0,
-                sweep_pixels: 0,
-            },
-        }
-    }
-
-    /// The linear RGB of one pixel so far (reads back that pixel only).
-    pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
-        match self {
-            Integrator::Pt(p) => p.pixel(index),
-            Integrator::Mlt(m) => m.pixel(index),
-        }
-    }
-
-    pub fn image(&self) -> GpuResult<Image> {
-        match self {
-            Integrator::Pt(p) => p.image(),
-            Integrator::Mlt(m) => m.image(),
-        }
-    }
-
-    /// What the EXR header records of this integrator's state (reads the chains back for the
+    /// What the EXR header records of this integrator (reads the chains back for the
     /// Metropolis diagnostics).
-    pub fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
+    pub fn header(&self) -> GpuResult<Vec<(String, String)>> {
         let mut out = vec![("integrator".to_string(), self.name().to_string())];
-        match self {
-            Integrator::Pt(p) => out.push(("samples_per_pixel".into(), p.stats.samples.to_string())),
-            Integrator::Mlt(m) => {
-                let s = &m.stats;
-                out.extend([
-                    ("chains".into(), m.chain_count.to_string()),
-                    ("iterations_per_chain".into(), s.iterations.to_string()),
-                    ("mutations".into(), s.mutations.to_string()),
-                    ("acceptance".into(), format!("{:.4}", s.acceptance())),
-                    ("b".into(), format!("{:.6e}", m.b)),
-                    ("b_standard_error".into(), format!("{:.3e}", m.b_error)),
-                    ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
-                    ("bytes_per_chain".into(), m.bytes_per_chain().to_string()),
-                ]);
-                out.extend(m.diagnostics()?.metadata());
-            }
-        }
+        out.extend(self.metadata()?);
         out.push(("guarded_samples".into(), self.guarded().to_string()));
         Ok(out)
+    }
+}
+
+impl Method for PathTracer {
+    fn kind(&self) -> IntegratorKind {
+        match self.sampler() {
+            PixelSampler::Path => IntegratorKind::Pt,
+            PixelSampler::Bidirectional => IntegratorKind::Bdpt,
+        }
+    }
+    fn advance(&mut self, steps: u32) -> GpuResult<()> {
+        self.pass(steps)
+    }
+    fn slice(&mut self, paths: u32) -> GpuResult<u32> {
+        PathTracer::slice(self, paths)
+    }
+    fn progress(&self) -> f64 {
+        self.stats.samples as f64 + self.sweep.fraction()
+    }
+    fn steps(&self) -> u64 {
+        self.stats.samples as u64
+    }
+    fn paths_per_step(&self, pixels: u64) -> u64 {
+        pixels
+    }
+    fn rays(&self) -> u64 {
+        self.stats.rays
+    }
+    fn guarded(&self) -> u64 {
+        self.stats.guarded
+    }
+    fn film_view(&self) -> FilmView<'_> {
+        let splats = self.splat_film();
+        FilmView {
+            buffer: self.film(),
+            fixed_point: false,
+            scale: splats.map_or(1.0, |(_, scale)| scale as f32),
+            samples: self.stats.samples,
+            sweep_pixels: self.sweep.done,
+            splats: splats.map(|(film, _)| film),
+        }
+    }
+    fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
+        PathTracer::pixel(self, index)
+    }
+    fn image(&self) -> GpuResult<Image> {
+        PathTracer::image(self)
+    }
+    fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
+        Ok(vec![("samples_per_pixel".into(), self.stats.samples.to_string())])
+    }
+}
+
+impl Method for Mlt {
+    fn kind(&self) -> IntegratorKind {
+        IntegratorKind::Mlt
+    }
+    fn advance(&mut self, steps: u32) -> GpuResult<()> {
+        self.iterate(steps)
+    }
+    fn slice(&mut self, paths: u32) -> GpuResult<u32> {
+        Mlt::slice(self, paths)
+    }
+    fn progress(&self) -> f64 {
+        self.stats.iterations as f64 + self.sweep.fraction()
+    }
+    fn steps(&self) -> u64 {
+        self.stats.iterations as u64
+    }
+    fn paths_per_step(&self, _pixels: u64) -> u64 {
+        self.chain_count as u64
+    }
+    fn rays(&self) -> u64 {
+        self.stats.rays
+    }
+    fn guarded(&self) -> u64 {
+        self.stats.guarded + self.stats.bootstrap_guarded
+    }
+    fn film_view(&self) -> FilmView<'_> {
+        FilmView {
+            buffer: self.film(),
+            fixed_point: true,
+            scale: self.film_scale() as f32,
+            samples: 0,
+            sweep_pixels: 0,
+            splats: None,
+        }
+    }
+    fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
+        Mlt::pixel(self, index)
+    }
+    fn image(&self) -> GpuResult<Image> {
+        Mlt::image(self)
+    }
+    fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
+        let s = &self.stats;
+        let mut out: Vec<(String, String)> = vec![
+            ("chains".into(), self.chain_count.to_string()),
+            ("iterations_per_chain".into(), s.iterations.to_string()),
+            ("mutations".into(), s.mutations.to_string()),
+            ("acceptance".into(), format!("{:.4}", s.acceptance())),
+            ("b".into(), format!("{:.6e}", self.b)),
+            ("b_standard_error".into(), format!("{:.3e}", self.b_error)),
+            ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
+            ("bytes_per_chain".into(), self.bytes_per_chain().to_string()),
+        ];
+        out.extend(self.diagnostics()?.metadata());
+        Ok(out)
+    }
+    fn as_metropolis(&self) -> Option<&Mlt> {
+        Some(self)
     }
 }

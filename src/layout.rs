@@ -161,7 +161,8 @@ pub struct GpuFrame {
     pub _pad: [u32; 2],
     /// Bounding-box diagonal of the scene, meters (scales ray epsilons).
     pub scene_extent: f32,
-    pub _pad2: [u32; 3],
+    /// Center of the scene's bounding box, meters (directional lights' subpaths start around it).
+    pub scene_center: [f32; 3],
 }
 
 /// Metropolis settings on the GPU (read-only storage, 48 bytes); see `mlt::MltSettings`.
@@ -221,6 +222,23 @@ pub struct PtPass {
     /// The dispatch covers pixels first_pixel .. first_pixel + pixel_count.
     pub first_pixel: u32,
     pub pixel_count: u32,
+}
+
+/// The bidirectional path tracer's per-dispatch parameters (shaders/bdpt.wgsl `Pass`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct BdptPass {
+    /// As `PtPass`.
+    pub first_sample: u32,
+    pub samples: u32,
+    pub first_pixel: u32,
+    pub pixel_count: u32,
+    /// Light-tracing splats are multiplied by this before the film's fixed-point scale.
+    pub splat_scale: f32,
+    /// Diagnostics: only strategies with this s (>= 0), this t (>= 0), without MIS weights (1).
+    pub only_s: i32,
+    pub only_t: i32,
+    pub unweighted: u32,
 }
 
 /// The bootstrap's per-dispatch parameters (shaders/mlt_bootstrap.wgsl `Pass`).

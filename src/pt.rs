@@ -1,8 +1,10 @@
-//! The path tracer: independent samples per pixel, accumulated on the GPU.
+//! The per-pixel integrators: independent samples per pixel, accumulated on the GPU, by the
+//! path sampler (pt) or the bidirectional one (bdpt, whose light-tracing strategy also splats
+//! into a fixed-point film).
 
-use crate::film::Image;
+use crate::film::{fixed_point_sum, Image, FILM_SCALE, FILM_WORDS};
 use crate::gpu::{Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::{GpuFrame, PtPass};
+use crate::layout::{BdptPass, GpuFrame, PtPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -18,11 +20,50 @@ pub struct PtStats {
     pub guarded: u64,
 }
 
+/// The sampler behind a per-pixel integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelSampler {
+    /// shaders/shared/path.wgsl: a camera path with next-event estimation.
+    Path,
+    /// shaders/shared/bdpt.wgsl: every strategy of camera and light subpaths, MIS-weighted.
+    Bidirectional,
+}
+
+/// Diagnostics of bdpt: one strategy (s light vertices, t camera vertices) alone, or without
+/// MIS weights (pbrt's "visualize strategies").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StrategyFilter {
+    pub only_s: Option<u32>,
+    pub only_t: Option<u32>,
+    pub unweighted: bool,
+}
+
+impl StrategyFilter {
+    /// Every strategy, MIS-weighted: a render.
+    pub const ALL: StrategyFilter = StrategyFilter { only_s: None, only_t: None, unweighted: false };
+}
+
+/// bdpt's light-tracing splats (a fixed-point film and what decodes it) and its subpaths.
+struct Splats {
+    film: Buffer,
+    /// The subpath vertices of the invocations of one dispatch.
+    vertices: Buffer,
+    /// Pixels per dispatch, so that their vertices fit `vertices`.
+    pixels_per_dispatch: u32,
+    /// Values are multiplied by this before the film's scale (about 1 / the brightest emitter).
+    scale: f32,
+    /// Light subpaths traced so far (one per camera sample).
+    light_paths: u64,
+}
+
 pub struct PathTracer {
     ctx: Arc<Context>,
+    sampler: PixelSampler,
     kernel: Arc<Kernel>,
     bindings: Bindings,
     film: Buffer,
+    splats: Option<Splats>,
+    strategies: StrategyFilter,
     counters: Buffer,
     _frame: Buffer,
     _scene: Arc<SceneBuffers>,
@@ -45,32 +86,87 @@ pub fn check_image_size(ctx: &Context, frame: &GpuFrame) -> GpuResult<()> {
     Ok(())
 }
 
+/// Bytes of one subpath vertex (shaders/shared/bdpt.wgsl `Vertex`).
+pub const BDPT_VERTEX_BYTES: u64 = 80;
+/// GPU memory for bdpt's subpath vertices, bytes: it bounds the pixels of one dispatch (a
+/// CPU device fills its cores with far fewer invocations than a GPU).
+const BDPT_VERTEX_MEMORY: (u64, u64) = (128 << 20, 512 << 20);
+
+/// The pixels one bdpt dispatch may cover at this path length, and the vertex buffer's bytes.
+fn bdpt_dispatch_size(ctx: &Context, max_depth: u32, pixels: u64) -> (u32, u64) {
+    let per_pixel = 2 * (max_depth as u64 + 1) * BDPT_VERTEX_BYTES;
+    let budget =
+        if ctx.info.kind == ash::vk::PhysicalDeviceType::CPU { BDPT_VERTEX_MEMORY.0 } else { BDPT_VERTEX_MEMORY.1 };
+    let limit = ctx.info.max_storage_buffer_range.min(budget);
+    // Whole workgroups, at least one.
+    let n = (limit / per_pixel / 64 * 64).clamp(64, pixels.div_ceil(64) * 64);
+    (n as u32, n * per_pixel)
+}
+
 impl PathTracer {
+    /// A path tracer whose kernels carry `features` (usually the scene's own).
     pub fn new(
         ctx: &Arc<Context>,
         scene: &Arc<SceneBuffers>,
         frame: &GpuFrame,
         features: &Features,
     ) -> GpuResult<Self> {
+        Self::with_sampler(ctx, scene, frame, features, PixelSampler::Path)
+    }
+
+    /// A per-pixel integrator on `sampler`.
+    pub fn with_sampler(
+        ctx: &Arc<Context>,
+        scene: &Arc<SceneBuffers>,
+        frame: &GpuFrame,
+        features: &Features,
+        sampler: PixelSampler,
+    ) -> GpuResult<Self> {
         check_image_size(ctx, frame)?;
         let pixels = frame.width as u64 * frame.height as u64;
-        let kernel = ctx.kernel("pt", &features.constants())?;
-        let film = Buffer::new(ctx, BufferDesc::gpu_only("pt film", pixels * 16))?;
-        let counters = Buffer::new(ctx, BufferDesc::gpu_only("pt counters", 8))?;
+        let name = match sampler {
+            PixelSampler::Path => "pt",
+            PixelSampler::Bidirectional => "bdpt",
+        };
+        let kernel = ctx.kernel(name, &features.constants())?;
+        let film = Buffer::new(ctx, BufferDesc::gpu_only(&format!("{name} film"), pixels * 16))?;
+        let counters = Buffer::new(ctx, BufferDesc::gpu_only(&format!("{name} counters"), 8))?;
+        let splats = match sampler {
+            PixelSampler::Path => None,
+            PixelSampler::Bidirectional => {
+                let (pixels_per_dispatch, bytes) = bdpt_dispatch_size(ctx, frame.max_depth, pixels);
+                Some(Splats {
+                    film: Buffer::new(ctx, BufferDesc::gpu_only("bdpt light splats", pixels * FILM_WORDS as u64 * 4))?,
+                    vertices: Buffer::new(ctx, BufferDesc::gpu_only("bdpt subpath vertices", bytes))?,
+                    pixels_per_dispatch,
+                    scale: 1.0 / scene.splat_radiance,
+                    light_paths: 0,
+                })
+            }
+        };
         let mut frame_buf = Buffer::new(ctx, BufferDesc::constants("frame", std::mem::size_of::<GpuFrame>() as u64))?;
         frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
+        if let Some(sp) = &splats {
+            named.extend([("splat_film", &sp.film), ("path_vertices", &sp.vertices)]);
+        }
         let bindings = Bindings::from_available(ctx, &kernel, &named)?;
-        ctx.run("clear pt film", |rec| {
+        ctx.run(&format!("clear {name} film"), |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);
+            if let Some(sp) = &splats {
+                rec.fill(&sp.film, 0);
+            }
         })?;
         Ok(PathTracer {
             ctx: ctx.clone(),
+            sampler,
             kernel,
             bindings,
             film,
+            splats,
+            strategies: StrategyFilter::ALL,
             counters,
             _frame: frame_buf,
             _scene: scene.clone(),
@@ -79,6 +175,15 @@ impl PathTracer {
             sweep: Sweep::new(frame.width * frame.height),
             stats: PtStats::default(),
         })
+    }
+
+    pub fn sampler(&self) -> PixelSampler {
+        self.sampler
+    }
+
+    /// Renders only some of bdpt's strategies from now on (diagnostics and tests).
+    pub fn set_strategies(&mut self, strategies: StrategyFilter) {
+        self.strategies = strategies;
     }
 
     pub fn pixels(&self) -> u32 {
@@ -116,27 +221,69 @@ impl PathTracer {
     }
 
     fn dispatch(&mut self, samples: u32, first_pixel: u32, count: u32) -> GpuResult<()> {
-        let groups = crate::gpu::groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
         let what = format!(
-            "path tracing samples {}..{} of pixels {first_pixel}..{}",
+            "{} samples {}..{} of pixels {first_pixel}..{}",
+            self.kernel.name,
             self.stats.samples,
             self.stats.samples + samples,
             first_pixel + count
         );
+        // bdpt's subpath vertices bound the pixels of one dispatch.
+        let chunk = self.splats.as_ref().map_or(count, |sp| sp.pixels_per_dispatch).max(1);
         self.ctx.run(&what, |rec| {
             rec.fill(&self.counters, 0);
             rec.barrier();
             for (done, n) in self.ctx.info.dispatch_steps(samples) {
-                let params =
-                    PtPass { first_sample: self.stats.samples + done, samples: n, first_pixel, pixel_count: count };
-                rec.dispatch(&self.kernel, &self.bindings, bytemuck::bytes_of(&params), groups);
-                rec.barrier();
+                for first in (first_pixel..first_pixel + count).step_by(chunk as usize) {
+                    let pixels = chunk.min(first_pixel + count - first);
+                    let groups =
+                        crate::gpu::groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+                    let pt = PtPass {
+                        first_sample: self.stats.samples + done,
+                        samples: n,
+                        first_pixel: first,
+                        pixel_count: pixels,
+                    };
+                    let bdpt;
+                    let params: &[u8] = match &self.splats {
+                        None => bytemuck::bytes_of(&pt),
+                        Some(sp) => {
+                            let f = self.strategies;
+                            bdpt = BdptPass {
+                                first_sample: pt.first_sample,
+                                samples: n,
+                                first_pixel: first,
+                                pixel_count: pixels,
+                                splat_scale: sp.scale,
+                                only_s: f.only_s.map_or(-1, |s| s as i32),
+                                only_t: f.only_t.map_or(-1, |t| t as i32),
+                                unweighted: f.unweighted as u32,
+                            };
+                            bytemuck::bytes_of(&bdpt)
+                        }
+                    };
+                    rec.dispatch(&self.kernel, &self.bindings, params, groups);
+                    rec.barrier();
+                }
             }
         })?;
         let counts: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
         self.stats.rays += counts[0] as u64;
         self.stats.guarded += counts[1] as u64;
+        if let Some(sp) = &mut self.splats {
+            sp.light_paths += samples as u64 * count as u64;
+        }
         Ok(())
+    }
+
+    /// bdpt's light-tracing film and its scale from film units to pixel values (each of the
+    /// light subpaths so far is an estimate of the whole image: pixels / light paths).
+    pub fn splat_film(&self) -> Option<(&Buffer, f64)> {
+        self.splats.as_ref().map(|sp| {
+            let per_pixel = sp.light_paths as f64 / self.pixels() as f64;
+            let scale = if sp.light_paths > 0 { 1.0 / (FILM_SCALE * sp.scale as f64 * per_pixel) } else { 0.0 };
+            (&sp.film, scale)
+        })
     }
 
     /// Samples each pixel has: `stats.samples`, one more below `sweep.done`.
@@ -149,23 +296,42 @@ impl PathTracer {
         &self.film
     }
 
-    /// The mean of the samples so far, per pixel.
+    /// The mean of the samples so far, per pixel (bdpt: with the light-tracing splats).
     pub fn image(&self) -> GpuResult<Image> {
         let data = self.film.download()?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&data);
-        let pixels = sums.iter().enumerate().map(|(p, sum)| self.mean(p as u32, sum)).collect();
+        let mut pixels: Vec<[f32; 3]> = sums.iter().enumerate().map(|(p, sum)| self.mean(p as u32, sum)).collect();
+        if let Some((film, scale)) = self.splat_film() {
+            let words: Vec<u32> = bytemuck::cast_slice(&film.download()?).to_vec();
+            for (p, w) in pixels.iter_mut().zip(words.chunks_exact(FILM_WORDS)) {
+                add_splats(p, w, scale);
+            }
+        }
         Ok(Image { width: self.width, height: self.height, pixels })
     }
 
     /// One pixel's mean so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
         let data = self.film.download_range(index as u64 * 16, 16)?;
-        Ok(self.mean(index, &bytemuck::pod_read_unaligned(&data)))
+        let mut p = self.mean(index, &bytemuck::pod_read_unaligned(&data));
+        if let Some((film, scale)) = self.splat_film() {
+            let bytes = FILM_WORDS as u64 * 4;
+            let words: [u32; FILM_WORDS] =
+                bytemuck::pod_read_unaligned(&film.download_range(index as u64 * bytes, bytes)?);
+            add_splats(&mut p, &words, scale);
+        }
+        Ok(p)
     }
 
     fn mean(&self, pixel: u32, sum: &[f32; 4]) -> [f32; 3] {
         let scale = 1.0 / self.samples_of(pixel).max(1) as f32;
         [sum[0] * scale, sum[1] * scale, sum[2] * scale]
+    }
+}
+
+fn add_splats(p: &mut [f32; 3], words: &[u32], scale: f64) {
+    for (c, v) in p.iter_mut().enumerate() {
+        *v += (fixed_point_sum(words[2 * c], words[2 * c + 1]) * scale) as f32;
     }
 }
 

@@ -31,6 +31,33 @@ pub struct SceneBuffers {
     pub features: Features,
     /// Bounding-box diagonal, meters.
     pub extent: f32,
+    /// Bounding-box center, meters.
+    pub center: [f32; 3],
+    /// The radiance scale of bdpt's light-tracing splats (see `splat_radiance`).
+    pub splat_radiance: f32,
+}
+
+/// The radiance scale of the light-tracing splats: the brightest emitter's luminance (area
+/// lights' radiance; punctual lights' intensity as radiance at 1% of the scene's size). With
+/// 2^24 film units per unit of it, a splat resolves 6e-8 of it (rounded without bias) and a
+/// pixel holds 1e12 of it.
+fn splat_radiance(scene: &Scene) -> f32 {
+    let extent = {
+        let (lo, hi) = scene.bounds();
+        (hi - lo).length().max(1e-30)
+    };
+    let area = scene.materials.iter().map(|m| crate::film::luminance(m.emission.into())).fold(0.0, f64::max);
+    let punctual = scene
+        .lights
+        .iter()
+        .map(|l| crate::film::luminance(l.intensity.into()) / (0.01 * extent as f64).powi(2))
+        .fold(0.0, f64::max);
+    let scale = area.max(punctual);
+    if scale.is_finite() && scale > 0.0 {
+        scale as f32
+    } else {
+        1.0
+    }
 }
 
 /// Emitted power (luminance, W) of a punctual light; a directional one is taken over the disk of
@@ -171,6 +198,8 @@ impl SceneBuffers {
             bvh,
             features: Features::detect(scene),
             extent: (hi - lo).length(),
+            center: (0.5 * (hi + lo)).to_array(),
+            splat_radiance: splat_radiance(scene),
         }))
     }
 
@@ -269,6 +298,7 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         seed: s.seed,
         light_count: buffers.light_count,
         scene_extent: buffers.extent,
+        scene_center: buffers.center,
         ..Default::default()
     }
 }

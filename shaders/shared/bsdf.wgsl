@@ -87,15 +87,45 @@ fn dielectric_fresnel(cos_i: f32, eta: f32) -> f32 {
     return 0.5 * (r_parallel * r_parallel + r_perpendicular * r_perpendicular);
 }
 
-// Value (without the cosine) of the non-delta part of the BSDF for unit local directions on the
-// side of wo (reflection: light sampling only reaches lights on that side). eta as in bsdf_sample.
-fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> vec3<f32> {
+// Value (without the cosine) of the non-delta part of the BSDF for unit local directions, wo
+// above the surface (wo.z > 0), wi on either side; eta as in bsdf_sample. `importance`: the
+// BSDF for light carried from the lights (the adjoint, Veach ch. 5), whose refraction lacks
+// the 1/eta^2 of radiance.
+fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32, importance: bool) -> vec3<f32> {
     let t = transmission_share(m);
     var f = (1.0 - t) * brdf_eval(m, wo, wi);
     if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA {
         f += vec3<f32>(t * rough_dielectric_reflection(m.alpha, wo, wi, eta));
+        if wi.z < 0.0 {
+            let ft = t * rough_dielectric_transmission(m.alpha, wo, wi, eta) * m.base_color.xyz;
+            f += select(ft / (eta * eta), ft, importance);
+        }
     }
     return f;
+}
+
+// The half vector of refraction from wo (above) to wi (below) through an interface of relative
+// index eta (Walter et al. 2007), on wo's side; zero if the pair is not a refraction.
+fn refraction_half_vector(wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> vec3<f32> {
+    let sum = wi * eta + wo;
+    if wo.z <= 0.0 || wi.z >= 0.0 || dot(sum, sum) <= 0.0 { return vec3<f32>(0.0); }
+    var h = normalize(sum);
+    if h.z < 0.0 { h = -h; }
+    // Back-facing microfacets do not refract.
+    if dot(h, wo) <= 0.0 || dot(h, wi) >= 0.0 { return vec3<f32>(0.0); }
+    return h;
+}
+
+// The rough dielectric's refraction (Walter et al. 2007 eq. 21), radiance scaling left out.
+fn rough_dielectric_transmission(alpha: f32, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
+    let h = refraction_half_vector(wo, wi, eta);
+    if h.z <= 0.0 { return 0.0; }
+    let cos_oh = dot(wo, h);
+    let cos_ih = dot(wi, h);
+    let denom = cos_ih + cos_oh / eta;
+    let g2 = ggx_visibility(alpha, wo.z, -wi.z) * 4.0 * wo.z * -wi.z;
+    let fresnel = dielectric_fresnel(cos_oh, eta);
+    return ggx_d(alpha, h.z) * (1.0 - fresnel) * g2 * abs(cos_ih * cos_oh) / (denom * denom * wo.z * -wi.z);
 }
 
 // The rough dielectric's reflection (Torrance-Sparrow with exact Fresnel), wo and wi above.
@@ -135,13 +165,23 @@ fn ggx_pdf(alpha: f32, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     return ggx_g1(alpha, wo.z) * ggx_d(alpha, h.z) / (4.0 * wo.z);
 }
 
-// Solid-angle density with which bsdf_sample produces wi (on wo's side) by its non-delta lobes.
+// Solid-angle density with which bsdf_sample produces wi (either side) by its non-delta lobes.
 fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
     let t = transmission_share(m);
     var pdf = (1.0 - t) * brdf_pdf(m, wo, wi);
     if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA && wo.z > 0.0 && wi.z > 0.0 {
         let h = normalize(wo + wi);
         pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
+    }
+    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA && wi.z < 0.0 {
+        let h = refraction_half_vector(wo, wi, eta);
+        if h.z > 0.0 {
+            let cos_oh = dot(wo, h);
+            let cos_ih = dot(wi, h);
+            let denom = cos_ih + cos_oh / eta;
+            let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
+            pdf += t * (1.0 - dielectric_fresnel(cos_oh, eta)) * d_visible * abs(cos_ih) / (denom * denom);
+        }
     }
     return pdf;
 }
@@ -169,8 +209,8 @@ fn sample_ggx_vndf(alpha: f32, wo: vec3<f32>, u: vec2<f32>) -> vec3<f32> {
     return normalize(vec3<f32>(alpha * nh.x, alpha * nh.y, max(1e-6, nh.z)));
 }
 
-// Cosine-weighted hemisphere by the concentric disk mapping (Shirley and Chiu 1997).
-fn sample_cosine(u: vec2<f32>) -> vec3<f32> {
+// A point on the unit disk by the concentric mapping (Shirley and Chiu 1997).
+fn sample_concentric(u: vec2<f32>) -> vec2<f32> {
     let d = 2.0 * u - 1.0;
     var r = 0.0;
     var phi = 0.0;
@@ -183,9 +223,13 @@ fn sample_cosine(u: vec2<f32>) -> vec3<f32> {
             phi = PI / 2.0 - (PI / 4.0) * (d.x / d.y);
         }
     }
-    let x = r * cos(phi);
-    let y = r * sin(phi);
-    return vec3<f32>(x, y, sqrt(max(0.0, 1.0 - x * x - y * y)));
+    return vec2<f32>(r * cos(phi), r * sin(phi));
+}
+
+// Cosine-weighted hemisphere: the concentric disk lifted onto it (Malley's method).
+fn sample_cosine(u: vec2<f32>) -> vec3<f32> {
+    let d = sample_concentric(u);
+    return vec3<f32>(d.x, d.y, sqrt(max(0.0, 1.0 - d.x * d.x - d.y * d.y)));
 }
 
 struct BsdfSample {
@@ -197,7 +241,8 @@ struct BsdfSample {
 
 // The rough dielectric: a visible normal, then reflection with probability F, else refraction
 // through it. Weights are f cos / pdf of the chosen event (Walter et al. 2007, eq. 38 and 41).
-fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event: f32, u: vec2<f32>) -> BsdfSample {
+fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event: f32, u: vec2<f32>,
+                           importance: bool) -> BsdfSample {
     let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, false);
     let h = sample_ggx_vndf(m.alpha, wo, u);
     let cos_oh = dot(wo, h);
@@ -224,20 +269,21 @@ fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event
     let pdf = (1.0 - f) * d_visible * dwh_dwi;
     let g2 = ggx_visibility(m.alpha, wo.z, -wi.z) * 4.0 * wo.z * -wi.z;
     // f cos / pdf = G2 / G1(wo), scaled by 1/eta^2 for radiance and tinted by the base color.
-    let weight = g2 / ggx_g1(m.alpha, wo.z) * m.base_color.xyz / (eta * eta);
+    let weight = g2 / ggx_g1(m.alpha, wo.z) * m.base_color.xyz / select(eta * eta, 1.0, importance);
     return BsdfSample(wi, weight, t * pdf, false);
 }
 
 // Samples wi with one number for the lobe and two for the direction. eta = n_inside / n_outside
 // of the side wo is on (the IOR when the ray arrived at the front face, 1/IOR at the back).
-fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32>) -> BsdfSample {
+// `importance`: the weight is that of the adjoint BSDF (see bsdf_eval).
+fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32>, importance: bool) -> BsdfSample {
     let none = BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, false);
     if wo.z <= 0.0 { return none; }
     var u_lobe = u_lobe_in;
     let t = transmission_share(m);
     if USE_TRANSMISSION && t > 0.0 {
         if u_lobe < t && m.alpha > SMOOTH_ALPHA {
-            return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u);
+            return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
         }
         if u_lobe < t {
             // Smooth dielectric: reflect with probability F, else refract (both exact, so each
@@ -248,7 +294,7 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
             }
             let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
             let wi = normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
-            return BsdfSample(wi, m.base_color.xyz / (eta * eta), 1.0, true);
+            return BsdfSample(wi, m.base_color.xyz / select(eta * eta, 1.0, importance), 1.0, true);
         }
         u_lobe = (u_lobe - t) / (1.0 - t);
     }

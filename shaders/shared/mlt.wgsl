@@ -1,5 +1,5 @@
-// Primary-sample-space Metropolis (Kelemen et al. 2002): the chain state, the target, Kelemen's
-// mutations and the fixed-point film. Binding 6.
+// Primary-sample-space Metropolis (Kelemen et al. 2002): the chain state, the target and
+// Kelemen's mutations. Binding 6; the chains splat into the fixed-point film of film.wgsl.
 //
 // Two override constants exist for tests of the Metropolis machinery itself (they are compiled
 // out of renders): TARGET_1D replaces the path sampler by the seed lecture's 1D function
@@ -8,6 +8,7 @@
 
 #import rng
 #import path
+#import film
 
 override TARGET_1D: bool = false;
 override SMALL_STEP_UNIFORM: bool = false;
@@ -45,10 +46,6 @@ struct Chain {
 }
 
 @group(0) @binding(6) var<storage, read> mlt: MltParams;
-
-// 2^24: the fixed-point scale of the film. A splat's channel is at most 1 / 0.0722 (F/I of pure
-// blue) times a weight in [0,1], so one splat is below 2^28 and never overflows a u32 word.
-const FILM_SCALE: f32 = 16777216.0;
 
 // Salts that separate the uses of one iteration's random numbers.
 const SALT_LARGE: u32 = 0x1a2b3c4du;
@@ -100,7 +97,5 @@ fn evaluate() -> PathSample {
 }
 
 fn film_pixel(film: vec2<f32>) -> u32 {
-    let x = min(u32(film.x * f32(frame.width)), frame.width - 1u);
-    let y = min(u32(film.y * f32(frame.height)), frame.height - 1u);
-    return y * frame.width + x;
+    return pixel_at(film, frame.width, frame.height);
 }

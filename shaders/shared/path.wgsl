@@ -7,6 +7,7 @@
 //                           3 lobe, 4-5 direction, 6 Russian roulette.
 
 #import lights
+#import camera
 #import bsdf
 #import textures
 
@@ -23,11 +24,6 @@ fn vertex_dim(vertex: u32, j: u32) -> u32 {
     return CAMERA_DIMS + DIMS_PER_VERTEX * (vertex - 1u) + j;
 }
 
-fn camera_direction(film: vec2<f32>) -> vec3<f32> {
-    let sx = 2.0 * film.x - 1.0;
-    let sy = 1.0 - 2.0 * film.y;
-    return normalize(frame.cam_forward.xyz + sx * frame.cam_right.xyz + sy * frame.cam_up.xyz);
-}
 
 fn sample_path() -> PathSample {
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
@@ -69,49 +65,30 @@ fn sample_path() -> PathSample {
         let eta = select(1.0 / m.ior, m.ior, s.front);
 
         // Next-event estimation: segment depth + 1 toward a point on a light.
-        let pick = pick_light(primary_sample(vertex_dim(depth, 0u)));
-        let source = lights[pick].source;
-        if USE_PUNCTUAL && frame.light_count > 0u && (source & PUNCTUAL_BIT) != 0u {
-            let ps = sample_punctual(punctual_lights[source & ~PUNCTUAL_BIT], s.position);
-            if dot(ps.wi, s.ng_facing) > 0.0 && max3(ps.radiance) > 0.0 {
-                let wi = to_local(f, ps.wi);
-                let fr = bsdf_eval(m, wo, wi, eta);
-                if max3(fr) > 0.0 {
-                    let start = offset_origin(s.position, s.error, s.ng_facing, ps.wi);
-                    rays++;
-                    if unoccluded(start, ps.target_point) {
-                        radiance += beta * fr * wi.z * ps.radiance / pick_probability(pick);
+        let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
+                              vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))),
+                              s.position);
+        // Reflection only: the light must be on the side the path arrived from.
+        if ls.pdf > 0.0 && dot(ls.wi, s.ng_facing) > 0.0 && max3(ls.le) > 0.0 && ls.cos_light > 0.0 {
+            let wi = to_local(f, ls.wi);
+            let fr = bsdf_eval(m, wo, wi, eta, false);
+            if max3(fr) > 0.0 {
+                let start = offset_origin(s.position, s.error, s.ng_facing, ls.wi);
+                rays++;
+                if unoccluded(start, light_target(ls)) {
+                    // Delta lights cannot be hit by BSDF samples: no MIS.
+                    var w = 1.0;
+                    if ls.kind == LIGHT_AREA {
+                        w = mis_weight(ls.pdf * ls.dist2 / ls.cos_light, bsdf_pdf(m, wo, wi, eta));
                     }
-                }
-            }
-        } else if frame.light_count > 0u {
-            let ls = sample_triangle_light(source,
-                                  vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))));
-            let to_light = ls.position - s.position;
-            let dist2 = dot(to_light, to_light);
-            let wi_world = to_light * inverseSqrt(dist2);
-            let cos_light = dot(ls.ng, -wi_world);
-            let le = emitted(material_at(ls.material, source, ls.b1, ls.b2), ls.ng, -wi_world);
-            // Reflection only: the light must be on the side the path arrived from.
-            if dist2 > 0.0 && dot(wi_world, s.ng_facing) > 0.0 && max3(le) > 0.0 && cos_light != 0.0 {
-                let wi = to_local(f, wi_world);
-                let fr = bsdf_eval(m, wo, wi, eta);
-                if max3(fr) > 0.0 {
-                    let start = offset_origin(s.position, s.error, s.ng_facing, wi_world);
-                    let end = offset_origin(ls.position, ls.error, ls.ng, -wi_world);
-                    rays++;
-                    if unoccluded(start, end) {
-                        let light_pdf = ls.area_pdf * dist2 / abs(cos_light);
-                        let w = mis_weight(light_pdf, bsdf_pdf(m, wo, wi, eta));
-                        radiance += beta * fr * wi.z * le * (w / light_pdf);
-                    }
+                    radiance += beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
                 }
             }
         }
 
         // Continue by sampling the BSDF.
         let bs = bsdf_sample(m, wo, eta, primary_sample(vertex_dim(depth, 3u)),
-                             vec2<f32>(primary_sample(vertex_dim(depth, 4u)), primary_sample(vertex_dim(depth, 5u))));
+                             vec2<f32>(primary_sample(vertex_dim(depth, 4u)), primary_sample(vertex_dim(depth, 5u))), false);
         if bs.pdf <= 0.0 { break; }
         let wi_world = to_world(f, bs.wi);
         // Reflections stay on the geometric side the path came from, refractions cross it.

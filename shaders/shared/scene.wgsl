@@ -15,9 +15,9 @@ struct Frame {
     _pad0: u32,
     _pad1: u32,
     scene_extent: f32,         // bounding-box diagonal, meters
-    _pad2: u32,
-    _pad3: u32,
-    _pad4: u32,
+    scene_center_x: f32,       // center of the bounding box, meters
+    scene_center_y: f32,
+    scene_center_z: f32,
 }
 
 struct BvhNode {

@@ -1,12 +1,12 @@
 //! `vkmlt bench`: error against a reference at log-spaced moments of one run per integrator.
 
-use super::common::{check_seconds, si, Budget, Driver, IntegratorArg, MltArgs, SceneArgs, Session};
+use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Session};
 use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use vkmlt::film::Image;
-use vkmlt::integrator::Integrator;
+use vkmlt::integrator::IntegratorKind;
 use vkmlt::metrics;
 use vkmlt::plot::{self, Panel};
 
@@ -20,7 +20,7 @@ pub struct BenchArgs {
     pub reference: PathBuf,
     /// Integrators to compare.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,mlt")]
-    pub integrators: Vec<IntegratorArg>,
+    pub integrators: Vec<IntegratorKind>,
     /// Seconds of wall time per integrator (set-up such as kernel compilation and the
     /// bootstrap included).
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
@@ -43,7 +43,7 @@ pub struct BenchArgs {
 
 /// One measurement of a bench run.
 pub struct Row {
-    pub integrator: &'static str,
+    pub kind: IntegratorKind,
     pub point: u32,
     pub seconds: f64,
     /// Samples (pt) or mutations (mlt) per pixel.
@@ -97,18 +97,15 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             while driver.pass(&mut integrator, Budget::Seconds((t - setup).max(0.0)))? {}
             // A moment inside the set-up, or one no pass reached since the last, has no new image.
             let steps = integrator.steps();
-            if steps == 0 || rows.last().is_some_and(|r: &Row| r.integrator == kind.name() && r.steps == steps) {
+            if steps == 0 || rows.last().is_some_and(|r: &Row| r.kind == kind && r.steps == steps) {
                 skipped += 1;
                 continue;
             }
             let image = integrator.image()?;
             let paths = steps * integrator.paths_per_step(session.pixels());
-            let b = match &integrator {
-                Integrator::Mlt(m) => Some((m.b, m.b - 1.96 * m.b_error, m.b + 1.96 * m.b_error)),
-                Integrator::Pt(_) => None,
-            };
+            let b = integrator.as_metropolis().map(|m| (m.b, m.b - 1.96 * m.b_error, m.b + 1.96 * m.b_error));
             let row = Row {
-                integrator: kind.name(),
+                kind,
                 point: k as u32,
                 seconds: setup + driver.seconds,
                 per_pixel: paths as f64 / session.pixels() as f64,
@@ -120,7 +117,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             let b_text = row.b.map(|(b, lo, hi)| format!("{b:.5} ({lo:.5} .. {hi:.5})")).unwrap_or_default();
             println!(
                 "{:<4} {:>5} {:>9.3} {:>12} {:>11.4e} {:>11.4e} {:>11.4e} {:>10.5}  {b_text}",
-                row.integrator,
+                row.kind.name(),
                 row.point,
                 row.seconds,
                 si(row.per_pixel),
@@ -143,11 +140,11 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
         text.push('\n');
         for r in &rows {
             let e = &r.errors;
-            let unit = if r.integrator == IntegratorArg::Mlt.name() { "mutations" } else { "samples" };
+            let unit = r.kind.step_unit();
             let b = r.b.map(|(b, lo, hi)| format!("{b:.6e},{lo:.6e},{hi:.6e}")).unwrap_or_else(|| ",,".into());
             text += &format!(
                 "{},{},{:.6},{:.6},{unit},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{b}\n",
-                r.integrator,
+                r.kind.name(),
                 r.point,
                 r.seconds,
                 r.per_pixel,
@@ -165,8 +162,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
             .integrators
             .iter()
             .map(|k| {
-                let points =
-                    rows.iter().filter(|r| r.integrator == k.name()).map(|r| (r.seconds, r.errors.relmse)).collect();
+                let points = rows.iter().filter(|r| r.kind == *k).map(|r| (r.seconds, r.errors.relmse)).collect();
                 (k.name().to_string(), points)
             })
             .collect();

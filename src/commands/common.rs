@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::Instant;
 pub use vkmlt::format::si;
 use vkmlt::gpu::{Context, DeviceChoice};
-use vkmlt::integrator::Integrator;
+use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::layout::GpuFrame;
 use vkmlt::mlt::{settings, MltSettings, MltStart};
 use vkmlt::scene::features::Features;
@@ -18,23 +18,6 @@ use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
 /// Passes are sized to take about this long, so progress and time budgets stay responsive.
 const TARGET_PASS_SECONDS: f64 = 0.5;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum IntegratorArg {
-    /// Path tracing with light sampling and multiple importance sampling.
-    Pt,
-    /// Primary-sample-space Metropolis light transport, many chains in parallel.
-    Mlt,
-}
-
-impl IntegratorArg {
-    pub fn name(self) -> &'static str {
-        match self {
-            IntegratorArg::Pt => "pt",
-            IntegratorArg::Mlt => "mlt",
-        }
-    }
-}
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum RussianRoulette {
@@ -211,11 +194,11 @@ impl Session {
             ("version".into(), env!("CARGO_PKG_VERSION").into()),
             ("kernel_features".into(), self.features.describe()),
         ];
-        m.extend(integrator.metadata()?);
+        m.extend(integrator.header()?);
         Ok(m)
     }
 
-    pub fn integrator(&self, kind: IntegratorArg, mlt: &MltSettings) -> Result<Integrator> {
+    pub fn integrator(&self, kind: IntegratorKind, mlt: &MltSettings) -> Result<Integrator> {
         self.start_integrator(kind, mlt, &mut |_| {})
     }
 
@@ -223,15 +206,16 @@ impl Session {
     /// runs in pieces, so its progress shows).
     pub fn start_integrator(
         &self,
-        kind: IntegratorArg,
+        kind: IntegratorKind,
         mlt: &MltSettings,
         report: &mut dyn FnMut(Phase),
     ) -> Result<Integrator> {
         report(Phase::Compiling);
         let (ctx, buffers, frame, features) = (&self.ctx, &self.buffers, &self.frame, &self.features);
         Ok(match kind {
-            IntegratorArg::Pt => Integrator::path_tracer(ctx, buffers, frame, features)?,
-            IntegratorArg::Mlt => {
+            IntegratorKind::Pt => Integrator::path_tracer(ctx, buffers, frame, features)?,
+            IntegratorKind::Bdpt => Integrator::bidirectional(ctx, buffers, frame, features)?,
+            IntegratorKind::Mlt => {
                 let mut start = MltStart::new(ctx, buffers, frame, features, mlt)?;
                 // Twenty pieces: a bootstrap is seconds long on a CPU device.
                 let piece = mlt.bootstrap.div_ceil(20).max(1);
@@ -241,7 +225,7 @@ impl Session {
                 }
                 report(Phase::Bootstrap(1.0));
                 report(Phase::StartingChains);
-                Integrator::Mlt(Box::new(start.finish()?))
+                Integrator::new(start.finish()?)
             }
         })
     }

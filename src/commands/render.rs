@@ -1,13 +1,13 @@
 //! `vkmlt render`: a headless render to OpenEXR (and optionally PNG).
 
-use super::common::{check_seconds, si, Budget, Driver, IntegratorArg, MltArgs, SceneArgs, Session};
+use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Session};
 use super::progress::{Phase, Progress};
 use anyhow::{bail, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vkmlt::film::{Image, ToneCurve};
-use vkmlt::integrator::Integrator;
+use vkmlt::integrator::{Integrator, IntegratorKind};
 
 /// Samples (pt) or mutations (mlt) per pixel when neither a count nor --time is given.
 const DEFAULT_PER_PIXEL: u32 = 64;
@@ -21,8 +21,8 @@ pub struct RenderArgs {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "pt")]
-    pub integrator: IntegratorArg,
-    /// Samples per pixel (pt) [default: 64].
+    pub integrator: IntegratorKind,
+    /// Samples per pixel (pt, bdpt) [default: 64].
     #[arg(long, conflicts_with_all = ["time", "mutations_per_pixel"], allow_negative_numbers = true)]
     pub spp: Option<u32>,
     /// Mutations per pixel (mlt): chains x iterations / pixels [default: 64].
@@ -70,12 +70,12 @@ fn png_path(args: &RenderArgs, exr: &Path) -> Option<PathBuf> {
 pub fn run(args: RenderArgs) -> Result<()> {
     check_seconds("--time", args.time)?;
     check_seconds("--checkpoint", args.checkpoint)?;
-    let mlt = args.integrator == IntegratorArg::Mlt;
+    let mlt = args.integrator == IntegratorKind::Mlt;
     if !mlt && args.mutations_per_pixel.is_some() {
-        bail!("--mutations-per-pixel is for --integrator mlt; the path tracer takes --spp");
+        bail!("--mutations-per-pixel is for --integrator mlt; pt and bdpt take --spp");
     }
     if mlt && args.spp.is_some() {
-        bail!("--spp is for --integrator pt; Metropolis takes --mutations-per-pixel");
+        bail!("--spp is for --integrator pt or bdpt; Metropolis takes --mutations-per-pixel");
     }
     let per_pixel = args.spp.or(args.mutations_per_pixel).unwrap_or(DEFAULT_PER_PIXEL);
     if args.time.is_none() && per_pixel == 0 {
@@ -95,7 +95,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
     let (width, height, pixels) = (session.width, session.height, session.pixels());
     let mut integrator = session.start_integrator(args.integrator, &mlt_settings, &mut |p| progress.phase(p))?;
-    if let Integrator::Mlt(m) = &integrator {
+    if let Some(m) = integrator.as_metropolis() {
         if m.b == 0.0 {
             eprintln!("note: the bootstrap found no light (b = 0): the image is black");
         }
@@ -148,13 +148,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let paths = (integrator.steps() * integrator.paths_per_step(pixels)) as f64;
         let rays = si(integrator.rays() as f64 / seconds);
         let rate = si(paths / driver.seconds);
-        match &integrator {
-            Integrator::Pt(p) => println!(
-                "{} spp ({} samples) at {width}x{height} in {seconds:.2} s: {rate} samples/s, {rays} rays/s, {guarded} guarded",
-                p.stats.samples,
+        match integrator.as_metropolis() {
+            None => println!(
+                "{} {} spp ({} samples) at {width}x{height} in {seconds:.2} s: {rate} samples/s, {rays} rays/s, {guarded} guarded",
+                integrator.name(),
+                integrator.steps(),
                 si(paths),
             ),
-            Integrator::Mlt(m) => {
+            Some(m) => {
                 println!(
                     "{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): \
                      {rate} mutations/s, {rays} rays/s, {guarded} guarded",

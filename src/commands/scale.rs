@@ -1,12 +1,12 @@
 //! `vkmlt scale`: throughput and error of the Metropolis integrator against the chain count.
 
-use super::common::{check_seconds, si, Budget, Driver, IntegratorArg, MltArgs, SceneArgs, Session};
+use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Session};
 use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use vkmlt::film::Image;
-use vkmlt::integrator::Integrator;
+use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::metrics;
 use vkmlt::mlt::{self, settings};
 use vkmlt::plot::{self, Panel};
@@ -115,11 +115,11 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
         }
         let settings = args.mlt.settings(chains, session.pixels())?;
         let start = Instant::now();
-        let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
+        let mut integrator = session.integrator(IntegratorKind::Mlt, &settings)?;
         let bootstrap_seconds = start.elapsed().as_secs_f64();
         let mut driver = Driver::new();
         while driver.pass(&mut integrator, Budget::Steps(total.div_ceil(chains as u64)))? {}
-        let Integrator::Mlt(m) = &integrator else { unreachable!() };
+        let m = integrator.as_metropolis().expect("a Metropolis integrator");
         let row = Row {
             chains,
             fits: true,
@@ -160,7 +160,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
         for row in rows.iter_mut().filter(|r| r.fits) {
             let settings = args.mlt.settings(row.chains, session.pixels())?;
             let start = Instant::now();
-            let mut integrator = session.integrator(IntegratorArg::Mlt, &settings)?;
+            let mut integrator = session.integrator(IntegratorKind::Mlt, &settings)?;
             let setup = start.elapsed().as_secs_f64();
             let mut driver = Driver::new();
             // At least one iteration, even when the bootstrap alone used up the time.

@@ -1,7 +1,7 @@
 //! `vkmlt view`: a window showing the render converge. Between frames the render advances by a
 //! short slice; the film is tonemapped on the GPU into the image egui draws, on the same device.
 
-use super::common::{IntegratorArg, MltArgs, SceneArgs, Session};
+use super::common::{MltArgs, SceneArgs, Session};
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::Args;
 use std::path::PathBuf;
@@ -29,7 +29,7 @@ pub struct ViewArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
     #[arg(long, value_enum, default_value = "mlt")]
-    pub integrator: IntegratorArg,
+    pub integrator: IntegratorKind,
     #[command(flatten)]
     pub mlt: MltArgs,
     /// Metropolis chains run in parallel [default: 65536 on a GPU, 16384 on a CPU device].
@@ -180,10 +180,7 @@ impl Viewer {
         let window = window.expect("the device was opened for the window");
         let mlt = session.mlt_settings(&args.mlt, args.chains)?;
         let settings = RenderSettings {
-            integrator: match args.integrator {
-                IntegratorArg::Pt => IntegratorKind::Pt,
-                IntegratorArg::Mlt => IntegratorKind::Mlt,
-            },
+            integrator: args.integrator,
             chains: mlt.chains,
             large_step: args.mlt.large_step,
             max_depth: args.scene.max_depth,
@@ -274,10 +271,8 @@ impl Viewer {
     fn summary(&self) -> String {
         let seconds = self.opened.elapsed().as_secs_f64();
         let r = self.progressive.readouts();
-        let (per_pixel, rate) = match self.progressive.settings.integrator {
-            IntegratorKind::Pt => ("samples/pixel", "samples/s"),
-            IntegratorKind::Mlt => ("mutations/pixel", "mutations/s"),
-        };
+        let unit = self.progressive.settings.integrator.step_unit();
+        let (per_pixel, rate) = (format!("{unit}/pixel"), format!("{unit}/s"));
         let starting = match self.progressive.starting() {
             Some(done) => format!(" (Metropolis still starting: bootstrap {:.0}%)", 100.0 * done),
             None => String::new(),

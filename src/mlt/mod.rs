@@ -20,8 +20,7 @@ pub use settings::MltSettings;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Fixed-point scale of the film (shaders/shared/mlt.wgsl FILM_SCALE).
-pub const FILM_SCALE: f64 = 16777216.0;
+pub use crate::film::FILM_SCALE;
 /// Bootstrap paths per dispatch, so that no single dispatch runs long.
 const BOOTSTRAP_BATCH: u32 = 1 << 16;
 
@@ -225,7 +224,7 @@ impl MltStart {
             ("contributions", &self.contributions),
             ("starts", &self.starts),
             ("counters", &self.counters),
-            ("film", &self.film),
+            ("splat_film", &self.film),
             ("chains", &self.chains),
             ("chain_u", &self.chain_u),
         ]);
@@ -424,7 +423,7 @@ impl Mlt {
     /// The image so far: splat sums * b * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
         let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
-        let pixels = words.chunks_exact(6).map(|w| self.film_pixel(w)).collect();
+        let pixels = words.chunks_exact(crate::film::FILM_WORDS).map(|w| self.film_pixel(w)).collect();
         Ok(Image { width: self.width, height: self.height, pixels })
     }
 
@@ -437,7 +436,7 @@ impl Mlt {
     /// A pixel's value from its six film words (per channel a 64-bit sum, low word first).
     fn film_pixel(&self, w: &[u32]) -> [f32; 3] {
         let scale = self.film_scale();
-        [0, 1, 2].map(|c| ((w[2 * c + 1] as u64) << 32 | w[2 * c] as u64) as f64 * scale).map(|v| v as f32)
+        [0, 1, 2].map(|c| (crate::film::fixed_point_sum(w[2 * c], w[2 * c + 1]) * scale) as f32)
     }
 
     /// Replaces every chain's state: its record and its stored samples (dimension-major:

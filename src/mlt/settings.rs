@@ -120,3 +120,20 @@ impl MltSettings {
 pub fn bytes_per_chain(state_dims: u32) -> u64 {
     state_dims as u64 * 4 + std::mem::size_of::<crate::layout::GpuChain>() as u64
 }
+
+/// The bidirectional sampler's primary-sample layout: three interleaved streams (camera, light,
+/// connection); index i of stream k is dimension STREAMS * i + k. The twins of
+/// shaders/shared/samples.wgsl (checked by a test).
+pub mod streams {
+    pub const STREAMS: u32 = 3;
+    /// Film position at the start of the camera stream.
+    pub const FILM_DIMS: u32 = 2;
+    /// Per camera surface vertex: lobe, direction (2), Russian roulette.
+    pub const CAMERA_VERTEX_DIMS: u32 = 4;
+    /// The emitter: pick, point (2), direction (2), side.
+    pub const LIGHT_START_DIMS: u32 = 6;
+    /// Per light surface vertex: lobe, direction (2), Russian roulette.
+    pub const LIGHT_VERTEX_DIMS: u32 = 4;
+    /// Per camera vertex, its light sample: pick, point (2).
+    pub const CONNECT_DIMS: u32 = 3;
+}

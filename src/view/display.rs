@@ -25,9 +25,12 @@ impl Display {
 
     fn bind(ctx: &Arc<Context>, integrator: &Integrator, image: &StorageImage) -> GpuResult<(Arc<Kernel>, Bindings)> {
         let view = integrator.film_view();
-        let fixed = if view.fixed_point { 1.0 } else { 0.0 };
-        let kernel = ctx.kernel("view_tonemap", &[("FIXED_POINT_FILM", fixed)])?;
-        let bindings = Bindings::with_images(ctx, &kernel, &[("film", view.buffer)], &[("image", image)])?;
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let constants = [("FIXED_POINT_FILM", flag(view.fixed_point)), ("LIGHT_SPLATS", flag(view.splats.is_some()))];
+        let kernel = ctx.kernel("view_tonemap", &constants)?;
+        // Without splats the binding is never read (LIGHT_SPLATS is off), but it is declared.
+        let buffers = [("film", view.buffer), ("splats", view.splats.unwrap_or(view.buffer))];
+        let bindings = Bindings::with_images(ctx, &kernel, &buffers, &[("image", image)])?;
         Ok((kernel, bindings))
     }
 

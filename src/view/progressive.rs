@@ -52,9 +52,12 @@ impl Progressive {
         let (frame_s, mlt) = Self::settings_for(frame, &mlt_base, &settings);
         // A Metropolis start bootstraps in the first slices, like a restart; meanwhile an empty
         // path-traced film (black) is on show, and stays the render if the start fails.
-        let integrator = Integrator::path_tracer(ctx, scene, &frame_s, &features)?;
+        let integrator = match settings.integrator {
+            IntegratorKind::Bdpt => Integrator::bidirectional(ctx, scene, &frame_s, &features)?,
+            _ => Integrator::path_tracer(ctx, scene, &frame_s, &features)?,
+        };
         let pending = match settings.integrator {
-            IntegratorKind::Pt => None,
+            IntegratorKind::Pt | IntegratorKind::Bdpt => None,
             IntegratorKind::Mlt => {
                 let start = MltStart::new(ctx, scene, &frame_s, &features, &mlt)?;
                 Some((start, settings, started.elapsed().as_secs_f64()))
@@ -66,7 +69,10 @@ impl Progressive {
             frame: *frame,
             features,
             mlt_base,
-            settings: RenderSettings { integrator: IntegratorKind::Pt, ..settings },
+            settings: RenderSettings {
+                integrator: if pending.is_some() { IntegratorKind::Pt } else { settings.integrator },
+                ..settings
+            },
             integrator,
             elapsed: if pending.is_some() { 0.0 } else { started.elapsed().as_secs_f64() },
             paths_per_second: 0.0,
@@ -91,6 +97,10 @@ impl Progressive {
         match settings.integrator {
             IntegratorKind::Pt => {
                 self.integrator = Integrator::path_tracer(&self.ctx, &self.scene, &frame, &self.features)?;
+                self.started(settings, started.elapsed().as_secs_f64());
+            }
+            IntegratorKind::Bdpt => {
+                self.integrator = Integrator::bidirectional(&self.ctx, &self.scene, &frame, &self.features)?;
                 self.started(settings, started.elapsed().as_secs_f64());
             }
             IntegratorKind::Mlt => {
@@ -156,7 +166,7 @@ impl Progressive {
         if start.remaining() == 0 {
             let (start, settings, spent) = self.pending.take().unwrap();
             let t = Instant::now();
-            self.integrator = Integrator::Mlt(Box::new(start.finish()?));
+            self.integrator = Integrator::new(start.finish()?);
             self.started(settings, spent + t.elapsed().as_secs_f64());
         }
         Ok(())
@@ -170,9 +180,9 @@ impl Progressive {
     pub fn readouts(&self) -> Readouts {
         let i = &self.integrator;
         let pixels = self.pixels() as f64;
-        let (acceptance, b) = match i {
-            Integrator::Pt(_) => (None, None),
-            Integrator::Mlt(m) => (Some(m.stats.acceptance()), Some((m.b, m.b_error))),
+        let (acceptance, b) = match i.as_metropolis() {
+            None => (None, None),
+            Some(m) => (Some(m.stats.acceptance()), Some((m.b, m.b_error))),
         };
         Readouts {
             width: self.frame.width,

@@ -2,20 +2,7 @@
 
 use crate::film::ToneCurve;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum IntegratorKind {
-    Pt,
-    Mlt,
-}
-
-impl IntegratorKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            IntegratorKind::Pt => "pt",
-            IntegratorKind::Mlt => "mlt",
-        }
-    }
-}
+pub use crate::integrator::IntegratorKind;
 
 /// The settings a render is made with; changing any of them restarts it.
 #[derive(Clone, Copy, Debug, PartialEq)]

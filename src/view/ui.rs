@@ -39,8 +39,9 @@ fn controls(ui: &mut Ui, state: &mut ViewerState, actions: &mut Vec<Action>) {
     let p = &mut state.pending;
     ui.horizontal(|ui| {
         ui.label("integrator");
-        ui.selectable_value(&mut p.integrator, IntegratorKind::Pt, "pt");
-        ui.selectable_value(&mut p.integrator, IntegratorKind::Mlt, "mlt");
+        for kind in IntegratorKind::ALL {
+            ui.selectable_value(&mut p.integrator, kind, kind.name());
+        }
     });
     egui::Grid::new("render settings").num_columns(2).show(ui, |ui| {
         ui.label("max depth");

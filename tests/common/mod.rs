@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, OnceLock};
 use vkmlt::film::Image;
 use vkmlt::gpu::{Context, DeviceChoice};
-use vkmlt::pt::PtStats;
+use vkmlt::pt::{PathTracer, PixelSampler, PtStats, StrategyFilter};
 use vkmlt::scene::{self, LoadOptions, Scene};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
@@ -86,6 +86,7 @@ pub fn write_and_load(w: &gltf_writer::GltfWriter, tag: &str) -> Scene {
     load(&path)
 }
 
+#[derive(Clone, Copy, Debug)]
 pub struct PtRender {
     pub width: u32,
     pub height: u32,
@@ -94,6 +95,10 @@ pub struct PtRender {
     pub rr_depth: u32,
     pub seed: u32,
     pub per_pass: u32,
+    /// The path sampler, or bdpt's.
+    pub sampler: PixelSampler,
+    /// bdpt: the strategies rendered.
+    pub strategies: StrategyFilter,
 }
 
 impl Default for PtRender {
@@ -106,11 +111,17 @@ impl Default for PtRender {
             rr_depth: scene_gpu::DEFAULT_RR_DEPTH,
             seed: 0,
             per_pass: 16,
+            sampler: PixelSampler::Path,
+            strategies: StrategyFilter::ALL,
         }
     }
 }
 
 impl PtRender {
+    pub fn bdpt() -> Self {
+        PtRender { sampler: PixelSampler::Bidirectional, ..Default::default() }
+    }
+
     pub fn run(&self, scene: &Scene) -> (Image, PtStats) {
         let ctx = ctx();
         let buffers = SceneBuffers::upload(&ctx, scene).unwrap();
@@ -122,7 +133,12 @@ impl PtRender {
             seed: self.seed,
         };
         let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
-        let out = vkmlt::pt::render(&ctx, &buffers, &frame, &buffers.features, self.spp, self.per_pass).unwrap();
+        let mut pt = PathTracer::with_sampler(&ctx, &buffers, &frame, &buffers.features, self.sampler).unwrap();
+        pt.set_strategies(self.strategies);
+        while pt.stats.samples < self.spp {
+            pt.pass(self.per_pass.max(1).min(self.spp - pt.stats.samples)).unwrap();
+        }
+        let out = (pt.image().unwrap(), pt.stats);
         assert_no_validation_errors();
         out
     }

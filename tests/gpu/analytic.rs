@@ -12,6 +12,20 @@ use serde_json::json;
 /// this many standard errors.
 const SIGMAS: f64 = 5.0;
 
+/// Each closed form is checked with the path tracer, with bdpt, and (where `light_tracing`: the
+/// camera sees no emitter and no smooth surface, so every path has a light-tracing strategy)
+/// with bdpt's light tracing alone (t = 1, without MIS weights).
+fn samplers(r: PtRender, light_tracing: bool) -> Vec<(&'static str, PtRender)> {
+    use vkmlt::pt::{PixelSampler, StrategyFilter};
+    let bdpt = PtRender { sampler: PixelSampler::Bidirectional, ..r };
+    let mut out = vec![("pt", r), ("bdpt", bdpt)];
+    if light_tracing {
+        let t1 = StrategyFilter { only_s: None, only_t: Some(1), unweighted: true };
+        out.push(("light tracing", PtRender { strategies: t1, ..bdpt }));
+    }
+    out
+}
+
 /// A closed unit cube seen from its center, every face Lambertian with albedo `albedo` and
 /// emitting radiance `emission` from its inner (front) face.
 pub fn emitting_enclosure(albedo: f32, emission: f32) -> GltfWriter {
@@ -62,22 +76,28 @@ fn enclosure_radiance_is_the_geometric_series() {
     let (albedo, emission) = (0.5f32, 1.0f32);
     let scene = common::write_and_load(&emitting_enclosure(albedo, emission), "enclosure");
     // max depth D counts segments: radiance E (1 + a + ... + a^(D-1)).
-    for depth in [1u32, 2, 3, 5] {
-        let expected = (0..depth).map(|k| (emission * albedo.powi(k as i32)) as f64).sum::<f64>();
-        let (img, stats) = PtRender { max_depth: depth, rr_depth: 0, ..Default::default() }.run(&scene);
-        assert_eq!(stats.guarded, 0);
-        if depth == 1 {
-            // Emission alone has no variance: every pixel is exactly E.
-            assert!(
-                img.pixels.iter().all(|p| p.iter().all(|&v| (v - emission).abs() < 1e-6)),
-                "depth 1 must be exactly E"
-            );
+    for (name, r) in samplers(PtRender::default(), false) {
+        for depth in [1u32, 2, 3, 5] {
+            let expected = (0..depth).map(|k| (emission * albedo.powi(k as i32)) as f64).sum::<f64>();
+            let (img, stats) = PtRender { max_depth: depth, rr_depth: 0, ..r }.run(&scene);
+            assert_eq!(stats.guarded, 0);
+            if depth == 1 {
+                // Emission alone has no variance: every pixel is exactly E.
+                assert!(
+                    img.pixels.iter().all(|p| p.iter().all(|&v| (v - emission).abs() < 1e-6)),
+                    "depth 1 must be exactly E"
+                );
+            }
+            assert_uniform_mean(&img, expected, &format!("{name}, max depth {depth}"));
         }
-        assert_uniform_mean(&img, expected, &format!("max depth {depth}"));
+        // Unbounded depth with Russian roulette: E / (1 - a).
+        let (img, _) = PtRender { spp: 32, ..r }.run(&scene);
+        assert_uniform_mean(
+            &img,
+            (emission / (1.0 - albedo)) as f64,
+            &format!("{name}, default depth with Russian roulette"),
+        );
     }
-    // Unbounded depth with Russian roulette: E / (1 - a).
-    let (img, _) = PtRender { spp: 32, ..Default::default() }.run(&scene);
-    assert_uniform_mean(&img, (emission / (1.0 - albedo)) as f64, "default depth with Russian roulette");
 }
 
 /// Irradiance at the origin (normal +y) from a square of side `side` centered at height h above
@@ -117,29 +137,33 @@ fn floor_under_a_square_light_matches_lamberts_formula() {
     let (cam_height, yfov) = (0.5f32, 0.2f32);
     g.camera("down", [0.0, cam_height, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], yfov, Some(1.0));
     let scene = common::write_and_load(&g, "square-light");
-    let r = PtRender { spp: 16, ..Default::default() };
-    let (img, stats) = r.run(&scene);
-    assert_eq!(stats.guarded, 0);
-    // Expected radiance at each pixel center: albedo / pi * E(x); pixel footprints are small
-    // enough (irradiance varies < 1e-4 across one) that the center value is its mean.
-    let half = (cam_height * (yfov / 2.0).tan()) as f64;
-    let mut expected = Vec::new();
-    for y in 0..r.height {
-        for x in 0..r.width {
-            let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * half;
-            let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * half;
-            expected.push(
-                albedo as f64 / std::f64::consts::PI
-                    * square_irradiance(sx, sy, side as f64, height as f64, radiance as f64),
-            );
+    for (name, r) in samplers(PtRender { spp: 16, ..Default::default() }, true) {
+        let (img, stats) = r.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        // Expected radiance at each pixel center: albedo / pi * E(x); pixel footprints are small
+        // enough (irradiance varies < 1e-4 across one) that the center value is its mean.
+        let half = (cam_height * (yfov / 2.0).tan()) as f64;
+        let mut expected = Vec::new();
+        for y in 0..r.height {
+            for x in 0..r.width {
+                let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * half;
+                let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * half;
+                expected.push(
+                    albedo as f64 / std::f64::consts::PI
+                        * square_irradiance(sx, sy, side as f64, height as f64, radiance as f64),
+                );
+            }
         }
+        // Pixel-wise residuals are independent with mean 0 if the renderer is right.
+        let (mean, err) = common::mean_and_error(img.pixels.iter().zip(&expected).map(|(p, e)| p[1] as f64 - e));
+        let level = expected.iter().sum::<f64>() / expected.len() as f64;
+        assert!(
+            mean.abs() <= SIGMAS * err + 1e-5 * level,
+            "{name}: residual {mean} (+- {err}) against radiance {level}"
+        );
+        // And the level itself is what the formula says (guards against a test that fits anything).
+        assert!((level - 1.5).abs() < 0.5, "analytic level {level}");
     }
-    // Pixel-wise residuals are independent with mean 0 if the renderer is right.
-    let (mean, err) = common::mean_and_error(img.pixels.iter().zip(&expected).map(|(p, e)| p[1] as f64 - e));
-    let level = expected.iter().sum::<f64>() / expected.len() as f64;
-    assert!(mean.abs() <= SIGMAS * err + 1e-5 * level, "residual {mean} (+- {err}) against radiance {level}");
-    // And the level itself is what the formula says (guards against a test that fits anything).
-    assert!((level - 1.5).abs() < 0.5, "analytic level {level}");
 }
 
 #[test]
@@ -179,13 +203,15 @@ fn glass_furnace(ior: f32, roughness: f32) -> vkmlt::scene::Scene {
 
 #[test]
 fn white_furnace_with_a_glass_sphere() {
-    for ior in [1.5f32, 1.0] {
-        let scene = glass_furnace(ior, 0.0);
-        assert!(vkmlt::scene::features::Features::detect(&scene).transmission);
-        let (img, stats) = PtRender { spp: 16, ..Default::default() }.run(&scene);
-        assert_eq!(stats.guarded, 0);
-        assert!(img.is_finite());
-        assert_uniform_mean(&img, 1.0, &format!("glass of IOR {ior} in a furnace"));
+    for (name, r) in samplers(PtRender { spp: 16, ..Default::default() }, false) {
+        for ior in [1.5f32, 1.0] {
+            let scene = glass_furnace(ior, 0.0);
+            assert!(vkmlt::scene::features::Features::detect(&scene).transmission);
+            let (img, stats) = r.run(&scene);
+            assert_eq!(stats.guarded, 0);
+            assert!(img.is_finite());
+            assert_uniform_mean(&img, 1.0, &format!("{name}: glass of IOR {ior} in a furnace"));
+        }
     }
 }
 
@@ -198,17 +224,21 @@ fn white_furnace_with_a_glass_sphere() {
 /// smooth sphere traps some light by total internal reflection, and 64 segments cut off ~0.5%.
 #[test]
 fn white_furnace_with_a_rough_glass_sphere() {
-    for roughness in [0.1f32, 0.3, 0.6] {
-        let scene = glass_furnace(1.5, roughness);
-        let (img, stats) = PtRender { spp: 64, max_depth: 1000, ..Default::default() }.run(&scene);
-        assert_eq!(stats.guarded, 0);
-        let what = format!("rough glass (roughness {roughness}) in a furnace");
-        if roughness <= 0.1 {
-            assert_uniform_mean(&img, 1.0, &what);
-        }
-        for c in 0..3 {
-            let (mean, err) = common::mean_and_error(common::channel(&img, c));
-            assert!(mean <= 1.0 + SIGMAS * err, "{what}: channel {c} mean {mean} +- {err} exceeds the field");
+    // bdpt also connects through the rough interfaces (transmission in bsdf_eval, both
+    // directions of transport), which the path tracer never does.
+    for (name, r) in samplers(PtRender { spp: 64, max_depth: 1000, ..Default::default() }, false) {
+        for roughness in [0.1f32, 0.3, 0.6] {
+            let scene = glass_furnace(1.5, roughness);
+            let (img, stats) = r.run(&scene);
+            assert_eq!(stats.guarded, 0);
+            let what = format!("{name}: rough glass (roughness {roughness}) in a furnace");
+            if roughness <= 0.1 {
+                assert_uniform_mean(&img, 1.0, &what);
+            }
+            for c in 0..3 {
+                let (mean, err) = common::mean_and_error(common::channel(&img, c));
+                assert!(mean <= 1.0 + SIGMAS * err, "{what}: channel {c} mean {mean} +- {err} exceeds the field");
+            }
         }
     }
 }
@@ -227,9 +257,11 @@ fn white_furnace_with_a_smooth_metal_sphere() {
     g.cameras.clear();
     g.camera("metal", [0.0, 0.0, 0.45], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
     let scene = common::write_and_load(&g, "metal-furnace");
-    let (img, stats) = PtRender { spp: 16, ..Default::default() }.run(&scene);
-    assert_eq!(stats.guarded, 0);
-    assert_uniform_mean(&img, 1.0, "smooth metal of albedo 1 in a furnace");
+    for (name, r) in samplers(PtRender { spp: 16, ..Default::default() }, false) {
+        let (img, stats) = r.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        assert_uniform_mean(&img, 1.0, &format!("{name}: smooth metal of albedo 1 in a furnace"));
+    }
 }
 
 /// A diffuse floor (albedo 1/2) seen straight down from 0.5 m through a narrow camera, lit by
@@ -282,48 +314,54 @@ fn assert_matches(img: &vkmlt::film::Image, expected: &[f64], what: &str) {
 
 #[test]
 fn punctual_lights_match_their_closed_forms() {
-    let albedo_over_pi = 0.5 / std::f64::consts::PI;
-    // Point light of intensity 10 W/sr at 1 m: L = a/pi I cos / d^2 = a/pi I / d^3.
-    let (scene, points) = floor_with_punctual_light(
-        json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": 10.0}),
-        json!({"translation": [0.0, 1.0, 0.0]}),
-        0.2,
-    );
-    let expected: Vec<f64> =
-        points.iter().map(|(x, z)| albedo_over_pi * 10.0 / (x * x + z * z + 1.0).powf(1.5)).collect();
-    let (img, stats) = PtRender::default().run(&scene);
-    assert_eq!(stats.guarded, 0);
-    assert_matches(&img, &expected, "point light");
+    for (name, r) in samplers(PtRender::default(), true) {
+        let albedo_over_pi = 0.5 / std::f64::consts::PI;
+        // Point light of intensity 10 W/sr at 1 m: L = a/pi I cos / d^2 = a/pi I / d^3.
+        let (scene, points) = floor_with_punctual_light(
+            json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": 10.0}),
+            json!({"translation": [0.0, 1.0, 0.0]}),
+            0.2,
+        );
+        let expected: Vec<f64> =
+            points.iter().map(|(x, z)| albedo_over_pi * 10.0 / (x * x + z * z + 1.0).powf(1.5)).collect();
+        let (img, stats) = r.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        assert_matches(&img, &expected, &format!("{name}: point light"));
 
-    // Directional light of 3 W/m^2 straight down (the node's -z turned to -y).
-    let down = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
-    let (scene, points) = floor_with_punctual_light(
-        json!({"type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0}),
-        json!({"rotation": down}),
-        0.2,
-    );
-    let (img, _) = PtRender::default().run(&scene);
-    assert_matches(&img, &vec![albedo_over_pi * 3.0; points.len()], "directional light");
+        let down = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+        // Directional light of 3 W/m^2 straight down (the node's -z turned to -y). Not by light
+        // tracing: its subpaths start over the 100 m floor's bounding disk, of which the view is
+        // 1e-6.
+        if name != "light tracing" {
+            let (scene, points) = floor_with_punctual_light(
+                json!({"type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0}),
+                json!({"rotation": down}),
+                0.2,
+            );
+            let (img, _) = r.run(&scene);
+            assert_matches(&img, &vec![albedo_over_pi * 3.0; points.len()], &format!("{name}: directional light"));
+        }
 
-    // Spot pointing down, cones 0.05 and 0.1 rad, seen over +-0.15 rad: inside, edge and outside.
-    let (inner, outer) = (0.05f64, 0.1f64);
-    let (scene, points) = floor_with_punctual_light(
-        json!({"type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 10.0, "spot": {"innerConeAngle": inner, "outerConeAngle": outer}}),
-        json!({"translation": [0.0, 1.0, 0.0], "rotation": down}),
-        2.0 * (0.075f32 / 0.5).atan() * 2.0,
-    );
-    let expected: Vec<f64> = points
-        .iter()
-        .map(|(x, z)| {
-            let d2 = x * x + z * z + 1.0;
-            let cos = 1.0 / d2.sqrt();
-            let ramp = ((cos - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
-            albedo_over_pi * 10.0 * ramp * ramp * cos / d2
-        })
-        .collect();
-    let (img, _) = PtRender::default().run(&scene);
-    assert_matches(&img, &expected, "spot light");
-    assert!(img.pixels[0][1] == 0.0, "the image corner lies outside the spot's outer cone");
+        // Spot pointing down, cones 0.05 and 0.1 rad, seen over +-0.15 rad: inside, edge and outside.
+        let (inner, outer) = (0.05f64, 0.1f64);
+        let (scene, points) = floor_with_punctual_light(
+            json!({"type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 10.0, "spot": {"innerConeAngle": inner, "outerConeAngle": outer}}),
+            json!({"translation": [0.0, 1.0, 0.0], "rotation": down}),
+            2.0 * (0.075f32 / 0.5).atan() * 2.0,
+        );
+        let expected: Vec<f64> = points
+            .iter()
+            .map(|(x, z)| {
+                let d2 = x * x + z * z + 1.0;
+                let cos = 1.0 / d2.sqrt();
+                let ramp = ((cos - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
+                albedo_over_pi * 10.0 * ramp * ramp * cos / d2
+            })
+            .collect();
+        let (img, _) = r.run(&scene);
+        assert_matches(&img, &expected, &format!("{name}: spot light"));
+        assert!(img.pixels[0][1] == 0.0, "{name}: the image corner lies outside the spot's outer cone");
+    }
 }
 
 #[test]

@@ -88,6 +88,9 @@ fn layout_matches_wgsl() {
             ("seed", offset_of!(GpuFrame, seed)),
             ("light_count", offset_of!(GpuFrame, light_count)),
             ("scene_extent", offset_of!(GpuFrame, scene_extent)),
+            ("scene_center_x", offset_of!(GpuFrame, scene_center)),
+            ("scene_center_y", offset_of!(GpuFrame, scene_center) + 4),
+            ("scene_center_z", offset_of!(GpuFrame, scene_center) + 8),
         ],
     );
     let min = offset_of!(BvhNode, min);
@@ -263,6 +266,21 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         ],
     );
     check(
+        &module("bdpt"),
+        "Pass",
+        size_of::<BdptPass>(),
+        &[
+            ("first_sample", offset_of!(BdptPass, first_sample)),
+            ("samples", offset_of!(BdptPass, samples)),
+            ("first_pixel", offset_of!(BdptPass, first_pixel)),
+            ("pixel_count", offset_of!(BdptPass, pixel_count)),
+            ("splat_scale", offset_of!(BdptPass, splat_scale)),
+            ("only_s", offset_of!(BdptPass, only_s)),
+            ("only_t", offset_of!(BdptPass, only_t)),
+            ("unweighted", offset_of!(BdptPass, unweighted)),
+        ],
+    );
+    check(
         &module("mlt_bootstrap"),
         "Pass",
         size_of::<BootstrapPass>(),
@@ -293,7 +311,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         ],
     );
     // Each kernel with per-dispatch parameters declares them at the binding the host fills.
-    for kernel in ["pt", "mlt_bootstrap", "mlt_step", "view_tonemap"] {
+    for kernel in ["pt", "bdpt", "mlt_bootstrap", "mlt_step", "view_tonemap"] {
         let compiled = shader::compile(kernel, &vkmlt::scene::features::Features::all().constants()).unwrap();
         let params: Vec<_> =
             compiled.bindings.iter().filter(|b| b.kind == shader::BindingKind::DispatchParams).collect();
@@ -325,6 +343,22 @@ fn constants_shared_with_wgsl_agree() {
     assert_eq!(wgsl_constant(&step, "DIMS_PER_VERTEX"), vkmlt::mlt::settings::DIMS_PER_VERTEX as f64);
     assert_eq!(wgsl_constant(&step, "PUNCTUAL_BIT"), PUNCTUAL_BIT as f64);
     assert_eq!(wgsl_constant(&step, "NO_TEXTURE"), NO_TEXTURE as f64);
+    assert_eq!(wgsl_constant(&step, "FILM_WORDS") as usize, vkmlt::film::FILM_WORDS);
+    // The bidirectional sampler: its sample streams and its vertex records.
+    let bdpt = shader::parse_and_validate("bdpt").unwrap().1;
+    use vkmlt::mlt::settings::streams;
+    for (name, rust) in [
+        ("STREAMS", streams::STREAMS),
+        ("FILM_DIMS", streams::FILM_DIMS),
+        ("CAMERA_VERTEX_DIMS", streams::CAMERA_VERTEX_DIMS),
+        ("LIGHT_START_DIMS", streams::LIGHT_START_DIMS),
+        ("LIGHT_VERTEX_DIMS", streams::LIGHT_VERTEX_DIMS),
+        ("CONNECT_DIMS", streams::CONNECT_DIMS),
+    ] {
+        assert_eq!(wgsl_constant(&bdpt, name), rust as f64, "{name}");
+    }
+    let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
+    assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");
 }
 
 #[test]

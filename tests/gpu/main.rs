@@ -5,6 +5,7 @@
 mod common;
 
 mod analytic;
+mod bdpt;
 mod bvh_traversal;
 mod cornell;
 mod layout;

@@ -32,6 +32,7 @@ fn integrator(kind: IntegratorKind) -> Integrator {
     let (buffers, frame) = cornell();
     match kind {
         IntegratorKind::Pt => Integrator::path_tracer(&ctx, &buffers, &frame, &buffers.features).unwrap(),
+        IntegratorKind::Bdpt => Integrator::bidirectional(&ctx, &buffers, &frame, &buffers.features).unwrap(),
         IntegratorKind::Mlt => {
             Integrator::metropolis(&ctx, &buffers, &frame, &buffers.features, &mlt_settings()).unwrap()
         }
@@ -40,7 +41,7 @@ fn integrator(kind: IntegratorKind) -> Integrator {
 
 #[test]
 fn slices_render_the_same_image_as_whole_steps() {
-    for kind in [IntegratorKind::Pt, IntegratorKind::Mlt] {
+    for kind in IntegratorKind::ALL {
         let mut whole = integrator(kind);
         whole.advance(3).unwrap();
         let paths = 3 * whole.paths_per_step((W * H) as u64);
@@ -78,7 +79,7 @@ fn an_image_inside_a_step_is_normalized_per_pixel() {
 
 #[test]
 fn one_pixel_read_back_equals_the_image() {
-    for kind in [IntegratorKind::Pt, IntegratorKind::Mlt] {
+    for kind in IntegratorKind::ALL {
         let mut i = integrator(kind);
         i.advance(2).unwrap();
         i.advance_paths(50).unwrap();
@@ -109,7 +110,7 @@ fn expected_display(image: &Image, exposure: f32, curve: ToneCurve) -> Vec<u8> {
 #[test]
 fn the_display_kernel_tonemaps_like_the_png_writer() {
     let ctx = common::ctx();
-    for kind in [IntegratorKind::Pt, IntegratorKind::Mlt] {
+    for kind in IntegratorKind::ALL {
         let mut i = integrator(kind);
         i.advance(2).unwrap();
         i.advance_paths(70).unwrap();
@@ -151,7 +152,7 @@ fn a_restart_switches_integrator_and_settings() {
     assert!(slices > 1, "the bootstrap ran in one slice");
     assert_eq!((p.generation, p.settings), (1, next));
     assert_eq!(p.readouts().per_pixel, 0.0);
-    let Integrator::Mlt(m) = &p.integrator else { panic!("not Metropolis after the restart") };
+    let m = p.integrator.as_metropolis().expect("Metropolis after the restart");
     assert_eq!(m.chain_count, 256);
     p.slice(0.01).unwrap();
     let r = p.readouts();
@@ -175,6 +176,6 @@ fn a_metropolis_start_bootstraps_in_slices_behind_a_black_image() {
         p.slice(0.01).unwrap();
     }
     assert_eq!((p.generation, p.settings), (1, want));
-    assert!(matches!(p.integrator, Integrator::Mlt(_)));
+    assert!(p.integrator.as_metropolis().is_some());
     common::assert_no_validation_errors();
 }

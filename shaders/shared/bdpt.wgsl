@@ -1,0 +1,474 @@
+// The bidirectional path sampler (Veach 1997 ch. 10, as pbrt's BDPT): a camera subpath and a
+// light subpath from primary samples (the streams of samples.wgsl), every connection strategy
+// (s light vertices, t camera vertices) of every length up to frame.max_depth segments, each
+// weighted by the power heuristic over all strategies that can make its path, from forward and
+// reverse densities (per unit area) stored per vertex.
+//
+// The kernel defines `primary_sample(dim)` and `record_light_splat(film, value, s)`: the t = 1
+// strategy lands anywhere on the film, so its contributions go there, not into the sample's
+// own radiance.
+
+#import lights
+#import camera
+#import samples
+
+const VERTEX_CAMERA: u32 = 0u;
+const VERTEX_SURFACE: u32 = 1u;
+// Light endpoints: VERTEX_LIGHT + LIGHT_AREA, LIGHT_POINT or LIGHT_DIRECTIONAL.
+const VERTEX_LIGHT: u32 = 2u;
+
+struct Vertex {
+    position: vec3<f32>,
+    kind: u32,
+    wo: vec3<f32>,        // surfaces: unit direction toward the previous vertex of its subpath
+    triangle: u32,        // surfaces and area lights: the triangle; punctual lights: the source
+    beta: vec3<f32>,      // the subpath's throughput up to this vertex (its weight, f / pdf)
+    b1: f32,              // barycentrics on the triangle
+    ng: vec3<f32>,        // unit front-face normal (directional light: its direction)
+    b2: f32,
+    pdf_fwd: f32,         // per unit area, of this vertex from its own subpath (0: after a delta)
+    pdf_rev: f32,         // per unit area, of this vertex from the other side of the path
+    delta: u32,           // 1: the subpath scattered by a delta lobe here
+    _pad: u32,
+}
+
+struct BdptSample {
+    film: vec2<f32>,       // where the camera subpath starts, [0,1)^2
+    radiance: vec3<f32>,   // the strategies with t >= 2, for that film position
+    rays: u32,
+    // false: the connections ended early. Where loops are bounded (lavapipe ends every loop of
+    // an invocation after 65535 iterations in all) a sample of very long subpaths can be cut.
+    complete: bool,
+}
+
+// Diagnostics: render one strategy alone (s or t >= 0), or without MIS weights (unweighted).
+struct StrategyFilter {
+    only_s: i32,
+    only_t: i32,
+    unweighted: bool,
+}
+
+// Both subpaths of each invocation, in a storage buffer (src/pt.rs sizes it): the camera's at
+// vertex_base + i, the light's at vertex_base + light_base() + i. (Private arrays indexed at run
+// time compile on lavapipe to code that grows with their length: minutes for 64-segment paths.)
+@group(0) @binding(17) var<storage, read_write> path_vertices: array<Vertex>;
+
+var<private> vertex_base: u32;   // set by the kernel: invocation * 2 (max_depth + 1)
+var<private> bdpt_rays: u32;
+
+fn light_base() -> u32 { return frame.max_depth + 1u; }
+fn camera_vertex(i: u32) -> Vertex { return path_vertices[vertex_base + i]; }
+fn light_vertex(i: u32) -> Vertex { return path_vertices[vertex_base + light_base() + i]; }
+
+fn is_surface(v: Vertex) -> bool {
+    return v.kind == VERTEX_SURFACE || v.kind == VERTEX_LIGHT + LIGHT_AREA;
+}
+
+fn is_delta_light(v: Vertex) -> bool {
+    return v.kind == VERTEX_LIGHT + LIGHT_POINT || v.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL;
+}
+
+// A solid-angle density at `source` toward `to`, per unit area at `to`.
+fn to_area_density(pdf: f32, source: Vertex, to: Vertex) -> f32 {
+    if source.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL {
+        // Already per unit area of the disk the rays start from: project it onto `to`.
+        return select(pdf, pdf * abs(dot(to.ng, source.ng)), is_surface(to));
+    }
+    let d = to.position - source.position;
+    let dist2 = dot(d, d);
+    if !(dist2 > 0.0) { return 0.0; }
+    var p = pdf / dist2;
+    if is_surface(to) { p *= abs(dot(to.ng, d)) * inverseSqrt(dist2); }
+    return p;
+}
+
+// Beer's law along a segment leaving vertex v in unit direction dir for distance `dist`: the
+// medium behind a refracting surface's back face is its material's volume (as the path tracer
+// tracks it), elsewhere there is none.
+fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
+    if !USE_TRANSMISSION || !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
+    let m = materials[shading[v.triangle].material];
+    if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
+    return exp(-m.absorption.xyz * dist);
+}
+
+// The reverse density: of sampling wo when arriving from wi (local directions; wi may be below).
+fn reverse_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
+    // From below, the same interface seen from the other side: mirrored, the relative index inverted.
+    let above = wi.z > 0.0;
+    let flip = select(vec3<f32>(1.0, 1.0, -1.0), vec3<f32>(1.0), above);
+    return bsdf_pdf(m, wi * flip, wo * flip, select(1.0 / eta, eta, above));
+}
+
+// What scattering at a surface vertex gives for light between directions wo and wi (world, unit).
+struct Scatter {
+    f_cos: vec3<f32>,   // f |cos| at wi, with the adjoint's shading-normal factor for importance
+    pdf_fwd: f32,       // solid angle: of sampling wi, having arrived from wo
+    pdf_rev: f32,       // solid angle: of sampling wo, having arrived from wi
+}
+
+fn scatter(v: Vertex, wo_world: vec3<f32>, wi_world: vec3<f32>, importance: bool) -> Scatter {
+    var out = Scatter(vec3<f32>(0.0), 0.0, 0.0);
+    let s = surface_at(Hit(0.0, v.triangle, v.b1, v.b2), -wo_world);
+    let m = material_at(s.material, v.triangle, v.b1, v.b2);
+    let f = frame_around(s.ns);
+    let wo = to_local(f, wo_world);
+    let wi = to_local(f, wi_world);
+    // Reflections stay on the geometric side of wo, refractions cross it (as in sampling).
+    if (dot(wi_world, s.ng_facing) > 0.0) != (wi.z > 0.0) || wi.z == 0.0 { return out; }
+    let eta = select(1.0 / m.ior, m.ior, s.front);
+    var f_cos = bsdf_eval(m, wo, wi, eta, importance) * abs(wi.z);
+    if importance {
+        // Veach's adjoint with shading normals: |wo.ns| |wi.ng| / (|wo.ng| |wi.ns|).
+        let wo_ng = abs(dot(wo_world, s.ng));
+        f_cos *= select(0.0, abs(wo.z) * abs(dot(wi_world, s.ng)) / (wo_ng * abs(wi.z)), wo_ng > 0.0);
+    }
+    out.f_cos = f_cos;
+    out.pdf_fwd = bsdf_pdf(m, wo, wi, eta);
+    out.pdf_rev = reverse_pdf(m, wo, wi, eta);
+    return out;
+}
+
+// Extends the subpath at path_vertices[base..], whose last vertex is first_count - 1, by BSDF
+// sampling, starting with a ray
+// from `origin` along `dir` whose solid-angle density is pdf_dir, up to `max_vertices`
+// vertices. Returns the vertex count.
+fn random_walk(base: u32, first_count: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3<f32>,
+               pdf_dir: f32, importance: bool, max_vertices: u32) -> u32 {
+    var count = first_count;
+    var origin = origin_in;
+    var dir = dir_in;
+    var beta = beta_in;
+    var pdf_fwd = pdf_dir;
+    loop {
+        if count >= max_vertices { break; }
+        let hit = intersect(origin, dir, 3.0e38, false);
+        bdpt_rays++;
+        if hit.triangle == NO_HIT { break; }
+        let prev = path_vertices[base + count - 1u];
+        beta *= transmittance(prev, dir, hit.t);
+        let s = surface_at(hit, dir);
+        var v: Vertex;
+        v.position = s.position;
+        v.kind = VERTEX_SURFACE;
+        v.wo = -dir;
+        v.triangle = hit.triangle;
+        v.beta = beta;
+        v.b1 = hit.b1;
+        v.b2 = hit.b2;
+        v.ng = s.ng;
+        v.pdf_fwd = to_area_density(pdf_fwd, prev, v);
+        v.pdf_rev = 0.0;
+        v.delta = 0u;
+        path_vertices[base + count] = v;
+        count++;
+        if count >= max_vertices { break; }
+
+        // Scatter: the sample's numbers are those of this surface vertex (index count - 1).
+        let index = count - 1u;
+        var u: vec4<f32>;
+        for (var j = 0u; j < 4u; j++) {
+            u[j] = primary_sample(select(camera_dim(index, j), light_dim(index, j), importance));
+        }
+        let m = material_at(s.material, hit.triangle, hit.b1, hit.b2);
+        let f = frame_around(s.ns);
+        let wo = to_local(f, -dir);
+        let eta = select(1.0 / m.ior, m.ior, s.front);
+        let bs = bsdf_sample(m, wo, eta, u.x, u.yz, importance);
+        if bs.pdf <= 0.0 { break; }
+        let wi_world = to_world(f, bs.wi);
+        if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { break; }
+        var weight = bs.weight;
+        if importance {
+            let wo_ng = abs(dot(dir, s.ng));
+            weight *= select(0.0, wo.z * abs(dot(wi_world, s.ng)) / (wo_ng * abs(bs.wi.z)), wo_ng > 0.0);
+        }
+        beta *= weight;
+        if !(max3(beta) > 0.0) { break; }
+        // Russian roulette on the segments to come, as the path tracer's.
+        if frame.rr_depth > 0u && index >= frame.rr_depth {
+            let q = min(max3(beta), 0.95);
+            if u.w >= q { break; }
+            beta /= q;
+        }
+        var pdf_rev = 0.0;
+        if bs.delta {
+            path_vertices[base + index].delta = 1u;
+            pdf_fwd = 0.0;
+        } else {
+            pdf_fwd = bs.pdf;
+            pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
+        }
+        path_vertices[base + index - 1u].pdf_rev =
+            to_area_density(pdf_rev, path_vertices[base + index], path_vertices[base + index - 1u]);
+        origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
+        dir = wi_world;
+    }
+    return count;
+}
+
+// Traces the camera subpath (side 0) or the light subpath (side 1); returns its vertex count.
+fn trace_subpath(side: u32, film: vec2<f32>) -> u32 {
+    var v: Vertex;
+    var origin: vec3<f32>;
+    var dir: vec3<f32>;
+    var beta = vec3<f32>(1.0);
+    var pdf_dir: f32;
+    if side == 0u {
+        v.position = frame.cam_position.xyz;
+        v.kind = VERTEX_CAMERA;
+        v.beta = vec3<f32>(1.0);
+        v.ng = camera_forward();
+        v.pdf_fwd = 1.0;
+        origin = v.position;
+        dir = camera_direction(film);
+        pdf_dir = camera_pdf(dir);
+    } else {
+        let es = sample_emission(primary_sample(light_dim(0u, 0u)),
+                                 vec2<f32>(primary_sample(light_dim(0u, 1u)), primary_sample(light_dim(0u, 2u))),
+                                 vec2<f32>(primary_sample(light_dim(0u, 3u)), primary_sample(light_dim(0u, 4u))),
+                                 primary_sample(light_dim(0u, 5u)));
+        if !(es.pdf_origin > 0.0 && es.pdf_dir > 0.0 && max3(es.le) > 0.0) { return 0u; }
+        v.position = es.position;
+        v.kind = VERTEX_LIGHT + es.kind;
+        v.triangle = es.source;
+        v.b1 = es.b1;
+        v.b2 = es.b2;
+        v.ng = select(es.ng, es.dir, es.kind == LIGHT_DIRECTIONAL);
+        v.beta = es.le / es.pdf_origin;
+        v.pdf_fwd = es.pdf_origin;
+        origin = es.position;
+        dir = es.dir;
+        var cos0 = 1.0;
+        if es.kind == LIGHT_AREA {
+            cos0 = abs(dot(es.ng, es.dir));
+            origin = offset_origin(es.position, es.error, es.ng, es.dir);
+        }
+        beta = es.le * (cos0 / (es.pdf_origin * es.pdf_dir));
+        pdf_dir = es.pdf_dir;
+    }
+    v.pdf_rev = 0.0;
+    v.delta = 0u;
+    let base = vertex_base + side * light_base();
+    path_vertices[base] = v;
+    // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices (s = 0),
+    // the light subpath max_depth (t = 1).
+    return random_walk(base, 1u, origin, dir, beta, pdf_dir, side == 1u, frame.max_depth + 1u - side);
+}
+
+// Solid-angle density (per unit area for directional lights) with which light endpoint v
+// emits toward `toward` (a unit direction).
+fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
+    if v.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL { return 1.0 / (PI * scene_radius() * scene_radius()); }
+    if v.kind == VERTEX_LIGHT + LIGHT_POINT {
+        if !USE_PUNCTUAL { return 0.0; }
+        return punctual_emission_pdf(punctual_lights[v.triangle & ~PUNCTUAL_BIT], toward);
+    }
+    let double_sided = materials[shading[v.triangle].material].double_sided != 0u;
+    return area_emission_pdf(double_sided, v.ng, toward);
+}
+
+// An offset start for a ray from v toward `target_point` (exact for points that are not surfaces).
+fn ray_start(v: Vertex, toward: vec3<f32>) -> vec3<f32> {
+    if !is_surface(v) { return v.position; }
+    let tri = triangles[v.triangle];
+    let pe = point_on_triangle(tri, v.b1, v.b2);
+    return offset_origin(pe[0], pe[1], v.ng, toward);
+}
+
+fn remap0(x: f32) -> f32 {
+    return select(1.0, x, x > 0.0 && x < 3.0e38);
+}
+
+// The power-heuristic weight of strategy (s, t) for the path made of light vertices 0..s and
+// camera vertices 0..t, where the connection vertices' reverse densities and the two that precede
+// them are given (the arrays hold the subpaths as sampled).
+fn mis_weight_bdpt(s: u32, t: u32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
+    if s + t == 2u { return 1.0; }
+    var sum = 0.0;
+    // Camera side: the strategies with fewer camera vertices (t = 0 cannot hit a pinhole).
+    var ri = 1.0;
+    for (var i = t - 1u; i > 0u; i--) {
+        let v = camera_vertex(i);
+        var rev = v.pdf_rev;
+        if i == t - 1u { rev = pt_rev; } else if i == t - 2u { rev = pt_minus_rev; }
+        ri *= remap0(rev) / remap0(v.pdf_fwd);
+        let delta_here = v.delta != 0u && i != t - 1u;
+        let delta_before = camera_vertex(i - 1u).delta != 0u;
+        if !delta_here && !delta_before { sum += ri * ri; }
+    }
+    // Light side: the strategies with fewer light vertices.
+    ri = 1.0;
+    for (var k = 0u; k < s; k++) {
+        let i = s - 1u - k;
+        let v = light_vertex(i);
+        var rev = v.pdf_rev;
+        if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
+        ri *= remap0(rev) / remap0(v.pdf_fwd);
+        let delta_here = v.delta != 0u && i != s - 1u;
+        var delta_before = false;
+        if i > 0u { delta_before = light_vertex(i - 1u).delta != 0u; } else { delta_before = is_delta_light(v); }
+        if !delta_here && !delta_before { sum += ri * ri; }
+    }
+    let w = 1.0 / (1.0 + sum);
+    return select(0.0, w, w == w);
+}
+
+// The unweighted contribution of strategy (s, t) and its MIS weight; for t = 1, `film` is where
+// it lands.
+struct Connection {
+    value: vec3<f32>,
+    weight: f32,
+    film: vec2<f32>,
+}
+
+fn connect(s: u32, t: u32) -> Connection {
+    var c = Connection(vec3<f32>(0.0), 0.0, vec2<f32>(-1.0));
+    // The reverse densities of the connection's ends and of the vertices before them, as the
+    // other side of the path would have made them (for the MIS weight).
+    var pt_rev = 0.0;
+    var pt_minus_rev = 0.0;
+    var qs_rev = 0.0;
+    var qs_minus_rev = 0.0;
+    var swapped_light = false;
+    var saved_light: Vertex;
+    if s == 0u {
+        // The camera subpath reached an emitter.
+        let pt = camera_vertex(t - 1u);
+        if pt.kind != VERTEX_SURFACE || shading[pt.triangle].light_area_pdf <= 0.0 { return c; }
+        let m = material_at(shading[pt.triangle].material, pt.triangle, pt.b1, pt.b2);
+        let le = emitted(m, pt.ng, pt.wo);
+        if max3(le) <= 0.0 { return c; }
+        c.value = pt.beta * le;
+        // As a light endpoint: its origin density, and its emission toward pt_minus.
+        var light_end = pt;
+        light_end.kind = VERTEX_LIGHT + LIGHT_AREA;
+        pt_rev = shading[pt.triangle].light_area_pdf;
+        pt_minus_rev = to_area_density(emission_pdf(light_end, pt.wo), light_end, camera_vertex(t - 2u));
+    } else {
+        // a: the camera side's end (the camera itself for t = 1); b: the light side's (a new
+        // light sample for s = 1). `factor` holds what the ends that are not surfaces give.
+        var a = camera_vertex(t - 1u);
+        var b: Vertex;
+        var factor: vec3<f32>;
+        var dir: vec3<f32>;    // unit, from a toward b
+        var dist2: f32;
+        var dist: f32;
+        var target_point: vec3<f32>;
+        var ls: LightSample;
+        if s == 1u {
+            // Next-event estimation: a new light sample (the connection stream of vertex t - 1).
+            if a.kind != VERTEX_SURFACE || a.delta != 0u { return c; }
+            ls = sample_light(primary_sample(connect_dim(t - 1u, 0u)),
+                              vec2<f32>(primary_sample(connect_dim(t - 1u, 1u)), primary_sample(connect_dim(t - 1u, 2u))),
+                              a.position);
+            if !(ls.pdf > 0.0 && ls.cos_light > 0.0 && max3(ls.le) > 0.0) { return c; }
+            b.position = ls.position;
+            b.kind = VERTEX_LIGHT + ls.kind;
+            b.triangle = ls.source;
+            b.b1 = ls.b1;
+            b.b2 = ls.b2;
+            b.ng = select(ls.ng, -ls.wi, ls.kind == LIGHT_DIRECTIONAL);
+            b.beta = vec3<f32>(1.0);
+            b.pdf_fwd = ls.pdf;
+            b.delta = 0u;
+            dir = ls.wi;
+            dist2 = ls.dist2;
+            dist = select(sqrt(dist2), 2.0 * frame.scene_extent, ls.kind == LIGHT_DIRECTIONAL);
+            factor = ls.le * (ls.cos_light / (ls.dist2 * ls.pdf));
+            target_point = light_target(ls);
+        } else {
+            b = light_vertex(s - 1u);
+            if b.kind != VERTEX_SURFACE || b.delta != 0u { return c; }
+            if t == 1u {
+                // A light vertex seen by the camera, splatted where it lands on the film.
+                c.film = camera_film(b.position);
+                if c.film.x < 0.0 { return c; }
+            } else if a.kind != VERTEX_SURFACE || a.delta != 0u {
+                return c;
+            }
+            let d = b.position - a.position;
+            dist2 = dot(d, d);
+            if !(dist2 > 0.0) { return c; }
+            dir = d * inverseSqrt(dist2);
+            dist = sqrt(dist2);
+            // The camera's importance through the film, or the surfaces' 1/d^2.
+            factor = vec3<f32>(select(1.0, camera_pdf(dir), t == 1u) / dist2);
+            target_point = ray_start(b, -dir);
+        }
+        // Scattering at the ends that are surfaces (one call site: see `vertices`).
+        var sc_a = Scatter(vec3<f32>(1.0), 0.0, 0.0);
+        var sc_b = Scatter(vec3<f32>(1.0), 0.0, 0.0);
+        for (var k = 0u; k < 2u; k++) {
+            var v = a;
+            var toward = dir;
+            if k == 1u {
+                v = b;
+                toward = -dir;
+            }
+            if v.kind != VERTEX_SURFACE { continue; }
+            let sc = scatter(v, v.wo, toward, k == 1u);
+            if k == 0u { sc_a = sc; } else { sc_b = sc; }
+        }
+        var tr: vec3<f32>;
+        if is_surface(a) { tr = transmittance(a, dir, dist); } else { tr = transmittance(b, -dir, dist); }
+        let value = a.beta * sc_a.f_cos * sc_b.f_cos * b.beta * factor * tr;
+        if max3(value) <= 0.0 { return c; }
+        bdpt_rays++;
+        if !unoccluded(ray_start(a, dir), target_point) { return c; }
+        c.value = value;
+        if t >= 2u {
+            pt_minus_rev = to_area_density(sc_a.pdf_rev, a, camera_vertex(t - 2u));
+            if s == 1u {
+                pt_rev = to_area_density(emission_pdf(b, -dir), b, a);
+            } else {
+                pt_rev = to_area_density(sc_b.pdf_fwd, b, a);
+            }
+        }
+        if t == 1u {
+            qs_rev = camera_pdf(dir) * abs(dot(b.ng, dir)) / dist2;
+        } else if !is_delta_light(b) {
+            qs_rev = to_area_density(sc_a.pdf_fwd, a, b);
+        }
+        if s >= 2u {
+            qs_minus_rev = to_area_density(sc_b.pdf_rev, b, light_vertex(s - 2u));
+        } else {
+            // The arrays hold the light subpath's own emitter: the sampled one replaces it
+            // while weighting.
+            saved_light = light_vertex(0u);
+            path_vertices[vertex_base + light_base()] = b;
+            swapped_light = true;
+        }
+    }
+    c.weight = mis_weight_bdpt(s, t, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev);
+    if swapped_light { path_vertices[vertex_base + light_base()] = saved_light; }
+    return c;
+}
+
+fn sample_bdpt(strategies: StrategyFilter) -> BdptSample {
+    bdpt_rays = 0u;
+    let film = vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
+    var counts: array<u32, 2>;
+    for (var side = 0u; side < 2u; side++) {
+        counts[side] = trace_subpath(side, film);
+    }
+    var radiance = vec3<f32>(0.0);
+    var t = 1u;
+    for (; t <= counts[0]; t++) {
+        for (var s = 0u; s <= counts[1]; s++) {
+            let segments = s + t - 1u;
+            if (s == 1u && t == 1u) || segments < 1u || segments > frame.max_depth { continue; }
+            if strategies.only_s >= 0 && u32(strategies.only_s) != s { continue; }
+            if strategies.only_t >= 0 && u32(strategies.only_t) != t { continue; }
+            let c = connect(s, t);
+            let w = select(c.weight, 1.0, strategies.unweighted);
+            if w <= 0.0 || max3(c.value) <= 0.0 { continue; }
+            if t == 1u {
+                record_light_splat(c.film, c.value * w, s);
+            } else {
+                radiance += c.value * w;
+            }
+        }
+    }
+    return BdptSample(film, radiance, bdpt_rays, t > counts[0]);
+}

@@ -180,6 +180,10 @@ fn a_scene_without_light_renders_black_and_says_so() {
 /// The emitting enclosure with albedo 0 and a closed, flat-faceted glass sphere in view: a
 /// lossless dielectric keeps a uniform radiance field uniform (radiance E everywhere).
 fn glass_furnace(ior: f32, roughness: f32) -> vkmlt::scene::Scene {
+    glass_furnace_seen_from(ior, roughness, [0.0, 0.0, 0.45])
+}
+
+fn glass_furnace_seen_from(ior: f32, roughness: f32, eye: [f32; 3]) -> vkmlt::scene::Scene {
     let mut g = emitting_enclosure(0.0, 1.0);
     let mut glass = MaterialDesc::diffuse("glass", [1.0; 3]);
     glass.roughness = roughness;
@@ -197,7 +201,7 @@ fn glass_furnace(ior: f32, roughness: f32) -> vkmlt::scene::Scene {
     // Look at the sphere from inside the box, the sphere filling most of the view.
     g.nodes.retain(|n| n.get("camera").is_none());
     g.cameras.clear();
-    g.camera("glass", [0.0, 0.0, 0.45], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    g.camera("glass", eye, [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
     common::write_and_load(&g, "glass-furnace")
 }
 
@@ -212,6 +216,19 @@ fn white_furnace_with_a_glass_sphere() {
             assert!(img.is_finite());
             assert_uniform_mean(&img, 1.0, &format!("{name}: glass of IOR {ior} in a furnace"));
         }
+    }
+}
+
+/// A camera inside the glass sphere (0.05 m off its center: no ray meets the surface beyond
+/// 13 degrees, far from total internal reflection) sees the field times ior^2, the radiance
+/// inside a dielectric (Veach's generalized radiance theorem).
+#[test]
+fn a_camera_inside_glass_sees_the_field_times_ior_squared() {
+    let scene = glass_furnace_seen_from(1.5, 0.0, [0.0, 0.0, 0.05]);
+    for (name, r) in samplers(PtRender { spp: 16, ..Default::default() }, false) {
+        let (img, stats) = r.run(&scene);
+        assert_eq!(stats.guarded, 0);
+        assert_uniform_mean(&img, 2.25, &format!("{name}: camera inside glass of IOR 1.5"));
     }
 }
 

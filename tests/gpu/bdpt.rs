@@ -146,3 +146,22 @@ fn each_strategy_alone_is_unbiased_and_the_weighted_ones_sum_to_the_length() {
     assert!(w.0 < 5.0, "caustic-sphere, the weighted strategies of length {k}: {w:?}");
     assert!(reference.mean_luminance() > 0.0 && weighted.mean_luminance() > 0.0);
 }
+
+/// A light standing on the floor: connections near the contact line have distances toward 0
+/// (their geometry terms without bound), and no sample may turn into a NaN or an infinity.
+#[test]
+fn a_light_touching_a_surface_stays_finite() {
+    use crate::common::gltf_writer::{GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.5; 3]).emitting([5.0; 3]));
+    let big = 5.0;
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    // Standing on the floor along x, facing +z (toward the camera).
+    let light_mesh = g.quads(&[[[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.5, 0.0], [-0.5, 0.5, 0.0]]], Some(light));
+    g.mesh_node(floor_mesh);
+    g.mesh_node(light_mesh);
+    g.camera("contact", [0.0, 0.4, 1.2], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.8, Some(1.0));
+    let s = common::write_and_load(&g, "touching-light");
+    assert_agrees(&s, "a light standing on the floor", 256, 32);
+}

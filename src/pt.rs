@@ -286,6 +286,14 @@ impl PathTracer {
         })
     }
 
+    /// Renders until every pixel has `spp` samples, in passes of at most `per_pass`.
+    pub fn render_to(&mut self, spp: u32, per_pass: u32) -> GpuResult<(Image, PtStats)> {
+        while self.stats.samples < spp {
+            self.pass(per_pass.max(1).min(spp - self.stats.samples))?;
+        }
+        Ok((self.image()?, self.stats))
+    }
+
     /// Samples each pixel has: `stats.samples`, one more below `sweep.done`.
     pub fn samples_of(&self, pixel: u32) -> u32 {
         self.stats.samples + (pixel < self.sweep.done) as u32
@@ -345,9 +353,5 @@ pub fn render(
     spp: u32,
     per_pass: u32,
 ) -> GpuResult<(Image, PtStats)> {
-    let mut pt = PathTracer::new(ctx, scene, frame, features)?;
-    while pt.stats.samples < spp {
-        pt.pass(per_pass.max(1).min(spp - pt.stats.samples))?;
-    }
-    Ok((pt.image()?, pt.stats))
+    PathTracer::new(ctx, scene, frame, features)?.render_to(spp, per_pass)
 }

@@ -41,11 +41,8 @@ pub struct SceneBuffers {
 /// lights' radiance; punctual lights' intensity as radiance at 1% of the scene's size). With
 /// 2^24 film units per unit of it, a splat resolves 6e-8 of it (rounded without bias) and a
 /// pixel holds 1e12 of it.
-fn splat_radiance(scene: &Scene) -> f32 {
-    let extent = {
-        let (lo, hi) = scene.bounds();
-        (hi - lo).length().max(1e-30)
-    };
+fn splat_radiance(scene: &Scene, extent: f32) -> f32 {
+    let extent = extent.max(1e-30);
     let area = scene.materials.iter().map(|m| crate::film::luminance(m.emission.into())).fold(0.0, f64::max);
     let punctual = scene
         .lights
@@ -199,7 +196,7 @@ impl SceneBuffers {
             features: Features::detect(scene),
             extent: (hi - lo).length(),
             center: (0.5 * (hi + lo)).to_array(),
-            splat_radiance: splat_radiance(scene),
+            splat_radiance: splat_radiance(scene, (hi - lo).length()),
         }))
     }
 

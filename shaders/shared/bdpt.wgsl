@@ -100,15 +100,17 @@ fn reverse_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
     return bsdf_pdf(m, wi * flip, wo * flip, select(1.0 / eta, eta, above));
 }
 
-// What scattering at a surface vertex gives for light between directions wo and wi (world, unit).
+// What scattering at surface vertex v gives for light between v.wo (toward the previous vertex
+// of its subpath) and wi (world, unit).
 struct Scatter {
     f_cos: vec3<f32>,   // f |cos| at wi, with the adjoint's shading-normal factor for importance
     pdf_fwd: f32,       // solid angle: of sampling wi, having arrived from wo
     pdf_rev: f32,       // solid angle: of sampling wo, having arrived from wi
 }
 
-fn scatter(v: Vertex, wo_world: vec3<f32>, wi_world: vec3<f32>, importance: bool) -> Scatter {
+fn scatter(v: Vertex, wi_world: vec3<f32>, importance: bool) -> Scatter {
     var out = Scatter(vec3<f32>(0.0), 0.0, 0.0);
+    let wo_world = v.wo;
     let s = surface_at(Hit(0.0, v.triangle, v.b1, v.b2), -wo_world);
     let m = material_at(s.material, v.triangle, v.b1, v.b2);
     let f = frame_around(s.ns);
@@ -129,13 +131,12 @@ fn scatter(v: Vertex, wo_world: vec3<f32>, wi_world: vec3<f32>, importance: bool
     return out;
 }
 
-// Extends the subpath at path_vertices[base..], whose last vertex is first_count - 1, by BSDF
-// sampling, starting with a ray
-// from `origin` along `dir` whose solid-angle density is pdf_dir, up to `max_vertices`
-// vertices. Returns the vertex count.
-fn random_walk(base: u32, first_count: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3<f32>,
-               pdf_dir: f32, importance: bool, max_vertices: u32) -> u32 {
-    var count = first_count;
+// Extends the subpath at path_vertices[base..], whose endpoint is path_vertices[base], by BSDF
+// sampling, starting with a ray from `origin` along `dir` whose solid-angle density is pdf_dir,
+// up to `max_vertices` vertices. Returns the vertex count.
+fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3<f32>, pdf_dir: f32,
+               importance: bool, max_vertices: u32) -> u32 {
+    var count = 1u;
     var origin = origin_in;
     var dir = dir_in;
     var beta = beta_in;
@@ -253,7 +254,7 @@ fn trace_subpath(side: u32, film: vec2<f32>) -> u32 {
     path_vertices[base] = v;
     // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices (s = 0),
     // the light subpath max_depth (t = 1).
-    return random_walk(base, 1u, origin, dir, beta, pdf_dir, side == 1u, frame.max_depth + 1u - side);
+    return random_walk(base, origin, dir, beta, pdf_dir, side == 1u, frame.max_depth + 1u - side);
 }
 
 // Solid-angle density (per unit area for directional lights) with which light endpoint v
@@ -407,7 +408,7 @@ fn connect(s: u32, t: u32) -> Connection {
                 toward = -dir;
             }
             if v.kind != VERTEX_SURFACE { continue; }
-            let sc = scatter(v, v.wo, toward, k == 1u);
+            let sc = scatter(v, toward, k == 1u);
             if k == 0u { sc_a = sc; } else { sc_b = sc; }
         }
         var tr: vec3<f32>;

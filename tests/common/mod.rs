@@ -135,10 +135,7 @@ impl PtRender {
         let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
         let mut pt = PathTracer::with_sampler(&ctx, &buffers, &frame, &buffers.features, self.sampler).unwrap();
         pt.set_strategies(self.strategies);
-        while pt.stats.samples < self.spp {
-            pt.pass(self.per_pass.max(1).min(self.spp - pt.stats.samples)).unwrap();
-        }
-        let out = (pt.image().unwrap(), pt.stats);
+        let out = pt.render_to(self.spp, self.per_pass).unwrap();
         assert_no_validation_errors();
         out
     }

@@ -255,6 +255,7 @@ impl Method for Mlt {
     fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
         let s = &self.stats;
         let mut out: Vec<(String, String)> = vec![
+            ("sampler".into(), format!("{:?}", self.sampler).to_lowercase()),
             ("chains".into(), self.chain_count.to_string()),
             ("iterations_per_chain".into(), s.iterations.to_string()),
             ("mutations".into(), s.mutations.to_string()),

@@ -165,7 +165,7 @@ pub struct GpuFrame {
     pub scene_center: [f32; 3],
 }
 
-/// Metropolis settings on the GPU (read-only storage, 48 bytes); see `mlt::MltSettings`.
+/// Metropolis settings on the GPU (read-only storage, 64 bytes); see `mlt::MltSettings`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMltParams {
@@ -186,6 +186,29 @@ pub struct GpuMltParams {
     pub film_hi_x: f32,
     pub film_lo_y: f32,
     pub film_hi_y: f32,
+    /// Probability that a small step moves the camera stream only (bidirectional sampler).
+    pub lens_step: f32,
+    /// 1: Kelemen's weighting of large steps.
+    pub large_weighting: u32,
+    /// 1 / the bootstrap's b: scales I for the large-step sums.
+    pub lum_scale: f32,
+    /// Scales the bootstrap's per-length luminance sums (1 / the scene's splat radiance).
+    pub tally_scale: f32,
+}
+
+/// Per path length, what the Metropolis splats are weighted by (shaders/shared/mlt.wgsl
+/// `LengthWeights`); refreshed as the render runs.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuLengthWeights {
+    /// b_k / (share_k b_0): the length's pooled b over its share of the chains, in units of the
+    /// bootstrap's b.
+    pub splat_weight: f32,
+    /// p_large b_k with Kelemen's weighting, else 0.
+    pub large_density: f32,
+    /// Factor on the small-step sizes of the path dimensions (adaptive mutation size).
+    pub small_scale: f32,
+    pub _pad: u32,
 }
 
 /// One Metropolis chain's current path and counters (64 bytes).
@@ -208,7 +231,8 @@ pub struct GpuChain {
     pub lum_sum: f32,
     pub lum_sq_sum: f32,
     pub lum_lag_sum: f32,
-    pub _pad: u32,
+    /// The chain's path length (bidirectional sampler), else 0.
+    pub segments: u32,
 }
 
 /// The path tracer's per-dispatch parameters (shaders/pt.wgsl `Pass`).
@@ -241,7 +265,8 @@ pub struct BdptPass {
     pub unweighted: u32,
 }
 
-/// The bootstrap's per-dispatch parameters (shaders/mlt_bootstrap.wgsl `Pass`).
+/// The bootstrap's per-dispatch parameters (shaders/mlt_bootstrap.wgsl `Pass`), and the chain
+/// starts' (shaders/mlt_init.wgsl `Pass`: chains instead of paths).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct BootstrapPass {

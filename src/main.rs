@@ -69,7 +69,7 @@ mod readme {
     const README: &str = include_str!("../README.md");
 
     /// The synopsis block's entries: the subcommand and the long options it names (`-o` is
-    /// `--output`; SCENE_OPTIONS stands for the options its own line lists).
+    /// `--output`; NAME_OPTIONS stands for the options its own definition lists).
     fn synopsis() -> Vec<(String, BTreeSet<String>)> {
         let block = README.split("## Commands").nth(1).and_then(|s| s.split("```").nth(1)).expect("a synopsis block");
         let flags_of = |line: &str| -> BTreeSet<String> {
@@ -81,9 +81,19 @@ mod readme {
                 })
                 .collect()
         };
-        // The block ends with the SCENE_OPTIONS definition (which may span lines).
-        let (commands, scene_options) = block.split_once("SCENE_OPTIONS:").expect("a SCENE_OPTIONS line");
-        let scene_options = flags_of(scene_options);
+        // The block ends with the definitions of the option groups ("  NAME_OPTIONS: ...", each
+        // of which may span lines), starting with SCENE_OPTIONS.
+        let start = block.find("  SCENE_OPTIONS:").expect("a SCENE_OPTIONS line");
+        let (commands, definitions) = block.split_at(start);
+        let mut groups: Vec<(String, BTreeSet<String>)> = Vec::new();
+        for line in definitions.lines() {
+            if let Some((name, rest)) = line.trim_start().split_once("_OPTIONS:") {
+                groups.push((format!("{name}_OPTIONS"), BTreeSet::new()));
+                groups.last_mut().unwrap().1.extend(flags_of(rest));
+            } else if let Some((_, flags)) = groups.last_mut() {
+                flags.extend(flags_of(line));
+            }
+        }
         let mut entries: Vec<(String, BTreeSet<String>)> = Vec::new();
         for line in commands.lines() {
             let mut words = line.split_whitespace();
@@ -93,8 +103,10 @@ mod readme {
             }
             let Some((_, flags)) = entries.last_mut() else { continue };
             flags.extend(flags_of(line));
-            if line.contains("SCENE_OPTIONS") {
-                flags.extend(scene_options.iter().cloned());
+            for (name, group) in &groups {
+                if line.split(|c: char| c.is_whitespace() || "[]".contains(c)).any(|w| w == name) {
+                    flags.extend(group.iter().cloned());
+                }
             }
         }
         entries

@@ -92,8 +92,9 @@ pub const BDPT_VERTEX_BYTES: u64 = 80;
 /// CPU device fills its cores with far fewer invocations than a GPU).
 const BDPT_VERTEX_MEMORY: (u64, u64) = (128 << 20, 512 << 20);
 
-/// The pixels one bdpt dispatch may cover at this path length, and the vertex buffer's bytes.
-fn bdpt_dispatch_size(ctx: &Context, max_depth: u32, pixels: u64) -> (u32, u64) {
+/// The invocations (pixels, or Metropolis chains on the bidirectional sampler) one dispatch may
+/// run at this path length, and the vertex buffer's bytes.
+pub(crate) fn bdpt_dispatch_size(ctx: &Context, max_depth: u32, pixels: u64) -> (u32, u64) {
     let per_pixel = 2 * (max_depth as u64 + 1) * BDPT_VERTEX_BYTES;
     let budget =
         if ctx.info.kind == ash::vk::PhysicalDeviceType::CPU { BDPT_VERTEX_MEMORY.0 } else { BDPT_VERTEX_MEMORY.1 };

@@ -268,8 +268,10 @@ fn bench_writes_its_table_csv_and_plot() {
         &cornell(),
         "--reference",
         reference.to_str().unwrap(),
+        // Long enough for the Metropolis kernels' cold compilation (about 10 s on lavapipe
+        // with Mesa's shader cache empty) to leave moments to measure.
         "--time",
-        "3",
+        "14",
         "--points",
         "4",
         "--csv",

@@ -4,9 +4,11 @@
 // weighted by the power heuristic over all strategies that can make its path, from forward and
 // reverse densities (per unit area) stored per vertex.
 //
-// The kernel defines `primary_sample(dim)` and `record_light_splat(film, value, s)`: the t = 1
+// The kernel defines `primary_sample(dim)`, `record_light_splat(film, value, s)` (the t = 1
 // strategy lands anywhere on the film, so its contributions go there, not into the sample's
-// own radiance.
+// own radiance), `record_strategy(s, t, film, value)` and `record_length(segments, luminance)`,
+// which receive each weighted strategy's value and where it lands, and each path length's
+// luminance (the Metropolis bootstrap's estimates of b per length and its chains' starts).
 
 #import lights
 #import camera
@@ -208,8 +210,9 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
     return count;
 }
 
-// Traces the camera subpath (side 0) or the light subpath (side 1); returns its vertex count.
-fn trace_subpath(side: u32, film: vec2<f32>) -> u32 {
+// Traces the camera subpath (side 0) or the light subpath (side 1) of at most `max_vertices`
+// vertices; returns its vertex count.
+fn trace_subpath(side: u32, film: vec2<f32>, max_vertices: u32) -> u32 {
     var v: Vertex;
     var origin: vec3<f32>;
     var dir: vec3<f32>;
@@ -252,9 +255,7 @@ fn trace_subpath(side: u32, film: vec2<f32>) -> u32 {
     v.delta = 0u;
     let base = vertex_base + side * light_base();
     path_vertices[base] = v;
-    // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices (s = 0),
-    // the light subpath max_depth (t = 1).
-    return random_walk(base, origin, dir, beta, pdf_dir, side == 1u, frame.max_depth + 1u - side);
+    return random_walk(base, origin, dir, beta, pdf_dir, side == 1u, max_vertices);
 }
 
 // Solid-angle density (per unit area for directional lights) with which light endpoint v
@@ -446,30 +447,86 @@ fn connect(s: u32, t: u32) -> Connection {
     return c;
 }
 
+fn film_sample() -> vec2<f32> {
+    return vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
+}
+
 fn sample_bdpt(strategies: StrategyFilter) -> BdptSample {
     bdpt_rays = 0u;
-    let film = vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
+    let film = film_sample();
     var counts: array<u32, 2>;
     for (var side = 0u; side < 2u; side++) {
-        counts[side] = trace_subpath(side, film);
+        // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices
+        // (s = 0), the light subpath max_depth (t = 1).
+        counts[side] = trace_subpath(side, film, frame.max_depth + 1u - side);
     }
     var radiance = vec3<f32>(0.0);
-    var t = 1u;
-    for (; t <= counts[0]; t++) {
-        for (var s = 0u; s <= counts[1]; s++) {
-            let segments = s + t - 1u;
-            if (s == 1u && t == 1u) || segments < 1u || segments > frame.max_depth { continue; }
+    // By path length k (segments), so that each length's total can be recorded.
+    let longest = min(frame.max_depth, counts[0] + counts[1] - 1u);
+    var k = 1u;
+    for (; k <= longest; k++) {
+        var length_total = 0.0;
+        // t = k + 1 - s camera vertices, at most counts[0].
+        let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
+        for (var s = first_s; s <= min(k, counts[1]); s++) {
+            let t = k + 1u - s;
+            if s == 1u && t == 1u { continue; }
             if strategies.only_s >= 0 && u32(strategies.only_s) != s { continue; }
             if strategies.only_t >= 0 && u32(strategies.only_t) != t { continue; }
             let c = connect(s, t);
             let w = select(c.weight, 1.0, strategies.unweighted);
             if w <= 0.0 || max3(c.value) <= 0.0 { continue; }
+            length_total += luminance(c.value * w);
+            record_strategy(s, t, select(film, c.film, t == 1u), c.value * w);
             if t == 1u {
                 record_light_splat(c.film, c.value * w, s);
             } else {
                 radiance += c.value * w;
             }
         }
+        record_length(k, length_total);
     }
-    return BdptSample(film, radiance, bdpt_rays, t > counts[0]);
+    return BdptSample(film, radiance, bdpt_rays, k > longest);
+}
+
+// Multiplexed Metropolis (Hachisuka, Kaplanyan and Dachsbacher 2014, as pbrt's MLTIntegrator):
+// one strategy of a path of `segments` segments, picked by the strategy dimension among the
+// n = segments + 1 that make such a path (one, s = 0, for a single segment: s = t = 1 cannot
+// see a pinhole), only the subpaths it needs, its MIS-weighted contribution times n. The
+// subpaths are prefixes of sample_bdpt's for the same primary samples (the same Russian
+// roulette), so its value is n times that strategy's in sample_bdpt.
+struct StrategySample {
+    film: vec2<f32>,       // where it lands: the camera subpath's start, or for t = 1 the light vertex
+    radiance: vec3<f32>,
+    rays: u32,
+}
+
+// The strategy count of multiplexed paths of `segments` segments.
+fn strategy_count(segments: u32) -> u32 {
+    return select(1u, segments + 1u, segments > 1u);
+}
+
+fn sample_strategy(segments: u32) -> StrategySample {
+    bdpt_rays = 0u;
+    var out = StrategySample(film_sample(), vec3<f32>(0.0), 0u);
+    let n = strategy_count(segments);
+    var s = 0u;
+    if n > 1u { s = min(u32(primary_sample(strategy_dim()) * f32(n)), n - 1u); }
+    let t = segments + 1u - s;
+    // s = 1 connects to a new light sample: no light subpath to trace. (One call site of
+    // trace_subpath: a kernel compiles each inlined copy of the walk.)
+    var complete = true;
+    for (var side = 0u; side < select(1u, 2u, s >= 2u) && complete; side++) {
+        let wanted = select(t, s, side == 1u);
+        complete = trace_subpath(side, out.film, wanted) == wanted;
+    }
+    if complete {
+        let c = connect(s, t);
+        if c.weight > 0.0 {
+            out.radiance = c.value * (c.weight * f32(n));
+            if t == 1u { out.film = c.film; }
+        }
+    }
+    out.rays = bdpt_rays;
+    return out;
 }

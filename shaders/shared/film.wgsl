@@ -10,23 +10,29 @@ const FILM_SCALE: f32 = 16777216.0;
 // Words per pixel: three channels of two words.
 const FILM_WORDS: u32 = 6u;
 
-// Adds `value` (finite, >= 0; in units of 1 / FILM_SCALE) to a pixel. The fraction is rounded
-// up with probability `dither` in [0,1) (0.5 rounds to nearest; a uniform number makes the
-// rounding unbiased). A value past 2^52 units is clipped there, far beyond any sane splat.
+// A value in units (finite, >= 0) as the two words (low, high) of a 64-bit integer: the
+// fraction rounded up with probability `dither` in [0,1) (0.5 rounds to nearest; a uniform
+// number makes the rounding unbiased). Past 2^52 units it is clipped there.
+fn fixed_point_words(units: f32, dither: f32) -> vec2<u32> {
+    let v = min(units, 4.5e15);
+    if !(v > 0.0) { return vec2<u32>(0u); }
+    let high = floor(v / 4294967296.0);
+    let rest = v - high * 4294967296.0;
+    let low = floor(rest + dither);
+    if low >= 4294967296.0 { return vec2<u32>(0u, u32(high) + 1u); }
+    return vec2<u32>(u32(low), u32(high));
+}
+
+// Adds `value` (finite, >= 0; in units of 1 / FILM_SCALE) to a pixel, rounded with `dither`
+// (see fixed_point_words). A value past 2^52 units is clipped there, far beyond any sane splat.
 fn film_splat(pixel: u32, value: vec3<f32>, dither: f32) {
     for (var c = 0u; c < 3u; c++) {
-        let v = min(value[c] * FILM_SCALE, 4.5e15);
-        if !(v > 0.0) { continue; }
-        let high = floor(v / 4294967296.0);
-        let rest = v - high * 4294967296.0;
-        var low = floor(rest + dither);
-        var h = u32(high);
-        if low >= 4294967296.0 { low = 0.0; h++; }
-        let q = u32(low);
+        let q = fixed_point_words(value[c] * FILM_SCALE, dither);
         let i = pixel * FILM_WORDS + c * 2u;
-        if q != 0u {
-            let old = atomicAdd(&splat_film[i], q);
-            if old > 0xffffffffu - q { h++; }
+        var h = q.y;
+        if q.x != 0u {
+            let old = atomicAdd(&splat_film[i], q.x);
+            if old > 0xffffffffu - q.x { h++; }
         }
         if h != 0u { atomicAdd(&splat_film[i + 1u], h); }
     }

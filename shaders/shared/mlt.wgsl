@@ -1,6 +1,11 @@
 // Primary-sample-space Metropolis (Kelemen et al. 2002): the chain state, the target and
 // Kelemen's mutations. Binding 6; the chains splat into the fixed-point film of film.wgsl.
 //
+// The target is either the path sampler's path (path.wgsl; every chain samples all lengths) or,
+// with BIDIRECTIONAL, multiplexed MLT over the bidirectional sampler (bdpt.wgsl
+// `sample_strategy`): each chain keeps one path length, its `segments`, and a proposal's
+// strategy comes from a primary sample.
+//
 // Two override constants exist for tests of the Metropolis machinery itself (they are compiled
 // out of renders): TARGET_1D replaces the path sampler by the seed lecture's 1D function
 // f(x) = (x - 0.5)^2 on the film's x axis; SMALL_STEP_UNIFORM replaces Kelemen's exponential
@@ -8,10 +13,12 @@
 
 #import rng
 #import path
+#import bdpt
 #import film
 
 override TARGET_1D: bool = false;
 override SMALL_STEP_UNIFORM: bool = false;
+override BIDIRECTIONAL: bool = false;
 
 struct MltParams {
     chains: u32,
@@ -26,6 +33,23 @@ struct MltParams {
     film_hi_x: f32,
     film_lo_y: f32,
     film_hi_y: f32,
+    lens_step: f32,           // probability that a small step moves the camera stream only (BIDIRECTIONAL)
+    large_weighting: u32,     // 1: Kelemen's weighting of large steps (see LengthWeights)
+    lum_scale: f32,           // I times this is near 1 (1 / the bootstrap's b): for the large-step sums
+    tally_scale: f32,         // the bootstrap's per-length luminance sums are in units of this times FILM_SCALE
+}
+
+// Per path length (index `segments`; 0 for the path sampler's chains, which have every length),
+// refreshed by the host as the render runs (src/mlt/mod.rs).
+struct LengthWeights {
+    // A splat of F is F w splat_weight, w = (1 - a) / (I + large_density) for the current path
+    // and (a + [large step]) / (I' + large_density) for the proposal (Kelemen et al. 2002, eq. 9
+    // with the chains of a length as one sampler): splat_weight = b_k / (share_k b_0), with b_k
+    // the length's pooled b, share_k the fraction of chains of that length, b_0 the bootstrap's b.
+    splat_weight: f32,
+    large_density: f32,       // p_large b_k with Kelemen's weighting, else 0
+    small_scale: f32,         // factor on the small-step sizes of the path dimensions (adaptive size)
+    _pad: u32,
 }
 
 // One chain's current path (64 bytes). Its primary samples are in `chain_u`.
@@ -42,10 +66,27 @@ struct Chain {
     lum_sum: f32,             // sum over iterations of the state's I after the iteration
     lum_sq_sum: f32,          // sum of I^2
     lum_lag_sum: f32,         // sum of I after times I before the iteration (lag-1 products)
-    _pad: u32,
+    segments: u32,            // the chain's path length (BIDIRECTIONAL), else 0
 }
 
 @group(0) @binding(6) var<storage, read> mlt: MltParams;
+@group(0) @binding(18) var<storage, read> lengths: array<LengthWeights>;
+// The kernels' counters (each kernel says what its words hold).
+@group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;
+
+// Units of the 64-bit sums of squares in the counters (the sums themselves are in FILM_SCALE).
+const SQUARE_SCALE: f32 = 256.0;
+
+// Adds `units` (finite, >= 0) to the 64-bit counter at counters[i], counters[i + 1].
+fn add_fixed(i: u32, units: f32, dither: f32) {
+    let q = fixed_point_words(units, dither);
+    var h = q.y;
+    if q.x != 0u {
+        let old = atomicAdd(&counters[i], q.x);
+        if old > 0xffffffffu - q.x { h++; }
+    }
+    if h != 0u { atomicAdd(&counters[i + 1u], h); }
+}
 
 // Salts that separate the uses of one iteration's random numbers.
 const SALT_LARGE: u32 = 0x1a2b3c4du;
@@ -67,14 +108,21 @@ fn proposal_key(c: u32, n: u32) -> u32 {
     return pcg_hash(pcg_hash(frame.seed ^ pcg_hash(c ^ SALT_CHAIN)) ^ pcg_hash(n));
 }
 
+// The film position's dimensions: the path sampler's first two, the camera stream's first two.
+fn film_dim(axis: u32) -> u32 {
+    if BIDIRECTIONAL { return stream_dim(STREAM_CAMERA, axis); }
+    return axis;
+}
+
 // Kelemen's small step of dimension `dim` from value u: a perturbation of size
-// hi exp(-ln(hi/lo) xi) in [lo, hi] with a random sign, wrapped around [0,1). Symmetric.
-fn small_step(u: f32, dim: u32, key: u32) -> f32 {
+// hi exp(-ln(hi/lo) xi) in [lo, hi] with a random sign, wrapped around [0,1). Symmetric. The
+// path dimensions' sizes are scaled by `scale` (the adaptive size), the film's are in pixels.
+fn small_step(u: f32, dim: u32, key: u32, scale: f32) -> f32 {
     let h = pcg_hash(key + pcg_hash(dim));
-    var hi = mlt.small_hi;
+    var hi = mlt.small_hi * scale;
     var log_ratio = mlt.small_log_ratio;
-    if dim == 0u { hi = mlt.film_hi_x; log_ratio = mlt.film_log_ratio_x; }
-    if dim == 1u { hi = mlt.film_hi_y; log_ratio = mlt.film_log_ratio_y; }
+    if dim == film_dim(0u) { hi = mlt.film_hi_x; log_ratio = mlt.film_log_ratio_x; }
+    if dim == film_dim(1u) { hi = mlt.film_hi_y; log_ratio = mlt.film_log_ratio_y; }
     var v: f32;
     if SMALL_STEP_UNIFORM {
         v = u + hi * (to_unit(h) - 0.5);
@@ -86,14 +134,30 @@ fn small_step(u: f32, dim: u32, key: u32) -> f32 {
     return select(v, 0.0, v >= 1.0);   // -tiny wraps to 1 - tiny, which may round to 1
 }
 
-// The function the chains sample: a light path from the primary samples, or the 1D test target.
-fn evaluate() -> PathSample {
+// The function the chains sample: a light path of `segments` segments (BIDIRECTIONAL) or of any
+// length from the primary samples, or the 1D test target.
+fn evaluate(segments: u32) -> PathSample {
     if TARGET_1D {
         let x = primary_sample(0u);
         let f = (x - 0.5) * (x - 0.5);
         return PathSample(vec2<f32>(x, 0.5), vec3<f32>(f), 0u);
     }
+    if BIDIRECTIONAL {
+        let p = sample_strategy(segments);
+        return PathSample(p.film, p.radiance, p.rays);
+    }
     return sample_path();
+}
+
+// Whether this invocation's subpath vertices (vertex_base, set by the kernel) fit the buffer the
+// host sized for its dispatches; the path sampler uses none.
+fn vertices_fit() -> bool {
+    return !BIDIRECTIONAL || vertex_base + 2u * light_base() <= arrayLength(&path_vertices);
+}
+
+// The path length of bootstrap path i: every length in turn (multiplexed MLT), else 0.
+fn bootstrap_segments(i: u32) -> u32 {
+    return select(0u, i % frame.max_depth + 1u, BIDIRECTIONAL);
 }
 
 fn film_pixel(film: vec2<f32>) -> u32 {

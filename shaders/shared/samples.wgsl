@@ -7,7 +7,8 @@
 //                      subpath CAMERA_VERTEX_DIMS: lobe, direction (2), Russian roulette
 //   light stream       LIGHT_START_DIMS for the emitter: pick, point (2), direction (2), side;
 //                      then per surface vertex LIGHT_VERTEX_DIMS: lobe, direction (2), Russian roulette
-//   connection stream  per camera vertex v >= 1 CONNECT_DIMS: light pick, point (2)
+//   connection stream  STRATEGY_DIMS: the strategy of a multiplexed Metropolis proposal; then
+//                      per camera vertex v >= 1 CONNECT_DIMS: light pick, point (2)
 
 const STREAMS: u32 = 3u;
 const STREAM_CAMERA: u32 = 0u;
@@ -17,6 +18,7 @@ const FILM_DIMS: u32 = 2u;
 const CAMERA_VERTEX_DIMS: u32 = 4u;
 const LIGHT_START_DIMS: u32 = 6u;
 const LIGHT_VERTEX_DIMS: u32 = 4u;
+const STRATEGY_DIMS: u32 = 1u;
 const CONNECT_DIMS: u32 = 3u;
 
 fn stream_dim(stream: u32, index: u32) -> u32 {
@@ -36,5 +38,10 @@ fn light_dim(v: u32, j: u32) -> u32 {
 
 // Dimension j of the light sample that connects camera vertex v (v >= 1) to a light.
 fn connect_dim(v: u32, j: u32) -> u32 {
-    return stream_dim(STREAM_CONNECT, CONNECT_DIMS * (v - 1u) + j);
+    return stream_dim(STREAM_CONNECT, STRATEGY_DIMS + CONNECT_DIMS * (v - 1u) + j);
+}
+
+// The number that picks a multiplexed Metropolis proposal's strategy (shared/bdpt.wgsl).
+fn strategy_dim() -> u32 {
+    return stream_dim(STREAM_CONNECT, 0u);
 }

@@ -76,15 +76,45 @@ fn parse_pair(s: &str) -> Result<(f32, f32), String> {
     Ok((parse(a)?, parse(b)?))
 }
 
+/// `--mutation-size`: fixed sizes, or tuned per path length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MutationSize {
+    Fixed(f32, f32),
+    Adaptive,
+}
+
+fn parse_mutation_size(s: &str) -> Result<MutationSize, String> {
+    if s.trim() == "adaptive" {
+        return Ok(MutationSize::Adaptive);
+    }
+    parse_pair(s).map(|(lo, hi)| MutationSize::Fixed(lo, hi))
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct MltArgs {
+    /// What the chains sample: multiplexed paths of the bidirectional sampler (one length per
+    /// chain, one strategy per proposal), or the path sampler's paths.
+    #[arg(long, value_enum, default_value_t = settings::MltSampler::Bdpt)]
+    pub sampler: settings::MltSampler,
     /// Probability of a large step (fresh samples) per mutation.
     #[arg(long, default_value_t = settings::DEFAULT_LARGE_STEP, allow_negative_numbers = true)]
     pub large_step: f32,
     /// Kelemen's small-step sizes LO,HI, as fractions of the unit interval of each primary
-    /// sample (exponentially distributed between them).
-    #[arg(long, value_parser = parse_pair, default_value = "0.0009765625,0.015625", allow_hyphen_values = true)]
-    pub mutation_size: (f32, f32),
+    /// sample (exponentially distributed between them), or `adaptive`: the default sizes scaled
+    /// per path length toward --target-acceptance (Robbins-Monro, diminishing).
+    #[arg(long, value_parser = parse_mutation_size, default_value = "0.0009765625,0.015625", allow_hyphen_values = true)]
+    pub mutation_size: MutationSize,
+    /// The acceptance of small steps that `--mutation-size adaptive` aims at.
+    #[arg(long, default_value_t = settings::DEFAULT_TARGET_ACCEPTANCE, allow_negative_numbers = true)]
+    pub target_acceptance: f32,
+    /// Probability that a small step is a lens step (bdpt sampler): it moves the camera subpath
+    /// and keeps the light subpath and the strategy.
+    #[arg(long, default_value_t = settings::DEFAULT_LENS_STEP, allow_negative_numbers = true)]
+    pub lens_step: f32,
+    /// Splat large steps as the chain's plain Metropolis expected values only, without Kelemen
+    /// et al.'s weighting of a large step's proposal as an independent sample.
+    #[arg(long)]
+    pub no_large_step_weighting: bool,
     /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within
     /// 65536..=16777216].
     #[arg(long, allow_negative_numbers = true)]
@@ -108,7 +138,14 @@ impl MltArgs {
             chains,
             bootstrap: self.bootstrap.unwrap_or_else(|| settings::default_bootstrap(pixels)),
             large_step: self.large_step,
-            mutation_size: self.mutation_size,
+            mutation_size: match self.mutation_size {
+                MutationSize::Fixed(lo, hi) => (lo, hi),
+                MutationSize::Adaptive => settings::DEFAULT_MUTATION_SIZE,
+            },
+            adaptive_acceptance: (self.mutation_size == MutationSize::Adaptive).then_some(self.target_acceptance),
+            sampler: self.sampler,
+            lens_step: self.lens_step,
+            large_weighting: !self.no_large_step_weighting,
             state_depth: self.state_depth,
             ..Default::default()
         };

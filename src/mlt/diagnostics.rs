@@ -27,6 +27,11 @@ pub struct Diagnostics {
     pub ess: f64,
     pub mutations: u64,
     pub gpu: KernelSeconds,
+    /// Per path length with chains (bidirectional sampler): (segments, chains, b_k, small-step
+    /// size factor).
+    pub lengths: Vec<(usize, u32, f64, f64)>,
+    /// The fraction of b in path lengths that got no chain (missing from the image).
+    pub missing_share: f64,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -72,6 +77,15 @@ impl Mlt {
             ess: chains.iter().map(chain_ess).sum(),
             mutations: self.stats.mutations,
             gpu: self.stats.gpu,
+            lengths: self
+                .lengths
+                .per_length_b()
+                .iter()
+                .enumerate()
+                .map(|(k, &b)| (k, self.lengths.lengths[k].chains, b, self.lengths.lengths[k].small_scale))
+                .filter(|l| l.1 > 0)
+                .collect(),
+            missing_share: self.lengths.missing_share(),
         })
     }
 }
@@ -85,6 +99,8 @@ impl Diagnostics {
             ),
             ("stuck_chains".into(), format!("{} (>= {} rejections in a row)", self.stuck_chains, self.stuck_threshold)),
             ("b_ci95".into(), format!("{:.6e} {:.6e}", self.b_ci95.0, self.b_ci95.1)),
+            ("b_missing_share".into(), format!("{:.3e}", self.missing_share)),
+            ("lengths".into(), self.length_table()),
             ("effective_sample_size".into(), format!("{:.0}", self.ess)),
             (
                 "gpu_seconds".into(),
@@ -96,11 +112,18 @@ impl Diagnostics {
         ]
     }
 
+    /// Per path length with chains: "segments:chains:b_k:size factor", space-separated.
+    pub fn length_table(&self) -> String {
+        let row = |&(k, chains, b, scale): &(usize, u32, f64, f64)| format!("{k}:{chains}:{b:.4e}:{scale:.3}");
+        self.lengths.iter().map(row).collect::<Vec<_>>().join(" ")
+    }
+
     /// Lines for the end of a render.
     pub fn report(&self) -> String {
         format!(
             "acceptance {:.3} (per chain: 5% {:.3}, median {:.3}, 95% {:.3}); stuck chains {} (>= {} rejections in a row)\n\
-             b {:.5} (95% CI {:.5} .. {:.5}); effective sample size {:.0} of {} mutations ({:.1}%)\n\
+             b {:.5} (95% CI {:.5} .. {:.5}; {:.2e} of it in path lengths without chains); effective sample size {:.0} of {} mutations ({:.1}%)\n\
+             path lengths (segments:chains:b_k:size factor): {}\n\
              GPU time: bootstrap {:.3} s, chain starts {:.3} s, iterations {:.3} s",
             self.acceptance,
             self.acceptance_p05,
@@ -111,9 +134,11 @@ impl Diagnostics {
             self.b,
             self.b_ci95.0,
             self.b_ci95.1,
+            self.missing_share,
             self.ess,
             self.mutations,
             100.0 * self.ess / self.mutations.max(1) as f64,
+            self.length_table(),
             self.gpu.bootstrap,
             self.gpu.init,
             self.gpu.step

@@ -1,12 +1,15 @@
 //! Primary-sample-space Metropolis light transport (Kelemen et al. 2002) with many chains in
 //! parallel, started from a resampled bootstrap so that even short chains are unbiased.
 //!
-//! Schedule: bootstrap (N independent paths, I = luminance(F) each) -> systematic resampling on
-//! the host (resample.rs) -> every chain replays its path -> iterations (mutate, trace, accept,
-//! splat).
-//! The image is sum(splats) * b * pixels / mutations with b = mean(I).
+//! Schedule: bootstrap (N independent paths, I = luminance(F) each; on the bidirectional
+//! sampler every path length in turn) -> systematic resampling on the host (resample.rs), the
+//! starts ordered by length -> every chain replays its path -> iterations (mutate, trace,
+//! accept, splat), with the per-length weights of lengths.rs refreshed as large steps refine b.
+//! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
+//! (lengths.rs states the estimator).
 
 pub mod diagnostics;
+pub mod lengths;
 pub mod resample;
 pub mod settings;
 
@@ -16,7 +19,8 @@ use crate::layout::{BootstrapPass, GpuChain, GpuFrame, GpuMltParams, StepPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
-pub use settings::MltSettings;
+use lengths::Lengths;
+pub use settings::{MltSampler, MltSettings};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -64,6 +68,11 @@ pub struct Mlt {
     chain_u: Buffer,
     _frame: Buffer,
     _params: Buffer,
+    _vertices: Buffer,
+    /// The per-length weights the step kernel reads (refreshed, see lengths.rs).
+    weights: Buffer,
+    /// Chains one step dispatch may run (their subpath vertices fit `vertices`).
+    chains_per_dispatch: u32,
     _scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
@@ -71,11 +80,31 @@ pub struct Mlt {
     /// Chains that already ran the iteration in progress (a viewer slice may end inside one).
     pub sweep: Sweep,
     pub state_dims: u32,
-    /// b = mean(I) over the bootstrap: the image's mean luminance.
+    pub sampler: MltSampler,
+    /// b: the mean of I over the bootstrap and every large step so far, summed over lengths.
     pub b: f64,
     /// Standard error of b.
     pub b_error: f64,
+    /// Per path length: b_k, chains, the adaptive size.
+    pub lengths: Lengths,
     pub stats: MltStats,
+}
+
+/// The path lengths the chains are indexed by: every length up to max_depth (bidirectional), or
+/// one index, 0, for all (path sampler).
+fn length_count(sampler: MltSampler, max_depth: u32) -> usize {
+    match sampler {
+        MltSampler::Bdpt => max_depth as usize + 1,
+        MltSampler::Path => 1,
+    }
+}
+
+/// The length of bootstrap path i (shaders/shared/mlt.wgsl `bootstrap_segments`).
+fn bootstrap_segments(sampler: MltSampler, max_depth: u32, i: usize) -> usize {
+    match sampler {
+        MltSampler::Bdpt => i % max_depth as usize + 1,
+        MltSampler::Path => 0,
+    }
 }
 
 /// The largest chain count whose state fits one storage binding and a quarter of device memory.
@@ -110,8 +139,15 @@ pub struct MltStart {
     starts: Buffer,
     /// The render's seed (the resampling offset comes from it).
     seed: u32,
+    max_depth: u32,
     frame: Buffer,
     params: Buffer,
+    gpu_params: GpuMltParams,
+    /// The bidirectional sampler's subpath vertices (a placeholder for the path sampler), and
+    /// the invocations one dispatch may run with them.
+    vertices: Buffer,
+    slots: u32,
+    weights: Buffer,
     scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
@@ -120,6 +156,8 @@ pub struct MltStart {
     pub done: u32,
     rays: u64,
     guarded: u64,
+    /// Per length, the full bidirectional samples' luminance sums (bootstrap counters' units).
+    tallies: lengths::Tallies,
     gpu: KernelSeconds,
     /// Seconds spent starting so far.
     seconds: f64,
@@ -149,7 +187,7 @@ impl MltStart {
             )));
         }
         let mut constants = features.constants();
-        constants.extend_from_slice(&settings.kernel_constants);
+        constants.extend(settings.constants());
         let (w, h) = (frame.width as f32, frame.height as f32);
         let film = |px: f32, side: f32| (px / side).min(0.5);
         let (lo_x, hi_x) = (film(settings.film_step_pixels.0, w), film(settings.film_step_pixels.1, w));
@@ -167,12 +205,34 @@ impl MltStart {
             film_hi_x: hi_x,
             film_lo_y: lo_y,
             film_hi_y: hi_y,
+            lens_step: settings.lens_step,
+            large_weighting: settings.large_weighting as u32,
+            lum_scale: 1.0,
+            tally_scale: 1.0 / scene.splat_radiance,
         };
         let frame_buf = constants_buffer(ctx, "frame", frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;
         let pixels = frame.width as u64 * frame.height as u64;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;
-        let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", 12))?;
+        let length_count = length_count(settings.sampler, frame.max_depth);
+        let counter_words = lengths::COUNTER_TOTALS + lengths::LENGTH_WORDS * length_count;
+        let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", counter_words as u64 * 4))?;
+        let weights = Buffer::new(
+            ctx,
+            BufferDesc::constants(
+                "mlt length weights",
+                (length_count * std::mem::size_of::<crate::layout::GpuLengthWeights>()) as u64,
+            ),
+        )?;
+        let (slots, vertex_bytes) = match settings.sampler {
+            MltSampler::Bdpt => crate::pt::bdpt_dispatch_size(
+                ctx,
+                frame.max_depth,
+                (settings.chains as u64).max(BOOTSTRAP_BATCH as u64),
+            ),
+            MltSampler::Path => (u32::MAX, crate::pt::BDPT_VERTEX_BYTES),
+        };
+        let vertices = Buffer::new(ctx, BufferDesc::gpu_only("mlt subpath vertices", vertex_bytes))?;
         let chains = Buffer::new(
             ctx,
             BufferDesc::gpu_only("chains", settings.chains as u64 * std::mem::size_of::<GpuChain>() as u64),
@@ -201,8 +261,13 @@ impl MltStart {
             contributions,
             starts,
             seed: frame.seed,
+            max_depth: frame.max_depth,
             frame: frame_buf,
             params: params_buf,
+            gpu_params: params,
+            vertices,
+            slots,
+            weights,
             scene: scene.clone(),
             width: frame.width,
             height: frame.height,
@@ -210,6 +275,7 @@ impl MltStart {
             done: 0,
             rays: 0,
             guarded: 0,
+            tallies: lengths::Tallies::new(length_count, 1.0 / params.tally_scale as f64),
             gpu: KernelSeconds::default(),
             seconds: start.elapsed().as_secs_f64(),
         })
@@ -227,8 +293,33 @@ impl MltStart {
             ("splat_film", &self.film),
             ("chains", &self.chains),
             ("chain_u", &self.chain_u),
+            ("path_vertices", &self.vertices),
+            ("lengths", &self.weights),
         ]);
         all
+    }
+
+    /// Orders the started chains by path length (records and samples alike; a chain's index only
+    /// keys its random numbers), and returns the records.
+    fn order_chains_by_length(&mut self) -> GpuResult<Vec<GpuChain>> {
+        let records: Vec<GpuChain> = bytemuck::cast_slice(&self.chains.download()?).to_vec();
+        let mut order: Vec<usize> = (0..records.len()).collect();
+        order.sort_by_key(|&c| records[c].segments);
+        if order.iter().enumerate().all(|(i, &c)| i == c) {
+            return Ok(records);
+        }
+        let samples: Vec<f32> = bytemuck::cast_slice(&self.chain_u.download()?).to_vec();
+        let n = records.len();
+        let sorted: Vec<GpuChain> = order.iter().map(|&c| records[c]).collect();
+        let mut sorted_samples = vec![0f32; samples.len()];
+        for d in 0..self.state_dims as usize {
+            for (i, &c) in order.iter().enumerate() {
+                sorted_samples[d * n + i] = samples[d * n + c];
+            }
+        }
+        self.chains.upload(bytemuck::cast_slice(&sorted))?;
+        self.chain_u.upload(bytemuck::cast_slice(&sorted_samples))?;
+        Ok(sorted)
     }
 
     /// Bootstrap paths still to run.
@@ -245,7 +336,7 @@ impl MltStart {
         let bindings = self.bootstrap_bindings.as_ref().unwrap();
         let end = self.done + paths.clamp(1, self.remaining().max(1)).min(self.remaining());
         while self.done < end {
-            let (first, count) = (self.done, BOOTSTRAP_BATCH.min(end - self.done));
+            let (first, count) = (self.done, BOOTSTRAP_BATCH.min(self.slots).min(end - self.done));
             let groups = groups_for(count, self.bootstrap.group_width(), self.ctx.info.max_workgroup_count[0]);
             let t = self.ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
                 rec.fill(&self.counters, 0);
@@ -258,6 +349,7 @@ impl MltStart {
             let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
             self.rays += c[0] as u64;
             self.guarded += c[1] as u64;
+            self.tallies.add(&c[2..]);
             self.done += count;
         }
         self.seconds += start.elapsed().as_secs_f64();
@@ -273,30 +365,49 @@ impl MltStart {
         let ctx = self.ctx.clone();
         let settings = &self.settings;
         let contrib: Vec<f32> = bytemuck::cast_slice(&self.contributions.download()?).to_vec();
-        let n = contrib.len() as f64;
-        let b = contrib.iter().map(|&x| x as f64).sum::<f64>() / n;
-        let var = contrib.iter().map(|&x| (x as f64 - b).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-        let b_error = (var / n).sqrt();
+        let (sampler, depth) = (settings.sampler, self.max_depth);
+        let segments_of = |i: usize| bootstrap_segments(sampler, depth, i);
+        // The bootstrap's full bidirectional samples (not run for the 1D test target).
+        let tallies = (sampler == MltSampler::Bdpt && !settings.target_1d()).then_some(&self.tallies);
+        let mut lengths =
+            Lengths::from_bootstrap(&contrib, length_count(sampler, depth), segments_of, tallies, settings);
+        let b = lengths.b0;
 
-        let all = self.named();
         let step = ctx.kernel("mlt_step", &self.constants)?;
         let mut step_bindings = None;
         let mut gpu = self.gpu;
         if b > 0.0 {
-            let starts = resample::systematic(&contrib, settings.chains, resample::offset(self.seed));
+            let weights = lengths.resampling_weights(&contrib, segments_of);
+            let mut starts = resample::systematic(&weights, settings.chains, resample::offset(self.seed));
+            // Chains of one length side by side: a workgroup's invocations do the same work.
+            // (Chains started from full bidirectional samples choose their length in mlt_init:
+            // they are ordered after it.)
+            starts.sort_by_key(|&i| segments_of(i as usize));
             self.starts.upload(bytemuck::cast_slice(&starts))?;
+            self.gpu_params.lum_scale = (1.0 / b) as f32;
+            self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
+            let all = self.named();
             let init = ctx.kernel("mlt_init", &self.constants)?;
             let init_bindings = Bindings::from_available(&ctx, &init, &all)?;
-            let groups = groups_for(settings.chains, init.group_width(), ctx.info.max_workgroup_count[0]);
-            let t = ctx.run_timed("start chains", 2, |rec| {
-                rec.timestamp();
-                rec.dispatch(&init, &init_bindings, &[], groups);
-                rec.timestamp();
-            })?;
-            gpu.init = t.iter().sum();
+            let mut first = 0;
+            while first < settings.chains {
+                let count = self.slots.min(settings.chains - first);
+                let groups = groups_for(count, init.group_width(), ctx.info.max_workgroup_count[0]);
+                let t = ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
+                    rec.timestamp();
+                    rec.dispatch(&init, &init_bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
+                    rec.timestamp();
+                })?;
+                gpu.init += t.iter().sum::<f64>();
+                first += count;
+            }
             step_bindings = Some(Bindings::from_available(&ctx, &step, &all)?);
+            drop(all);
+            for c in &self.order_chains_by_length()? {
+                lengths.lengths[c.segments as usize].chains += 1;
+            }
+            self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(self.settings.chains)))?;
         }
-        drop(all);
         let stats = MltStats {
             rays: self.rays,
             bootstrap_guarded: self.guarded,
@@ -314,14 +425,19 @@ impl MltStart {
             chain_u: self.chain_u,
             _frame: self.frame,
             _params: self.params,
+            _vertices: self.vertices,
+            weights: self.weights,
+            chains_per_dispatch: self.slots,
             _scene: self.scene,
             width: self.width,
             height: self.height,
             chain_count: self.settings.chains,
             sweep: Sweep::new(self.settings.chains),
             state_dims: self.state_dims,
+            sampler,
             b,
-            b_error,
+            b_error: lengths.b_error(),
+            lengths,
             stats,
         })
     }
@@ -345,13 +461,28 @@ impl Mlt {
     }
 
     /// Runs `iterations` Metropolis iterations on every chain (first finishing an iteration in
-    /// progress).
+    /// progress), refreshing the per-length weights where lengths.rs says.
     pub fn iterate(&mut self, iterations: u32) -> GpuResult<()> {
         if self.sweep.done > 0 {
             self.slice(self.chain_count - self.sweep.done)?;
         }
-        self.dispatch(iterations, 0, self.chain_count)?;
-        self.stats.iterations += iterations;
+        let end = self.stats.iterations + iterations;
+        while self.stats.iterations < end {
+            let next = lengths::next_refresh(self.stats.iterations);
+            let n = (next - self.stats.iterations).min(end - self.stats.iterations);
+            self.dispatch(n, 0, self.chain_count)?;
+            self.iterations_done(n)?;
+        }
+        Ok(())
+    }
+
+    /// Counts `n` whole iterations done, and refreshes the weights at a refresh.
+    fn iterations_done(&mut self, n: u32) -> GpuResult<()> {
+        self.stats.iterations += n;
+        if lengths::is_refresh(self.stats.iterations) && self.step_bindings.is_some() {
+            self.lengths.refresh();
+            self.weights.write_mapped(bytemuck::cast_slice(&self.lengths.weights(self.chain_count)))?;
+        }
         Ok(())
     }
 
@@ -368,48 +499,67 @@ impl Mlt {
             Slice::Items { first, count } => {
                 self.dispatch(1, first, count)?;
                 if self.sweep.advance(count) {
-                    self.stats.iterations += 1;
+                    self.iterations_done(1)?;
                 }
                 Ok(count)
             }
         }
     }
 
+    /// Runs chains first..first + count for `iterations` iterations, in dispatches of at most
+    /// `chains_per_dispatch` chains.
     fn dispatch(&mut self, iterations: u32, first: u32, count: u32) -> GpuResult<()> {
         self.stats.mutations += iterations as u64 * count as u64;
         // Without light (b = 0) there is nothing to sample: the image stays black.
         let Some(bindings) = &self.step_bindings else { return Ok(()) };
-        let groups = groups_for(count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
         let it = self.stats.iterations;
-        let what = format!("Metropolis iterations {it}..{} of chains {first}..{}", it + iterations, first + count);
-        let t = self.ctx.run_timed(&what, 2, |rec| {
-            rec.fill(&self.counters, 0);
-            rec.barrier();
-            rec.timestamp();
-            for (_, n) in self.ctx.info.dispatch_steps(iterations) {
-                rec.dispatch(
-                    &self.step,
-                    bindings,
-                    bytemuck::bytes_of(&StepPass { iterations: n, first_chain: first, chain_count: count }),
-                    groups,
-                );
+        let mut totals = [0u64; lengths::COUNTER_TOTALS];
+        let mut done = 0;
+        while done < count {
+            let (first_chain, chain_count) = (first + done, self.chains_per_dispatch.min(count - done));
+            let groups = groups_for(chain_count, self.step.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let what = format!(
+                "Metropolis iterations {it}..{} of chains {first_chain}..{}",
+                it + iterations,
+                first_chain + chain_count
+            );
+            let t = self.ctx.run_timed(&what, 2, |rec| {
+                rec.fill(&self.counters, 0);
                 rec.barrier();
+                rec.timestamp();
+                for (_, n) in self.ctx.info.dispatch_steps(iterations) {
+                    rec.dispatch(
+                        &self.step,
+                        bindings,
+                        bytemuck::bytes_of(&StepPass { iterations: n, first_chain, chain_count }),
+                        groups,
+                    );
+                    rec.barrier();
+                }
+                rec.timestamp();
+            })?;
+            self.stats.gpu.step += t.iter().sum::<f64>();
+            let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
+            for (sum, &w) in totals.iter_mut().zip(&c) {
+                *sum += w as u64;
             }
-            rec.timestamp();
-        })?;
-        self.stats.gpu.step += t.iter().sum::<f64>();
-        let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
-        self.stats.rays += c[0] as u64;
-        self.stats.guarded += c[1] as u64;
-        self.stats.accepted += c[2] as u64;
+            self.lengths.add_counters(&c[lengths::COUNTER_TOTALS..]);
+            done += chain_count;
+        }
+        self.stats.rays += totals[0];
+        self.stats.guarded += totals[1];
+        self.stats.accepted += totals[2];
+        self.b = self.lengths.b();
+        self.b_error = self.lengths.b_error();
         Ok(())
     }
 
-    /// Scale from the fixed-point film sums to pixel values: b * pixels / (mutations * FILM_SCALE).
+    /// Scale from the fixed-point film sums to pixel values: b_0 * pixels / (mutations * FILM_SCALE)
+    /// (the splats carry each length's b_k / b_0, see lengths.rs).
     pub fn film_scale(&self) -> f64 {
         let pixels = self.width as f64 * self.height as f64;
         if self.stats.mutations > 0 {
-            self.b * pixels / (self.stats.mutations as f64 * FILM_SCALE)
+            self.lengths.b0 * pixels / (self.stats.mutations as f64 * FILM_SCALE)
         } else {
             0.0
         }
@@ -420,7 +570,7 @@ impl Mlt {
         &self.film
     }
 
-    /// The image so far: splat sums * b * pixels / mutations.
+    /// The image so far: splat sums * b_0 * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
         let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
         let pixels = words.chunks_exact(crate::film::FILM_WORDS).map(|w| self.film_pixel(w)).collect();

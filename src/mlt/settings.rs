@@ -37,6 +37,22 @@ pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
 pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
 /// Path segments whose primary samples a chain stores.
 pub const DEFAULT_STATE_DEPTH: u32 = 16;
+/// Probability that a small step of the bidirectional sampler is a lens step.
+pub const DEFAULT_LENS_STEP: f32 = 0.1;
+/// The acceptance of small steps that `--mutation-size adaptive` aims at (Roberts, Gelman and
+/// Gilks 1997; the seed lecture's adaptive MLT).
+pub const DEFAULT_TARGET_ACCEPTANCE: f32 = 0.234;
+
+/// What the chains sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum MltSampler {
+    /// Multiplexed MLT over the bidirectional sampler: each chain one path length, each
+    /// proposal one strategy (Hachisuka, Kaplanyan and Dachsbacher 2014).
+    #[default]
+    Bdpt,
+    /// The path sampler (next-event estimation), every length in one chain.
+    Path,
+}
 
 #[derive(Clone, Debug)]
 pub struct MltSettings {
@@ -54,6 +70,13 @@ pub struct MltSettings {
     /// samples of later segments are drawn fresh for every proposal (an independence proposal
     /// for those dimensions, which keeps the mutation symmetric). Bounds the memory per chain.
     pub state_depth: u32,
+    pub sampler: MltSampler,
+    /// Kelemen et al.'s weighting: a large step's proposal also counts as an independent sample.
+    pub large_weighting: bool,
+    /// Probability that a small step moves only the camera stream (bidirectional sampler).
+    pub lens_step: f32,
+    /// Tune the small-step size per path length toward this acceptance (None: fixed sizes).
+    pub adaptive_acceptance: Option<f32>,
     /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
     /// set TARGET_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty for renders.
     pub kernel_constants: Vec<(&'static str, f64)>,
@@ -68,6 +91,10 @@ impl Default for MltSettings {
             mutation_size: DEFAULT_MUTATION_SIZE,
             film_step_pixels: DEFAULT_FILM_STEP_PIXELS,
             state_depth: DEFAULT_STATE_DEPTH,
+            sampler: MltSampler::default(),
+            large_weighting: true,
+            lens_step: DEFAULT_LENS_STEP,
+            adaptive_acceptance: None,
             kernel_constants: Vec::new(),
         }
     }
@@ -107,12 +134,36 @@ impl MltSettings {
         if self.state_depth == 0 {
             return Err("the state depth must be at least 1 segment".into());
         }
+        if !(0.0..=1.0).contains(&self.lens_step) {
+            return Err(format!("--lens-step must lie in [0, 1], not {}", self.lens_step));
+        }
+        if let Some(a) = self.adaptive_acceptance {
+            if !(a > 0.0 && a < 1.0) {
+                return Err(format!("--target-acceptance must lie in (0, 1), not {a}"));
+            }
+        }
         Ok(())
     }
 
     /// Dimensions each chain stores for paths of at most `max_depth` segments.
     pub fn state_dims(&self, max_depth: u32) -> u32 {
-        dims_for_depth(self.state_depth.min(max_depth))
+        let depth = self.state_depth.min(max_depth);
+        match self.sampler {
+            MltSampler::Path => dims_for_depth(depth),
+            MltSampler::Bdpt => streams::dims_for_depth(depth),
+        }
+    }
+
+    /// Whether the chains sample the test target of the seed lecture's 1D example.
+    pub fn target_1d(&self) -> bool {
+        self.kernel_constants.iter().any(|&(k, v)| k == "TARGET_1D" && v != 0.0)
+    }
+
+    /// The override constants of the Metropolis kernels for these settings.
+    pub fn constants(&self) -> Vec<(&'static str, f64)> {
+        let mut c = self.kernel_constants.clone();
+        c.push(("BIDIRECTIONAL", if self.sampler == MltSampler::Bdpt { 1.0 } else { 0.0 }));
+        c
     }
 }
 
@@ -134,6 +185,19 @@ pub mod streams {
     pub const LIGHT_START_DIMS: u32 = 6;
     /// Per light surface vertex: lobe, direction (2), Russian roulette.
     pub const LIGHT_VERTEX_DIMS: u32 = 4;
+    /// The strategy of a multiplexed Metropolis proposal, at the start of the connection stream.
+    pub const STRATEGY_DIMS: u32 = 1;
     /// Per camera vertex, its light sample: pick, point (2).
     pub const CONNECT_DIMS: u32 = 3;
+
+    /// Primary-sample dimensions of every strategy of a path of `segments` segments: each
+    /// stream as long as its longest use (the camera's with s = 0 scatters at its vertices
+    /// 1..segments - 1, the light's with t = 1 at 1..segments - 2, and s = 1 connects at camera
+    /// vertex segments - 1).
+    pub fn dims_for_depth(segments: u32) -> u32 {
+        let camera = FILM_DIMS + CAMERA_VERTEX_DIMS * segments.saturating_sub(1);
+        let light = LIGHT_START_DIMS + LIGHT_VERTEX_DIMS * segments.saturating_sub(2);
+        let connect = STRATEGY_DIMS + CONNECT_DIMS * segments.saturating_sub(1);
+        STREAMS * camera.max(light).max(connect)
+    }
 }

@@ -205,6 +205,7 @@ fn layout_matches_wgsl() {
             ("lum_sum", offset_of!(GpuChain, lum_sum)),
             ("lum_sq_sum", offset_of!(GpuChain, lum_sq_sum)),
             ("lum_lag_sum", offset_of!(GpuChain, lum_lag_sum)),
+            ("segments", offset_of!(GpuChain, segments)),
         ],
     );
     check(
@@ -224,6 +225,20 @@ fn layout_matches_wgsl() {
             ("film_hi_x", offset_of!(GpuMltParams, film_hi_x)),
             ("film_lo_y", offset_of!(GpuMltParams, film_lo_y)),
             ("film_hi_y", offset_of!(GpuMltParams, film_hi_y)),
+            ("lens_step", offset_of!(GpuMltParams, lens_step)),
+            ("large_weighting", offset_of!(GpuMltParams, large_weighting)),
+            ("lum_scale", offset_of!(GpuMltParams, lum_scale)),
+            ("tally_scale", offset_of!(GpuMltParams, tally_scale)),
+        ],
+    );
+    check(
+        &mlt,
+        "LengthWeights",
+        size_of::<GpuLengthWeights>(),
+        &[
+            ("splat_weight", offset_of!(GpuLengthWeights, splat_weight)),
+            ("large_density", offset_of!(GpuLengthWeights, large_density)),
+            ("small_scale", offset_of!(GpuLengthWeights, small_scale)),
         ],
     );
 }
@@ -282,6 +297,12 @@ fn per_dispatch_parameters_match_their_rust_twins() {
     );
     check(
         &module("mlt_bootstrap"),
+        "Pass",
+        size_of::<BootstrapPass>(),
+        &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
+    );
+    check(
+        &module("mlt_init"),
         "Pass",
         size_of::<BootstrapPass>(),
         &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
@@ -353,6 +374,7 @@ fn constants_shared_with_wgsl_agree() {
         ("CAMERA_VERTEX_DIMS", streams::CAMERA_VERTEX_DIMS),
         ("LIGHT_START_DIMS", streams::LIGHT_START_DIMS),
         ("LIGHT_VERTEX_DIMS", streams::LIGHT_VERTEX_DIMS),
+        ("STRATEGY_DIMS", streams::STRATEGY_DIMS),
         ("CONNECT_DIMS", streams::CONNECT_DIMS),
     ] {
         assert_eq!(wgsl_constant(&bdpt, name), rust as f64, "{name}");

@@ -1,0 +1,314 @@
+//! Per path length k (index `segments`; one entry, 0, for the path sampler's chains, which have
+//! every length): b_k pooled from the bootstrap and every large step so far, the chains' share,
+//! the splat weights the kernels read (shaders/shared/mlt.wgsl `LengthWeights`) and the adaptive
+//! small-step size.
+//!
+//! b_k has two estimates: the mean of I over the length's independent samples of the chains'
+//! target (its bootstrap paths and its large-step proposals, each a uniform sample of
+//! primary-sample space), and, on the bidirectional sampler, the bootstrap's full bidirectional
+//! samples (every strategy of every length of one pair of subpaths; `Tallies`), which estimate
+//! every b_k at once with far less noise. They are combined by inverse variance.
+//!
+//! The estimator. Chains of length k sample I_k / b_k; each iteration splats F w with Kelemen's
+//! weights w (mlt.wgsl), so the image is sum_k b_k / (share_k M) sum(splats of length k) with
+//! M the mutations of all chains and share_k the fraction of chains of length k (the chains run
+//! the same iterations, so share_k M of them are of length k). Normalizing each length by its own b_k and share_k
+//! keeps the resampling's allocation of chains to lengths out of the image; a length that got no
+//! chain (b_k / b below 1 / chains) is missing from it, and `missing_share` says how much.
+//!
+//! b_k changes as large steps arrive; the kernels read it at refreshes (`is_refresh`: at
+//! iterations 1, 2, 4, 8 and every 16th), so a render's image does not depend on how its
+//! iterations are split into dispatches, and each splat uses the b_k of the iterations before it.
+
+use crate::layout::GpuLengthWeights;
+
+/// Words per length in the step kernel's counters (shaders/mlt_step.wgsl LENGTH_WORDS), after
+/// the three totals: small steps proposed, accepted, large steps, and two 64-bit sums.
+pub const LENGTH_WORDS: usize = 7;
+pub const COUNTER_TOTALS: usize = 3;
+/// Units of the large steps' sums of I / b_0 and of its square (mlt_step.wgsl FILM_SCALE and
+/// SQUARE_SCALE).
+const SUM_SCALE: f64 = crate::film::FILM_SCALE;
+const SQUARE_SCALE: f64 = 256.0;
+/// Robbins-Monro gain of the adaptive size at refresh r: 1 / (r + 1)^ADAPT_DECAY, a diminishing
+/// adaptation (Roberts and Rosenthal 2007), so the chains stay valid samplers.
+const ADAPT_DECAY: f64 = 0.6;
+/// The effective sample count a length's samples of the chains' target need before they are
+/// pooled with the full bidirectional samples (see `Lengths::estimate`).
+const MIN_EFFECTIVE_SAMPLES: f64 = 100.0;
+/// Bounds of the adaptive factor on the small-step size.
+const SCALE_RANGE: (f64, f64) = (1.0 / 64.0, 32.0);
+
+/// The bootstrap's full bidirectional samples, per length: sums of the length's luminance and of
+/// its square (shaders/mlt_bootstrap.wgsl; exact 64-bit sums, added in any order).
+#[derive(Clone, Debug, Default)]
+pub struct Tallies {
+    sums: Vec<u128>,
+    squares: Vec<u128>,
+    /// Luminance per unit of tally_scale (the counters hold luminance / unit).
+    unit: f64,
+}
+
+impl Tallies {
+    pub fn new(lengths: usize, unit: f64) -> Self {
+        Tallies { sums: vec![0; lengths], squares: vec![0; lengths], unit }
+    }
+
+    /// Adds one bootstrap dispatch's counters past its two totals.
+    pub fn add(&mut self, words: &[u32]) {
+        for (k, w) in words.chunks_exact(4).take(self.sums.len()).enumerate() {
+            self.sums[k] += wide(w[0], w[1]);
+            self.squares[k] += wide(w[2], w[3]);
+        }
+    }
+
+    /// Mean and squared standard error of length k's luminance over `n` samples.
+    fn estimate(&self, k: usize, n: u64) -> (f64, f64) {
+        let sum = self.sums[k] as f64 / SUM_SCALE * self.unit;
+        let squares = self.squares[k] as f64 / SQUARE_SCALE * self.unit * self.unit;
+        mean_and_variance(sum, squares, n as f64)
+    }
+}
+
+fn wide(lo: u32, hi: u32) -> u128 {
+    ((hi as u128) << 32) | lo as u128
+}
+
+/// Mean and squared standard error of the mean from a sum and a sum of squares of n samples.
+fn mean_and_variance(sum: f64, squares: f64, n: f64) -> (f64, f64) {
+    if n == 0.0 {
+        return (0.0, 0.0);
+    }
+    let mean = sum / n;
+    let var = ((squares / n - mean * mean) * n / (n - 1.0).max(1.0)).max(0.0);
+    (mean, var / n)
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Length {
+    pub chains: u32,
+    pub bootstrap_paths: u64,
+    bootstrap_sum: f64,
+    bootstrap_square_sum: f64,
+    pub large_steps: u64,
+    /// Sums of I / b_0 and (I / b_0)^2 over the large steps, fixed point (exact, in any order).
+    large_sum: u128,
+    large_square_sum: u128,
+    /// Small steps since the last refresh, and of them accepted.
+    small_proposed: u64,
+    small_accepted: u64,
+    /// Factor on the small-step size of the path dimensions.
+    pub small_scale: f64,
+}
+
+pub struct Lengths {
+    pub lengths: Vec<Length>,
+    /// The bootstrap's full bidirectional samples (one per bootstrap path), if it ran them.
+    tallies: Option<(Tallies, u64)>,
+    /// The bootstrap's b, the unit of the splat weights.
+    pub b0: f64,
+    large_step: f64,
+    large_weighting: bool,
+    target_acceptance: Option<f64>,
+    /// The largest factor that keeps the small steps below half the unit interval.
+    max_scale: f64,
+    refreshes: u32,
+}
+
+/// Whether the weights are refreshed once `iterations` iterations are done.
+pub fn is_refresh(iterations: u32) -> bool {
+    iterations > 0 && (iterations <= 8 && iterations.is_power_of_two() || iterations % 16 == 0)
+}
+
+/// The first refresh after `iterations`.
+pub fn next_refresh(iterations: u32) -> u32 {
+    (iterations + 1..).find(|&i| is_refresh(i)).unwrap()
+}
+
+impl Lengths {
+    /// From the bootstrap's contributions, path i of length `segments_of(i)` < `count`.
+    pub fn from_bootstrap(
+        contributions: &[f32],
+        count: usize,
+        segments_of: impl Fn(usize) -> usize,
+        tallies: Option<&Tallies>,
+        settings: &super::MltSettings,
+    ) -> Self {
+        let mut lengths = vec![Length { small_scale: 1.0, ..Default::default() }; count];
+        // Full bidirectional samples have every length: the tallies hold their lengths' shares.
+        for (i, &x) in contributions.iter().enumerate().filter(|_| tallies.is_none()) {
+            let l = &mut lengths[segments_of(i)];
+            l.bootstrap_paths += 1;
+            l.bootstrap_sum += x as f64;
+            l.bootstrap_square_sum += x as f64 * x as f64;
+        }
+        let mut out = Lengths {
+            lengths,
+            tallies: tallies.map(|t| (t.clone(), contributions.len() as u64)),
+            b0: 0.0,
+            large_step: settings.large_step as f64,
+            large_weighting: settings.large_weighting,
+            target_acceptance: settings.adaptive_acceptance.map(f64::from),
+            max_scale: (0.5 / settings.mutation_size.1 as f64).min(SCALE_RANGE.1),
+            refreshes: 0,
+        };
+        out.b0 = out.b();
+        out
+    }
+
+    /// Each bootstrap path's weight in the resampling of chain starts, its share of b: I_i over
+    /// the paths of its length (full bidirectional samples: I_i itself, all have every length).
+    pub fn resampling_weights(&self, contributions: &[f32], segments_of: impl Fn(usize) -> usize) -> Vec<f32> {
+        if self.tallies.is_some() {
+            return contributions.to_vec();
+        }
+        let n: Vec<f64> = self.lengths.iter().map(|l| l.bootstrap_paths.max(1) as f64).collect();
+        contributions.iter().enumerate().map(|(i, &x)| (x as f64 / n[segments_of(i)]) as f32).collect()
+    }
+
+    /// b_k and its squared standard error: the mean of I over the length's independent samples,
+    /// combined by inverse variance with the full bidirectional samples' estimate where there is
+    /// one. The samples of one strategy are heavy-tailed (rare bright paths): until their
+    /// effective count (sum I)^2 / sum I^2 reaches MIN_EFFECTIVE_SAMPLES their variance
+    /// estimate means little (a run of zeros has none), and the full samples' estimate stands alone.
+    fn estimate(&self, k: usize) -> (f64, f64) {
+        let l = &self.lengths[k];
+        let n = (l.bootstrap_paths + l.large_steps) as f64;
+        let sum = l.bootstrap_sum + l.large_sum as f64 / SUM_SCALE * self.b0;
+        let squares = l.bootstrap_square_sum + l.large_square_sum as f64 / SQUARE_SCALE * self.b0 * self.b0;
+        let (mean, var) = mean_and_variance(sum, squares, n);
+        let Some((tallies, full_n)) = &self.tallies else { return (mean, var) };
+        let (full_mean, full_var) = tallies.estimate(k, *full_n);
+        let effective = if squares > 0.0 { sum * sum / squares } else { 0.0 };
+        if effective < MIN_EFFECTIVE_SAMPLES || !(var > 0.0 && full_var > 0.0) {
+            return (full_mean, full_var);
+        }
+        let (w, full_w) = (1.0 / var, 1.0 / full_var);
+        ((w * mean + full_w * full_mean) / (w + full_w), 1.0 / (w + full_w))
+    }
+
+    /// b_k of every length.
+    pub fn per_length_b(&self) -> Vec<f64> {
+        (0..self.lengths.len()).map(|k| self.estimate(k).0).collect()
+    }
+
+    /// The pooled b: the sum of the lengths' b_k.
+    pub fn b(&self) -> f64 {
+        (0..self.lengths.len()).map(|k| self.estimate(k).0).sum()
+    }
+
+    /// The standard error of the pooled b (the lengths' estimates are independent).
+    pub fn b_error(&self) -> f64 {
+        (0..self.lengths.len()).map(|k| self.estimate(k).1).sum::<f64>().sqrt()
+    }
+
+    /// The fraction of b in lengths without a chain (missing from the image).
+    pub fn missing_share(&self) -> f64 {
+        let b = self.b();
+        let missing: f64 =
+            (0..self.lengths.len()).filter(|&k| self.lengths[k].chains == 0).map(|k| self.estimate(k).0).sum();
+        if b > 0.0 {
+            missing / b
+        } else {
+            0.0
+        }
+    }
+
+    /// Adds one dispatch's counters (shaders/mlt_step.wgsl) past the three totals.
+    pub fn add_counters(&mut self, words: &[u32]) {
+        for (l, w) in self.lengths.iter_mut().zip(words.chunks_exact(LENGTH_WORDS)) {
+            l.small_proposed += w[0] as u64;
+            l.small_accepted += w[1] as u64;
+            l.large_steps += w[2] as u64;
+            l.large_sum += wide(w[3], w[4]);
+            l.large_square_sum += wide(w[5], w[6]);
+        }
+    }
+
+    /// At a refresh: the adaptive sizes take a Robbins-Monro step toward the target acceptance,
+    /// log(scale) += gain (acceptance - target), from the small steps since the last refresh.
+    pub fn refresh(&mut self) {
+        self.refreshes += 1;
+        let gain = 1.0 / (self.refreshes as f64 + 1.0).powf(ADAPT_DECAY);
+        for l in &mut self.lengths {
+            if let (Some(target), true) = (self.target_acceptance, l.small_proposed > 0) {
+                let acceptance = l.small_accepted as f64 / l.small_proposed as f64;
+                let log_scale = l.small_scale.ln() + gain * (acceptance - target);
+                l.small_scale = log_scale.exp().clamp(SCALE_RANGE.0, self.max_scale);
+            }
+            l.small_proposed = 0;
+            l.small_accepted = 0;
+        }
+    }
+
+    /// What the kernels read: per length b_k / (share_k b_0), p_large b_k, and the size factor.
+    pub fn weights(&self, chains: u32) -> Vec<GpuLengthWeights> {
+        (0..self.lengths.len())
+            .map(|k| {
+                let l = &self.lengths[k];
+                let b = self.estimate(k).0;
+                let share = l.chains as f64 / chains as f64;
+                GpuLengthWeights {
+                    splat_weight: if l.chains > 0 && self.b0 > 0.0 { (b / (share * self.b0)) as f32 } else { 0.0 },
+                    large_density: if self.large_weighting { (self.large_step * b) as f32 } else { 0.0 },
+                    small_scale: l.small_scale as f32,
+                    _pad: 0,
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refreshes_come_early_then_every_sixteenth_iteration() {
+        let r: Vec<u32> = (0..50).filter(|&i| is_refresh(i)).collect();
+        assert_eq!(r, [1, 2, 4, 8, 16, 32, 48]);
+        assert_eq!(next_refresh(0), 1);
+        assert_eq!(next_refresh(8), 16);
+        assert_eq!(next_refresh(16), 32);
+    }
+
+    #[test]
+    fn large_steps_pool_with_the_bootstrap() {
+        let settings = super::super::MltSettings::default();
+        // Two lengths, bootstrap I = 1 and 3 for length 0, 2 for length 1: b0 = 2 + 2 = 4.
+        let mut l = Lengths::from_bootstrap(&[1.0, 2.0, 3.0, 2.0], 2, |i| i % 2, None, &settings);
+        assert_eq!(l.b0, 4.0);
+        // Two large steps of length 0 with I = 2 and 6 (I / b0 = 0.5, 1.5): b_0 = 12 / 4 = 3.
+        let mut words = vec![0u32; 2 * LENGTH_WORDS];
+        words[2] = 2;
+        words[3] = (2.0 * SUM_SCALE) as u32;
+        words[5] = (2.5 * SQUARE_SCALE) as u32;
+        l.add_counters(&words);
+        assert_eq!(l.per_length_b(), [3.0, 2.0]);
+        assert_eq!(l.b(), 5.0);
+        // Length 0's samples 1, 3, 2, 6: variance 14/3, standard error^2 14/12; length 1's: 0.
+        assert!((l.b_error() - (14.0f64 / 12.0).sqrt()).abs() < 1e-12, "{}", l.b_error());
+    }
+
+    #[test]
+    fn full_samples_combine_with_large_steps_by_inverse_variance() {
+        let settings = super::super::MltSettings::default();
+        // One length; full samples 1.5 and 2.5 (unit 2: the sums are in half-luminance units):
+        // mean 2, squared standard error 1/4.
+        let mut t = Tallies::new(1, 2.0);
+        t.add(&[(2.0 * SUM_SCALE) as u32, 0, ((0.75f64.powi(2) + 1.25f64.powi(2)) * SQUARE_SCALE) as u32, 0]);
+        let mut l = Lengths::from_bootstrap(&[1.5, 2.5], 1, |_| 0, Some(&t), &settings);
+        assert_eq!(l.b0, 2.0);
+        // No large step yet (or too few to trust): the full samples alone.
+        assert_eq!(l.estimate(0), (2.0, 0.25));
+        // 200 large steps, half I = 1 and half I = 3 (I / b0 = 0.5, 1.5): mean 2, squared error
+        // (200 / 199) / 200 = 1 / 199; weights 199 and 4.
+        let mut words = vec![0u32; LENGTH_WORDS];
+        words[2] = 200;
+        words[3] = (200.0 * SUM_SCALE) as u32;
+        words[5] = (250.0 * SQUARE_SCALE) as u32;
+        l.add_counters(&words);
+        let (b, e2) = l.estimate(0);
+        assert!((b - 2.0).abs() < 1e-9 && (e2 - 1.0 / 203.0).abs() < 1e-9, "{b} {e2}");
+    }
+}

@@ -1,7 +1,8 @@
 //! The errors of one OpenEXR image against another (the difference of two reference seeds), and
 //! with `--mean OUT.exr` their average written as a combined reference.
 //!
-//! `cargo run --release --example compare_exr -- A.exr B.exr [--mean OUT.exr]`
+//! `cargo run --release --example compare_exr -- A.exr B.exr [--mean OUT.exr | --worst K]`
+//! (`--worst K`: the K pixels of A that hold most of its relMSE against B, with their share).
 
 use anyhow::{bail, Result};
 use std::path::Path;
@@ -18,6 +19,12 @@ fn main() -> Result<()> {
         "relmse {:.4e} rmse {:.4e} mean luminance {:.6} vs {:.6}",
         e.relmse, e.rmse, e.mean_luminance, e.reference_mean_luminance
     );
+    if let [_, _, flag, k] = args.as_slice() {
+        if flag == "--worst" {
+            worst(&a, &b, k.parse()?);
+            return Ok(());
+        }
+    }
     if let [_, _, flag, out] = args.as_slice() {
         if flag != "--mean" {
             bail!("unknown option {flag}");
@@ -26,4 +33,30 @@ fn main() -> Result<()> {
         Image { pixels, ..a }.write_exr(Path::new(out), &[])?;
     }
     Ok(())
+}
+
+/// Prints the `k` pixels of `a` with the largest relMSE terms against `b`, and their share.
+fn worst(a: &Image, b: &Image, k: usize) {
+    use vkmlt::film::luminance;
+    let terms: Vec<(usize, f64)> = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .enumerate()
+        .map(|(i, (p, q))| {
+            (i, (0..3).map(|c| (p[c] - q[c]) as f64).map(|d| d * d).sum::<f64>() / (luminance(*q).powi(2) + 0.01))
+        })
+        .collect();
+    let total: f64 = terms.iter().map(|t| t.1).sum();
+    let mut sorted = terms.clone();
+    sorted.sort_by(|x, y| y.1.total_cmp(&x.1));
+    for &(i, t) in sorted.iter().take(k) {
+        let (x, y) = (i as u32 % a.width, i as u32 / a.width);
+        println!(
+            "pixel ({x}, {y}): {:.4} against {:.4}, {:.1}% of the error",
+            luminance(a.pixels[i]),
+            luminance(b.pixels[i]),
+            100.0 * t / total
+        );
+    }
 }

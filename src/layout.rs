@@ -165,7 +165,7 @@ pub struct GpuFrame {
     pub scene_center: [f32; 3],
 }
 
-/// Metropolis settings on the GPU (read-only storage, 64 bytes); see `mlt::MltSettings`.
+/// Metropolis settings on the GPU (read-only storage, 68 bytes); see `mlt::MltSettings`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMltParams {
@@ -194,6 +194,8 @@ pub struct GpuMltParams {
     pub lum_scale: f32,
     /// Scales the bootstrap's per-length luminance sums (1 / the scene's splat radiance).
     pub tally_scale: f32,
+    /// Restarts so far (each has its own bootstrap and chain keys).
+    pub epoch: u32,
 }
 
 /// Per path length, what the Metropolis splats are weighted by (shaders/shared/mlt.wgsl

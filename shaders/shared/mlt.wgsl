@@ -37,6 +37,7 @@ struct MltParams {
     large_weighting: u32,     // 1: Kelemen's weighting of large steps (see LengthWeights)
     lum_scale: f32,           // I times this is near 1 (1 / the bootstrap's b): for the large-step sums
     tally_scale: f32,         // the bootstrap's per-length luminance sums are in units of this times FILM_SCALE
+    epoch: u32,               // restarts so far: each has its own bootstrap and chain keys
 }
 
 // Per path length (index `segments`; 0 for the path sampler's chains, which have every length),
@@ -93,19 +94,20 @@ const SALT_LARGE: u32 = 0x1a2b3c4du;
 const SALT_ACCEPT: u32 = 0x5e6f7081u;
 const SALT_BOOTSTRAP: u32 = 0xb0075eedu;
 const SALT_CHAIN: u32 = 0xc4a1c4a1u;
+const SALT_EPOCH: u32 = 0xe90c4e90u;
 
-// The random stream of bootstrap path i: replayed exactly when a chain starts from it.
+// The random stream of bootstrap path i of this epoch: replayed exactly when a chain starts from it.
 fn bootstrap_key(i: u32) -> u32 {
-    return pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_BOOTSTRAP));
+    return pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_BOOTSTRAP) ^ pcg_hash(mlt.epoch ^ SALT_EPOCH));
 }
 
 fn stream_value(key: u32, dim: u32) -> f32 {
     return to_unit(pcg_hash(key + pcg_hash(dim)));
 }
 
-// The key of chain c's proposal at iteration n.
+// The key of chain c's proposal at iteration n of this epoch.
 fn proposal_key(c: u32, n: u32) -> u32 {
-    return pcg_hash(pcg_hash(frame.seed ^ pcg_hash(c ^ SALT_CHAIN)) ^ pcg_hash(n));
+    return pcg_hash(pcg_hash(frame.seed ^ pcg_hash(c ^ SALT_CHAIN) ^ pcg_hash(mlt.epoch ^ SALT_EPOCH)) ^ pcg_hash(n));
 }
 
 // The film position's dimensions: the path sampler's first two, the camera stream's first two.

@@ -115,6 +115,12 @@ pub struct MltArgs {
     /// et al.'s weighting of a large step's proposal as an independent sample.
     #[arg(long)]
     pub no_large_step_weighting: bool,
+    /// Restart every chain from a fresh bootstrap every N iterations (0: never), so chains stuck
+    /// on rare bright starts leave them; each restart's bootstrap joins the estimate of b.
+    /// [default: as many iterations as make RESTART_MUTATIONS_PER_BOOTSTRAP_PATH (6) mutations
+    /// per bootstrap path, which keeps the bootstraps near a fifth of the time]
+    #[arg(long, allow_negative_numbers = true)]
+    pub restart_every: Option<u32>,
     /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within
     /// 65536..=16777216].
     #[arg(long, allow_negative_numbers = true)]
@@ -134,9 +140,10 @@ impl MltArgs {
 
     /// The settings for `chains` chains on an image of `pixels` pixels.
     pub fn settings(&self, chains: u32, pixels: u64) -> Result<MltSettings> {
+        let bootstrap = self.bootstrap.unwrap_or_else(|| settings::default_bootstrap(pixels));
         let s = MltSettings {
             chains,
-            bootstrap: self.bootstrap.unwrap_or_else(|| settings::default_bootstrap(pixels)),
+            bootstrap,
             large_step: self.large_step,
             mutation_size: match self.mutation_size {
                 MutationSize::Fixed(lo, hi) => (lo, hi),
@@ -146,6 +153,7 @@ impl MltArgs {
             sampler: self.sampler,
             lens_step: self.lens_step,
             large_weighting: !self.no_large_step_weighting,
+            restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
             state_depth: self.state_depth,
             ..Default::default()
         };

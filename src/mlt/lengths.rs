@@ -7,7 +7,8 @@
 //! target (its bootstrap paths and its large-step proposals, each a uniform sample of
 //! primary-sample space), and, on the bidirectional sampler, the bootstrap's full bidirectional
 //! samples (every strategy of every length of one pair of subpaths; `Tallies`), which estimate
-//! every b_k at once with far less noise. They are combined by inverse variance.
+//! every b_k at once with far less noise. They are combined with weights fixed by the sample
+//! counts (`Lengths::estimate`).
 //!
 //! The estimator. Chains of length k sample I_k / b_k; each iteration splats F w with Kelemen's
 //! weights w (mlt.wgsl), so the image is sum_k b_k / (share_k M) sum(splats of length k) with
@@ -33,9 +34,6 @@ const SQUARE_SCALE: f64 = 256.0;
 /// Robbins-Monro gain of the adaptive size at refresh r: 1 / (r + 1)^ADAPT_DECAY, a diminishing
 /// adaptation (Roberts and Rosenthal 2007), so the chains stay valid samplers.
 const ADAPT_DECAY: f64 = 0.6;
-/// The effective sample count a length's samples of the chains' target need before they are
-/// pooled with the full bidirectional samples (see `Lengths::estimate`).
-const MIN_EFFECTIVE_SAMPLES: f64 = 100.0;
 /// Bounds of the adaptive factor on the small-step size.
 const SCALE_RANGE: (f64, f64) = (1.0 / 64.0, 32.0);
 
@@ -46,12 +44,20 @@ pub struct Tallies {
     sums: Vec<u128>,
     squares: Vec<u128>,
     /// Luminance per unit of tally_scale (the counters hold luminance / unit).
-    unit: f64,
+    pub unit: f64,
 }
 
 impl Tallies {
     pub fn new(lengths: usize, unit: f64) -> Self {
         Tallies { sums: vec![0; lengths], squares: vec![0; lengths], unit }
+    }
+
+    /// Adds another bootstrap's sums (same unit).
+    fn merge(&mut self, other: &Tallies) {
+        for k in 0..self.sums.len() {
+            self.sums[k] += other.sums[k];
+            self.squares[k] += other.squares[k];
+        }
     }
 
     /// Adds one bootstrap dispatch's counters past its two totals.
@@ -126,34 +132,60 @@ pub fn next_refresh(iterations: u32) -> u32 {
 }
 
 impl Lengths {
-    /// From the bootstrap's contributions, path i of length `segments_of(i)` < `count`.
-    pub fn from_bootstrap(
-        contributions: &[f32],
-        count: usize,
-        segments_of: impl Fn(usize) -> usize,
-        tallies: Option<&Tallies>,
-        settings: &super::MltSettings,
-    ) -> Self {
-        let mut lengths = vec![Length { small_scale: 1.0, ..Default::default() }; count];
-        // Full bidirectional samples have every length: the tallies hold their lengths' shares.
-        for (i, &x) in contributions.iter().enumerate().filter(|_| tallies.is_none()) {
-            let l = &mut lengths[segments_of(i)];
-            l.bootstrap_paths += 1;
-            l.bootstrap_sum += x as f64;
-            l.bootstrap_square_sum += x as f64 * x as f64;
-        }
-        let mut out = Lengths {
-            lengths,
-            tallies: tallies.map(|t| (t.clone(), contributions.len() as u64)),
+    /// No samples yet, `count` lengths.
+    pub fn new(count: usize, settings: &super::MltSettings) -> Self {
+        Lengths {
+            lengths: vec![Length { small_scale: 1.0, ..Default::default() }; count],
+            tallies: None,
             b0: 0.0,
             large_step: settings.large_step as f64,
             large_weighting: settings.large_weighting,
             target_acceptance: settings.adaptive_acceptance.map(f64::from),
             max_scale: (0.5 / settings.mutation_size.1 as f64).min(SCALE_RANGE.1),
             refreshes: 0,
-        };
-        out.b0 = out.b();
-        out
+        }
+    }
+
+    /// Adds a bootstrap (the first, or a restart's): its contributions, path i of length
+    /// `segments_of(i)`, or with `tallies` full bidirectional samples. The first sets b_0.
+    pub fn add_bootstrap(
+        &mut self,
+        contributions: &[f32],
+        segments_of: impl Fn(usize) -> usize,
+        tallies: Option<&Tallies>,
+    ) {
+        match tallies {
+            // Full bidirectional samples have every length: the tallies hold their lengths' shares.
+            Some(t) => {
+                let n = contributions.len() as u64;
+                match &mut self.tallies {
+                    Some((pooled, pooled_n)) => {
+                        pooled.merge(t);
+                        *pooled_n += n;
+                    }
+                    None => self.tallies = Some((t.clone(), n)),
+                }
+            }
+            None => {
+                for (i, &x) in contributions.iter().enumerate() {
+                    let l = &mut self.lengths[segments_of(i)];
+                    l.bootstrap_paths += 1;
+                    l.bootstrap_sum += x as f64;
+                    l.bootstrap_square_sum += x as f64 * x as f64;
+                }
+            }
+        }
+        if self.b0 == 0.0 {
+            self.b0 = self.b();
+        }
+    }
+
+    /// The chains' lengths, after a start.
+    pub fn set_chains(&mut self, segments: impl Iterator<Item = usize>) {
+        self.lengths.iter_mut().for_each(|l| l.chains = 0);
+        for k in segments {
+            self.lengths[k].chains += 1;
+        }
     }
 
     /// Each bootstrap path's weight in the resampling of chain starts, its share of b: I_i over
@@ -167,24 +199,33 @@ impl Lengths {
     }
 
     /// b_k and its squared standard error: the mean of I over the length's independent samples,
-    /// combined by inverse variance with the full bidirectional samples' estimate where there is
-    /// one. The samples of one strategy are heavy-tailed (rare bright paths): until their
-    /// effective count (sum I)^2 / sum I^2 reaches MIN_EFFECTIVE_SAMPLES their variance
-    /// estimate means little (a run of zeros has none), and the full samples' estimate stands alone.
+    /// combined with the full bidirectional samples' estimate where there is one. The weights
+    /// are fixed by the sample counts, never by the samples' own spread (weighting by estimated
+    /// inverse variance favours the estimate that has not yet met its rare bright paths, and
+    /// measured 4% low on caustic-sphere): a full sample weighs 1, a sample of one strategy
+    /// 1 / (the length's strategy count), whose variance it roughly multiplies.
     fn estimate(&self, k: usize) -> (f64, f64) {
+        let (mean, independent, shared) = self.estimate_parts(k);
+        (mean, independent * independent + shared * shared)
+    }
+
+    /// b_k, and the standard errors of its two parts: the samples of one strategy (independent
+    /// across lengths) and the full samples (one sample adds to every length: not independent).
+    fn estimate_parts(&self, k: usize) -> (f64, f64, f64) {
         let l = &self.lengths[k];
         let n = (l.bootstrap_paths + l.large_steps) as f64;
         let sum = l.bootstrap_sum + l.large_sum as f64 / SUM_SCALE * self.b0;
         let squares = l.bootstrap_square_sum + l.large_square_sum as f64 / SQUARE_SCALE * self.b0 * self.b0;
         let (mean, var) = mean_and_variance(sum, squares, n);
-        let Some((tallies, full_n)) = &self.tallies else { return (mean, var) };
+        let Some((tallies, full_n)) = &self.tallies else { return (mean, var.sqrt(), 0.0) };
         let (full_mean, full_var) = tallies.estimate(k, *full_n);
-        let effective = if squares > 0.0 { sum * sum / squares } else { 0.0 };
-        if effective < MIN_EFFECTIVE_SAMPLES || !(var > 0.0 && full_var > 0.0) {
-            return (full_mean, full_var);
+        let strategies = if k > 1 { k + 1 } else { 1 } as f64;
+        let (w, full_w) = (n / strategies, *full_n as f64);
+        if w + full_w == 0.0 {
+            return (0.0, 0.0, 0.0);
         }
-        let (w, full_w) = (1.0 / var, 1.0 / full_var);
-        ((w * mean + full_w * full_mean) / (w + full_w), 1.0 / (w + full_w))
+        let total = w + full_w;
+        ((w * mean + full_w * full_mean) / total, w * var.sqrt() / total, full_w * full_var.sqrt() / total)
     }
 
     /// b_k of every length.
@@ -197,9 +238,15 @@ impl Lengths {
         (0..self.lengths.len()).map(|k| self.estimate(k).0).sum()
     }
 
-    /// The standard error of the pooled b (the lengths' estimates are independent).
+    /// The standard error of the pooled b: the parts from samples of one strategy add as
+    /// independent; the full samples' parts of all lengths come from the same samples, whose
+    /// per-length products the sums do not keep, so they add as if perfectly correlated (an
+    /// upper bound: the interval is conservative where the lengths' estimates are not).
     pub fn b_error(&self) -> f64 {
-        (0..self.lengths.len()).map(|k| self.estimate(k).1).sum::<f64>().sqrt()
+        let parts: Vec<(f64, f64, f64)> = (0..self.lengths.len()).map(|k| self.estimate_parts(k)).collect();
+        let independent: f64 = parts.iter().map(|p| p.1 * p.1).sum();
+        let shared: f64 = parts.iter().map(|p| p.2).sum();
+        (independent + shared * shared).sqrt()
     }
 
     /// The fraction of b in lengths without a chain (missing from the image).
@@ -276,7 +323,8 @@ mod tests {
     fn large_steps_pool_with_the_bootstrap() {
         let settings = super::super::MltSettings::default();
         // Two lengths, bootstrap I = 1 and 3 for length 0, 2 for length 1: b0 = 2 + 2 = 4.
-        let mut l = Lengths::from_bootstrap(&[1.0, 2.0, 3.0, 2.0], 2, |i| i % 2, None, &settings);
+        let mut l = Lengths::new(2, &settings);
+        l.add_bootstrap(&[1.0, 2.0, 3.0, 2.0], |i| i % 2, None);
         assert_eq!(l.b0, 4.0);
         // Two large steps of length 0 with I = 2 and 6 (I / b0 = 0.5, 1.5): b_0 = 12 / 4 = 3.
         let mut words = vec![0u32; 2 * LENGTH_WORDS];
@@ -291,24 +339,39 @@ mod tests {
     }
 
     #[test]
-    fn full_samples_combine_with_large_steps_by_inverse_variance() {
+    fn full_samples_combine_with_large_steps_by_sample_counts() {
         let settings = super::super::MltSettings::default();
-        // One length; full samples 1.5 and 2.5 (unit 2: the sums are in half-luminance units):
-        // mean 2, squared standard error 1/4.
-        let mut t = Tallies::new(1, 2.0);
-        t.add(&[(2.0 * SUM_SCALE) as u32, 0, ((0.75f64.powi(2) + 1.25f64.powi(2)) * SQUARE_SCALE) as u32, 0]);
-        let mut l = Lengths::from_bootstrap(&[1.5, 2.5], 1, |_| 0, Some(&t), &settings);
+        // Length 2 (3 strategies); full samples 1.5 and 2.5 (unit 2: the sums are in
+        // half-luminance units): mean 2, squared standard error 1/4.
+        let mut t = Tallies::new(3, 2.0);
+        t.add(&[
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            (2.0 * SUM_SCALE) as u32,
+            0,
+            ((0.75f64.powi(2) + 1.25f64.powi(2)) * SQUARE_SCALE) as u32,
+            0,
+        ]);
+        let mut l = Lengths::new(3, &settings);
+        l.add_bootstrap(&[1.5, 2.5], |_| 0, Some(&t));
         assert_eq!(l.b0, 2.0);
-        // No large step yet (or too few to trust): the full samples alone.
-        assert_eq!(l.estimate(0), (2.0, 0.25));
-        // 200 large steps, half I = 1 and half I = 3 (I / b0 = 0.5, 1.5): mean 2, squared error
-        // (200 / 199) / 200 = 1 / 199; weights 199 and 4.
-        let mut words = vec![0u32; LENGTH_WORDS];
-        words[2] = 200;
-        words[3] = (200.0 * SUM_SCALE) as u32;
-        words[5] = (250.0 * SQUARE_SCALE) as u32;
+        assert_eq!(l.estimate(2), (2.0, 0.25));
+        // 6 large steps of length 2, I = 1 (I / b0 = 0.5) and 7 (3.5) three times each: mean 4,
+        // variance 9 * 6 / 5, squared error 9 / 5; weight 6 / 3 = 2 against the full samples' 2.
+        let mut words = vec![0u32; 3 * LENGTH_WORDS];
+        let w = &mut words[2 * LENGTH_WORDS..];
+        w[2] = 6;
+        w[3] = (12.0 * SUM_SCALE) as u32;
+        w[5] = (3.0 * (0.25 + 12.25) * SQUARE_SCALE) as u32;
         l.add_counters(&words);
-        let (b, e2) = l.estimate(0);
-        assert!((b - 2.0).abs() < 1e-9 && (e2 - 1.0 / 203.0).abs() < 1e-9, "{b} {e2}");
+        let (b, e2) = l.estimate(2);
+        assert!((b - 3.0).abs() < 1e-9, "{b}");
+        assert!((e2 - (4.0 * 1.8 + 4.0 * 0.25) / 16.0).abs() < 1e-9, "{e2}");
     }
 }

@@ -37,6 +37,8 @@ pub struct MltStats {
     pub rays: u64,
     /// Proposals the guard dropped for a NaN, infinite or negative radiance.
     pub guarded: u64,
+    /// Restarts from a fresh bootstrap so far.
+    pub restarts: u32,
     /// Bootstrap paths the guard dropped.
     pub bootstrap_guarded: u64,
     pub bootstrap_seconds: f64,
@@ -62,18 +64,10 @@ pub struct Mlt {
     ctx: Arc<Context>,
     step: Arc<Kernel>,
     step_bindings: Option<Bindings>,
-    film: Buffer,
-    counters: Buffer,
-    chains: Buffer,
-    chain_u: Buffer,
-    _frame: Buffer,
-    _params: Buffer,
-    _vertices: Buffer,
-    /// The per-length weights the step kernel reads (refreshed, see lengths.rs).
-    weights: Buffer,
-    /// Chains one step dispatch may run (their subpath vertices fit `vertices`).
+    /// The start's buffers and kernels, which the chains keep using (and restarts rerun).
+    start: MltStart,
+    /// Chains one step dispatch may run (their subpath vertices fit the vertex buffer).
     chains_per_dispatch: u32,
-    _scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
     pub chain_count: u32,
@@ -209,6 +203,7 @@ impl MltStart {
             large_weighting: settings.large_weighting as u32,
             lum_scale: 1.0,
             tally_scale: 1.0 / scene.splat_radiance,
+            epoch: 0,
         };
         let frame_buf = constants_buffer(ctx, "frame", frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;
@@ -363,83 +358,82 @@ impl MltStart {
         }
         let start = Instant::now();
         let ctx = self.ctx.clone();
-        let settings = &self.settings;
         let contrib: Vec<f32> = bytemuck::cast_slice(&self.contributions.download()?).to_vec();
-        let (sampler, depth) = (settings.sampler, self.max_depth);
-        let segments_of = |i: usize| bootstrap_segments(sampler, depth, i);
-        // The bootstrap's full bidirectional samples (not run for the 1D test target).
-        let tallies = (sampler == MltSampler::Bdpt && !settings.target_1d()).then_some(&self.tallies);
-        let mut lengths =
-            Lengths::from_bootstrap(&contrib, length_count(sampler, depth), segments_of, tallies, settings);
+        let mut lengths = Lengths::new(length_count(self.settings.sampler, self.max_depth), &self.settings);
+        self.add_bootstrap(&contrib, &mut lengths);
         let b = lengths.b0;
-
         let step = ctx.kernel("mlt_step", &self.constants)?;
         let mut step_bindings = None;
-        let mut gpu = self.gpu;
         if b > 0.0 {
-            let weights = lengths.resampling_weights(&contrib, segments_of);
-            let mut starts = resample::systematic(&weights, settings.chains, resample::offset(self.seed));
-            // Chains of one length side by side: a workgroup's invocations do the same work.
-            // (Chains started from full bidirectional samples choose their length in mlt_init:
-            // they are ordered after it.)
-            starts.sort_by_key(|&i| segments_of(i as usize));
-            self.starts.upload(bytemuck::cast_slice(&starts))?;
             self.gpu_params.lum_scale = (1.0 / b) as f32;
             self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
-            let all = self.named();
-            let init = ctx.kernel("mlt_init", &self.constants)?;
-            let init_bindings = Bindings::from_available(&ctx, &init, &all)?;
-            let mut first = 0;
-            while first < settings.chains {
-                let count = self.slots.min(settings.chains - first);
-                let groups = groups_for(count, init.group_width(), ctx.info.max_workgroup_count[0]);
-                let t = ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
-                    rec.timestamp();
-                    rec.dispatch(&init, &init_bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
-                    rec.timestamp();
-                })?;
-                gpu.init += t.iter().sum::<f64>();
-                first += count;
-            }
-            step_bindings = Some(Bindings::from_available(&ctx, &step, &all)?);
-            drop(all);
-            for c in &self.order_chains_by_length()? {
-                lengths.lengths[c.segments as usize].chains += 1;
-            }
-            self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(self.settings.chains)))?;
+            self.start_chains(&contrib, &mut lengths)?;
+            step_bindings = Some(Bindings::from_available(&ctx, &step, &self.named())?);
         }
         let stats = MltStats {
             rays: self.rays,
             bootstrap_guarded: self.guarded,
             bootstrap_seconds: self.seconds + start.elapsed().as_secs_f64(),
-            gpu,
+            gpu: self.gpu,
             ..Default::default()
         };
         Ok(Mlt {
             ctx,
             step,
             step_bindings,
-            film: self.film,
-            counters: self.counters,
-            chains: self.chains,
-            chain_u: self.chain_u,
-            _frame: self.frame,
-            _params: self.params,
-            _vertices: self.vertices,
-            weights: self.weights,
             chains_per_dispatch: self.slots,
-            _scene: self.scene,
             width: self.width,
             height: self.height,
             chain_count: self.settings.chains,
             sweep: Sweep::new(self.settings.chains),
             state_dims: self.state_dims,
-            sampler,
+            sampler: self.settings.sampler,
             b,
             b_error: lengths.b_error(),
             lengths,
             stats,
+            start: self,
         })
+    }
+
+    /// Adds this epoch's bootstrap to the per-length estimates.
+    fn add_bootstrap(&self, contrib: &[f32], lengths: &mut Lengths) {
+        let (sampler, depth) = (self.settings.sampler, self.max_depth);
+        // The bootstrap's full bidirectional samples (not run for the 1D test target).
+        let full = sampler == MltSampler::Bdpt && !self.settings.target_1d();
+        lengths.add_bootstrap(contrib, |i| bootstrap_segments(sampler, depth, i), full.then_some(&self.tallies));
+    }
+
+    /// Resamples the chains' starts from this epoch's bootstrap, starts them, orders them by
+    /// length, and gives `lengths` their counts and the kernels their weights.
+    fn start_chains(&mut self, contrib: &[f32], lengths: &mut Lengths) -> GpuResult<()> {
+        let (sampler, depth, chains) = (self.settings.sampler, self.max_depth, self.settings.chains);
+        let segments_of = |i: usize| bootstrap_segments(sampler, depth, i);
+        let weights = lengths.resampling_weights(contrib, segments_of);
+        let epoch_seed = self.seed ^ self.gpu_params.epoch.wrapping_mul(0x9e37_79b9);
+        let mut starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
+        // Chains of one length side by side: a workgroup's invocations do the same work.
+        // (Chains started from full bidirectional samples choose their length in mlt_init:
+        // they are ordered after it.)
+        starts.sort_by_key(|&i| segments_of(i as usize));
+        self.starts.upload(bytemuck::cast_slice(&starts))?;
+        let init = self.ctx.kernel("mlt_init", &self.constants)?;
+        let init_bindings = Bindings::from_available(&self.ctx, &init, &self.named())?;
+        let mut first = 0;
+        while first < chains {
+            let count = self.slots.min(chains - first);
+            let groups = groups_for(count, init.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let t = self.ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
+                rec.timestamp();
+                rec.dispatch(&init, &init_bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
+                rec.timestamp();
+            })?;
+            self.gpu.init += t.iter().sum::<f64>();
+            first += count;
+        }
+        let records = self.order_chains_by_length()?;
+        lengths.set_chains(records.iter().map(|c| c.segments as usize));
+        self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(chains)))
     }
 }
 
@@ -468,21 +462,63 @@ impl Mlt {
         }
         let end = self.stats.iterations + iterations;
         while self.stats.iterations < end {
-            let next = lengths::next_refresh(self.stats.iterations);
-            let n = (next - self.stats.iterations).min(end - self.stats.iterations);
+            let n = self.iterations_to_next_event(end - self.stats.iterations);
             self.dispatch(n, 0, self.chain_count)?;
             self.iterations_done(n)?;
         }
         Ok(())
     }
 
-    /// Counts `n` whole iterations done, and refreshes the weights at a refresh.
+    /// Counts `n` whole iterations done; refreshes the weights at a refresh, and restarts the
+    /// chains when a restart is due.
     fn iterations_done(&mut self, n: u32) -> GpuResult<()> {
         self.stats.iterations += n;
-        if lengths::is_refresh(self.stats.iterations) && self.step_bindings.is_some() {
-            self.lengths.refresh();
-            self.weights.write_mapped(bytemuck::cast_slice(&self.lengths.weights(self.chain_count)))?;
+        if self.step_bindings.is_none() {
+            return Ok(());
         }
+        if lengths::is_refresh(self.stats.iterations) {
+            self.lengths.refresh();
+            self.start.weights.write_mapped(bytemuck::cast_slice(&self.lengths.weights(self.chain_count)))?;
+        }
+        let every = self.start.settings.restart_iterations;
+        if every > 0 && self.stats.iterations % every == 0 {
+            self.restart()?;
+        }
+        Ok(())
+    }
+
+    /// The iterations to run before the next refresh or restart, at most `left`.
+    fn iterations_to_next_event(&self, left: u32) -> u32 {
+        let i = self.stats.iterations;
+        let mut n = lengths::next_refresh(i) - i;
+        let every = self.start.settings.restart_iterations;
+        if every > 0 {
+            n = n.min(every - i % every);
+        }
+        n.min(left)
+    }
+
+    /// Starts every chain again from a fresh bootstrap (a new epoch of keys); the film, the
+    /// per-length estimates and the counts go on.
+    fn restart(&mut self) -> GpuResult<()> {
+        let s = &mut self.start;
+        let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);
+        s.gpu_params.epoch += 1;
+        s.params.write_mapped(bytemuck::bytes_of(&s.gpu_params))?;
+        s.done = 0;
+        s.tallies = lengths::Tallies::new(self.lengths.lengths.len(), s.tallies.unit);
+        s.bootstrap(s.settings.bootstrap)?;
+        let contrib: Vec<f32> = bytemuck::cast_slice(&s.contributions.download()?).to_vec();
+        s.add_bootstrap(&contrib, &mut self.lengths);
+        s.start_chains(&contrib, &mut self.lengths)?;
+        self.stats.rays += s.rays - rays;
+        self.stats.bootstrap_guarded += s.guarded - guarded;
+        self.stats.gpu.bootstrap = s.gpu.bootstrap;
+        self.stats.gpu.init = s.gpu.init;
+        self.stats.bootstrap_seconds += s.seconds - seconds;
+        self.stats.restarts += 1;
+        self.b = self.lengths.b();
+        self.b_error = self.lengths.b_error();
         Ok(())
     }
 
@@ -524,7 +560,7 @@ impl Mlt {
                 first_chain + chain_count
             );
             let t = self.ctx.run_timed(&what, 2, |rec| {
-                rec.fill(&self.counters, 0);
+                rec.fill(&self.start.counters, 0);
                 rec.barrier();
                 rec.timestamp();
                 for (_, n) in self.ctx.info.dispatch_steps(iterations) {
@@ -539,7 +575,7 @@ impl Mlt {
                 rec.timestamp();
             })?;
             self.stats.gpu.step += t.iter().sum::<f64>();
-            let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
+            let c: Vec<u32> = bytemuck::cast_slice(&self.start.counters.download()?).to_vec();
             for (sum, &w) in totals.iter_mut().zip(&c) {
                 *sum += w as u64;
             }
@@ -567,19 +603,19 @@ impl Mlt {
 
     /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU.
     pub fn film(&self) -> &Buffer {
-        &self.film
+        &self.start.film
     }
 
     /// The image so far: splat sums * b_0 * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
-        let words: Vec<u32> = bytemuck::cast_slice(&self.film.download()?).to_vec();
+        let words: Vec<u32> = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
         let pixels = words.chunks_exact(crate::film::FILM_WORDS).map(|w| self.film_pixel(w)).collect();
         Ok(Image { width: self.width, height: self.height, pixels })
     }
 
     /// One pixel so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
-        let bytes = self.film.download_range(index as u64 * 24, 24)?;
+        let bytes = self.start.film.download_range(index as u64 * 24, 24)?;
         Ok(self.film_pixel(&bytemuck::pod_read_unaligned::<[u32; 6]>(&bytes)))
     }
 
@@ -596,12 +632,12 @@ impl Mlt {
         if records.len() != n || samples.len() != n * dims {
             return Err(GpuError::Limit(format!("set_chains needs {n} records and {} samples", n * dims)));
         }
-        self.chains.upload(bytemuck::cast_slice(records))?;
-        self.chain_u.upload(bytemuck::cast_slice(samples))
+        self.start.chains.upload(bytemuck::cast_slice(records))?;
+        self.start.chain_u.upload(bytemuck::cast_slice(samples))
     }
 
     /// The chains' current records (for diagnostics).
     pub fn chain_records(&self) -> GpuResult<Vec<GpuChain>> {
-        Ok(bytemuck::cast_slice(&self.chains.download()?).to_vec())
+        Ok(bytemuck::cast_slice(&self.start.chains.download()?).to_vec())
     }
 }

@@ -32,6 +32,15 @@ pub fn default_bootstrap(pixels: u64) -> u32 {
     (pixels * DEFAULT_BOOTSTRAP_PER_PIXEL).clamp(BOOTSTRAP_RANGE.0, BOOTSTRAP_RANGE.1) as u32
 }
 pub const DEFAULT_LARGE_STEP: f32 = 0.3;
+/// Mutations per bootstrap path between restarts by default: caustic-sphere at 128x128, 20 s on
+/// lavapipe (16384 chains, 65536 bootstrap paths): relMSE 1.56 without restarts, 0.58 with one
+/// every 24 iterations (6 per path), 0.64 every 64; every 16 left too little time to the chains.
+pub const RESTART_MUTATIONS_PER_BOOTSTRAP_PATH: u64 = 6;
+
+/// Iterations between restarts by default (see RESTART_MUTATIONS_PER_BOOTSTRAP_PATH).
+pub fn default_restart(bootstrap: u32, chains: u32) -> u32 {
+    (RESTART_MUTATIONS_PER_BOOTSTRAP_PATH * bootstrap as u64).div_ceil(chains.max(1) as u64).min(u32::MAX as u64) as u32
+}
 pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
 /// Small steps of the film position, in pixels.
 pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
@@ -77,6 +86,9 @@ pub struct MltSettings {
     pub lens_step: f32,
     /// Tune the small-step size per path length toward this acceptance (None: fixed sizes).
     pub adaptive_acceptance: Option<f32>,
+    /// Restart every chain from a fresh bootstrap after this many iterations (0: never), so a
+    /// chain stuck on a rare bright start leaves it; every restart's bootstrap joins b.
+    pub restart_iterations: u32,
     /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
     /// set TARGET_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty for renders.
     pub kernel_constants: Vec<(&'static str, f64)>,
@@ -95,6 +107,7 @@ impl Default for MltSettings {
             large_weighting: true,
             lens_step: DEFAULT_LENS_STEP,
             adaptive_acceptance: None,
+            restart_iterations: 0,
             kernel_constants: Vec::new(),
         }
     }

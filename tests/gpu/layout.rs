@@ -229,6 +229,7 @@ fn layout_matches_wgsl() {
             ("large_weighting", offset_of!(GpuMltParams, large_weighting)),
             ("lum_scale", offset_of!(GpuMltParams, lum_scale)),
             ("tally_scale", offset_of!(GpuMltParams, tally_scale)),
+            ("epoch", offset_of!(GpuMltParams, epoch)),
         ],
     );
     check(

@@ -285,6 +285,44 @@ fn metropolis_matches_the_analytic_enclosure() {
 }
 
 #[test]
+fn the_pooled_b_covers_the_truth_and_narrows() {
+    // The emitting enclosure (every path's expected luminance is 2; at max depth 16 the sum of
+    // 1/2^k stops at 2 (1 - 2^-16)): 100 seeds of a small render, each b with its 95% interval.
+    let scene = common::write_and_load(&crate::analytic::emitting_enclosure(0.5, 1.0), "mlt-b-coverage");
+    let truth = 2.0 * (1.0 - 0.5f64.powi(16));
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let settings = MltSettings { chains: 256, bootstrap: 1 << 12, restart_iterations: 4, ..Default::default() };
+    let mut covered = 0;
+    let mut narrowing = Vec::new();
+    for seed in 0..100 {
+        let fs = FrameSettings { width: 8, height: 8, max_depth: 16, rr_depth: 5, seed };
+        let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+        let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+        let first_error = mlt.b_error;
+        // Three restarts: four bootstraps and the large steps of 12 iterations.
+        mlt.iterate(12).unwrap();
+        assert_eq!(mlt.stats.restarts, 3);
+        if (mlt.b - truth).abs() <= 1.96 * mlt.b_error {
+            covered += 1;
+        }
+        narrowing.push(mlt.b_error / first_error);
+    }
+    // A 95% interval misses the truth in 5 of 100 seeds on average; 90 or fewer happens with
+    // probability 0.03 for a correct one (binomial), far more often for a biased b or an
+    // interval too narrow.
+    assert!(covered > 90, "b's 95% interval covered the truth in {covered} of 100 seeds");
+    // Four times the bootstrap (and some large steps) at least halve the standard error, up to
+    // the noise of its estimate: the median ratio is at most 0.55.
+    narrowing.sort_by(f64::total_cmp);
+    let median = narrowing[50];
+    assert!(median <= 0.55, "b's standard error after 3 restarts / at the start: median {median:.3}");
+    eprintln!(
+        "b covered the truth in {covered} of 100 seeds; standard error ratio after 3 restarts: median {median:.3}"
+    );
+}
+
+#[test]
 fn metropolis_renders_are_deterministic() {
     let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
     let settings = || MltSettings { chains: 1024, bootstrap: 1 << 14, ..Default::default() };
@@ -315,9 +353,9 @@ fn bad_metropolis_settings_are_clear_errors() {
     assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
 }
 
-/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels, 4 seeds of each: in mean, and
-/// per block where `per_block`.
-fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str, per_block: bool) {
+/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels, 4 seeds of each: per block and
+/// in mean.
+fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str) {
     let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
     let (w, h) = (16, 16);
     let bdpt = |seed| PtRender { width: w, height: h, spp: 256, per_pass: 64, seed, ..PtRender::bdpt() }.run(&scene);
@@ -339,9 +377,7 @@ fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str
     let (r, re) = common::mean_and_error(references.iter().map(|i| i.mean_luminance()));
     eprintln!("{name} ({what}): mean {m:.5} +- {e:.5}, bdpt {r:.5} +- {re:.5}; blocks: mean z^2 {mean_z2:.2}, max |z| {max_z:.2}");
     assert!(r > 0.0, "{name}: the view is lit");
-    if per_block {
-        assert_blocks_agree(mean_z2, max_z, &format!("{name} ({what})"));
-    }
+    assert_blocks_agree(mean_z2, max_z, &format!("{name} ({what})"));
     // The image means: 5 combined standard errors.
     assert!((m - r).abs() <= 5.0 * (e * e + re * re).sqrt(), "{name} ({what}): mean {m} +- {e} vs bdpt {r} +- {re}");
 }
@@ -349,13 +385,9 @@ fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str
 #[test]
 fn metropolis_agrees_with_bdpt_per_block_on_every_scene() {
     let settings = || MltSettings { chains: 1024, bootstrap: 1 << 16, ..Default::default() };
-    for name in ["cornell-box", "caustic-sphere", "torus-glass-cube", "door-ajar", "spot-caustic"] {
-        check_against_bdpt(name, settings, "defaults", true);
+    for name in ["cornell-box", "caustic-sphere", "glass-light", "torus-glass-cube", "door-ajar", "spot-caustic"] {
+        check_against_bdpt(name, settings, "defaults");
     }
-    // glass-light in mean only: its per-block figures (mean z^2 12, max |z| 13 in this set-up)
-    // are not yet explained; the bdpt reference's own seeds spread over 4% in mean (0.0973 of
-    // 2.53), its blocks heavier-tailed than 4 seeds can estimate (see issue 12's note).
-    check_against_bdpt("glass-light", settings, "defaults", false);
 }
 
 #[test]
@@ -363,10 +395,38 @@ fn lens_steps_and_adaptive_sizes_keep_the_stationary_distribution() {
     // The lens step alone (every small step one) and the adaptive size with a far target, each
     // against bdpt per block, on a scene with a caustic (light subpaths matter).
     let lens = || MltSettings { chains: 1024, bootstrap: 1 << 16, lens_step: 1.0, ..Default::default() };
-    check_against_bdpt("spot-caustic", lens, "lens steps only", true);
+    check_against_bdpt("spot-caustic", lens, "lens steps only");
     let adaptive =
         || MltSettings { chains: 1024, bootstrap: 1 << 16, adaptive_acceptance: Some(0.6), ..Default::default() };
-    check_against_bdpt("spot-caustic", adaptive, "adaptive size, target 0.6", true);
+    check_against_bdpt("spot-caustic", adaptive, "adaptive size, target 0.6");
+}
+
+#[test]
+fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
+    // Every 8 iterations (4 epochs here), on the scene whose stuck chains they are for.
+    let restarts = || MltSettings { chains: 1024, bootstrap: 1 << 16, restart_iterations: 8, ..Default::default() };
+    check_against_bdpt("caustic-sphere", restarts, "restarts every 8 iterations");
+    // Slices of uneven sizes across the restarts give the image of whole iterations.
+    let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let fs = FrameSettings { width: 8, height: 8, max_depth: 6, rr_depth: 3, seed: 4 };
+    let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+    let settings = MltSettings { chains: 256, bootstrap: 1 << 12, restart_iterations: 3, ..Default::default() };
+    let start = || Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+    let mut whole = start();
+    whole.iterate(7).unwrap();
+    let mut sliced = start();
+    let mut done = 0;
+    for n in [100u32, 300, 600, 17, 256 * 3, 5].iter().cycle() {
+        if done == 7 * 256 {
+            break;
+        }
+        done += sliced.slice((*n).min(7 * 256 - done)).unwrap();
+    }
+    assert_eq!(whole.stats.restarts, 2);
+    assert_eq!(sliced.stats.restarts, 2);
+    assert_eq!(whole.image().unwrap(), sliced.image().unwrap(), "the split changed the image");
 }
 
 #[test]

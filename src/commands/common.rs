@@ -117,8 +117,7 @@ pub struct MltArgs {
     pub no_large_step_weighting: bool,
     /// Restart every chain from a fresh bootstrap every N iterations (0: never), so chains stuck
     /// on rare bright starts leave them; each restart's bootstrap joins the estimate of b.
-    /// [default: as many iterations as make RESTART_MUTATIONS_PER_BOOTSTRAP_PATH (6) mutations
-    /// per bootstrap path, which keeps the bootstraps near a fifth of the time]
+    /// [default: as many iterations as make 16 mutations per bootstrap path]
     #[arg(long, allow_negative_numbers = true)]
     pub restart_every: Option<u32>,
     /// Independent paths that estimate b and seed the chains [default: 4 per pixel, within

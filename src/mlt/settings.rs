@@ -32,10 +32,12 @@ pub fn default_bootstrap(pixels: u64) -> u32 {
     (pixels * DEFAULT_BOOTSTRAP_PER_PIXEL).clamp(BOOTSTRAP_RANGE.0, BOOTSTRAP_RANGE.1) as u32
 }
 pub const DEFAULT_LARGE_STEP: f32 = 0.3;
-/// Mutations per bootstrap path between restarts by default: caustic-sphere at 128x128, 20 s on
-/// lavapipe (16384 chains, 65536 bootstrap paths): relMSE 1.56 without restarts, 0.58 with one
-/// every 24 iterations (6 per path), 0.64 every 64; every 16 left too little time to the chains.
-pub const RESTART_MUTATIONS_PER_BOOTSTRAP_PATH: u64 = 6;
+/// Mutations per bootstrap path between restarts by default. At 128x128, 20 s on lavapipe
+/// (16384 chains, 65536 bootstrap paths): caustic-sphere's relMSE 1.56 without restarts, 0.58
+/// with one every 24 iterations (6 per path), 0.64 every 64 (16 per path); at 6 per path the
+/// bootstraps (full bidirectional samples) took over half the time and the Cornell box's relMSE
+/// doubled (8.1e-3 to 1.5e-2), so 16.
+pub const RESTART_MUTATIONS_PER_BOOTSTRAP_PATH: u64 = 16;
 
 /// Iterations between restarts by default (see RESTART_MUTATIONS_PER_BOOTSTRAP_PATH).
 pub fn default_restart(bootstrap: u32, chains: u32) -> u32 {

@@ -13,13 +13,15 @@
 //! The estimator. Chains of length k sample I_k / b_k; each iteration splats F w with Kelemen's
 //! weights w (mlt.wgsl), so the image is sum_k b_k / (share_k M) sum(splats of length k) with
 //! M the mutations of all chains and share_k the fraction of chains of length k (the chains run
-//! the same iterations, so share_k M of them are of length k). Normalizing each length by its own b_k and share_k
-//! keeps the resampling's allocation of chains to lengths out of the image; a length that got no
-//! chain (b_k / b below 1 / chains) is missing from it, and `missing_share` says how much.
+//! the same iterations, so share_k M of them are of length k; after a restart, share_k is the
+//! new start's). Normalizing each length by its own b_k and share_k keeps the resampling's
+//! allocation of chains to lengths out of the image; a length that got no chain (b_k / b below
+//! 1 / chains) is missing from it, and `missing_share` says how much.
 //!
-//! b_k changes as large steps arrive; the kernels read it at refreshes (`is_refresh`: at
-//! iterations 1, 2, 4, 8 and every 16th), so a render's image does not depend on how its
-//! iterations are split into dispatches, and each splat uses the b_k of the iterations before it.
+//! b_k changes as large steps and restarts' bootstraps arrive; the kernels read it at refreshes
+//! (`is_refresh`: at iterations 1, 2, 4, 8 and every 16th) and restarts, so a render's image
+//! does not depend on how its iterations are split into dispatches, and each splat uses the b_k
+//! of the iterations before it.
 
 use crate::layout::GpuLengthWeights;
 

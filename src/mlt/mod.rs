@@ -68,6 +68,9 @@ pub struct Mlt {
     start: MltStart,
     /// Chains one step dispatch may run (their subpath vertices fit the vertex buffer).
     chains_per_dispatch: u32,
+    /// A restart is due before the next iteration runs (made then, so that a render that ends
+    /// on a restart's iteration does not pay for a bootstrap it never uses).
+    restart_due: bool,
     width: u32,
     height: u32,
     pub chain_count: u32,
@@ -382,6 +385,7 @@ impl MltStart {
             step,
             step_bindings,
             chains_per_dispatch: self.slots,
+            restart_due: false,
             width: self.width,
             height: self.height,
             chain_count: self.settings.chains,
@@ -469,8 +473,8 @@ impl Mlt {
         Ok(())
     }
 
-    /// Counts `n` whole iterations done; refreshes the weights at a refresh, and restarts the
-    /// chains when a restart is due.
+    /// Counts `n` whole iterations done; refreshes the weights at a refresh, and marks a restart
+    /// due when it is.
     fn iterations_done(&mut self, n: u32) -> GpuResult<()> {
         self.stats.iterations += n;
         if self.step_bindings.is_none() {
@@ -482,7 +486,7 @@ impl Mlt {
         }
         let every = self.start.settings.restart_iterations;
         if every > 0 && self.stats.iterations % every == 0 {
-            self.restart()?;
+            self.restart_due = true;
         }
         Ok(())
     }
@@ -545,6 +549,10 @@ impl Mlt {
     /// Runs chains first..first + count for `iterations` iterations, in dispatches of at most
     /// `chains_per_dispatch` chains.
     fn dispatch(&mut self, iterations: u32, first: u32, count: u32) -> GpuResult<()> {
+        if self.restart_due {
+            self.restart_due = false;
+            self.restart()?;
+        }
         self.stats.mutations += iterations as u64 * count as u64;
         // Without light (b = 0) there is nothing to sample: the image stays black.
         let Some(bindings) = &self.step_bindings else { return Ok(()) };

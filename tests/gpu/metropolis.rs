@@ -300,8 +300,9 @@ fn the_pooled_b_covers_the_truth_and_narrows() {
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
         let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
         let first_error = mlt.b_error;
-        // Three restarts: four bootstraps and the large steps of 12 iterations.
-        mlt.iterate(12).unwrap();
+        // Three restarts (after iterations 4, 8 and 12, the last made when iteration 13 starts):
+        // four bootstraps and the large steps of 13 iterations.
+        mlt.iterate(13).unwrap();
         assert_eq!(mlt.stats.restarts, 3);
         if (mlt.b - truth).abs() <= 1.96 * mlt.b_error {
             covered += 1;
@@ -424,6 +425,7 @@ fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
         }
         done += sliced.slice((*n).min(7 * 256 - done)).unwrap();
     }
+    // Restarts are due after iterations 3 and 6 and made as iterations 4 and 7 start: two.
     assert_eq!(whole.stats.restarts, 2);
     assert_eq!(sliced.stats.restarts, 2);
     assert_eq!(whole.image().unwrap(), sliced.image().unwrap(), "the split changed the image");

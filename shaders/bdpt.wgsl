@@ -45,7 +45,9 @@ fn valid(l: vec3<f32>) -> bool {
     return all(l >= vec3<f32>(0.0)) && all(l <= vec3<f32>(3.0e38));
 }
 
-fn record_light_splat(film_position: vec2<f32>, value: vec3<f32>, s: u32) {
+// The light-tracing strategy's splats; the others are in the sample's radiance.
+fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
+    if t != 1u { return; }
     let v = value * pass_info.splat_scale;
     if !valid(v) {
         guarded_splats++;
@@ -55,7 +57,6 @@ fn record_light_splat(film_position: vec2<f32>, value: vec3<f32>, s: u32) {
     film_splat(pixel_at(film_position, frame.width, frame.height), v, dither);
 }
 
-fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {}
 fn record_length(segments: u32, luminance: f32) {}
 
 @compute @workgroup_size(64)

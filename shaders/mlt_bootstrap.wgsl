@@ -28,8 +28,6 @@ fn primary_sample(dim: u32) -> f32 {
     return stream_value(stream_key, dim);
 }
 
-fn record_light_splat(film_position: vec2<f32>, value: vec3<f32>, s: u32) {}
-
 var<private> total: f32;
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {

@@ -40,7 +40,6 @@ fn primary_sample(dim: u32) -> f32 {
     return stream_value(stream_key, dim);
 }
 
-fn record_light_splat(film_position: vec2<f32>, value: vec3<f32>, s: u32) {}
 fn record_length(segments: u32, luminance: f32) {}
 
 // A weighted reservoir of one: strategy j replaces the choice with probability l_j / sum so far.

@@ -53,7 +53,6 @@ fn splat(pixel: u32, value: vec3<f32>) {
 }
 
 // Only the bootstrap records what the bidirectional sampler's full samples give.
-fn record_light_splat(film_position: vec2<f32>, value: vec3<f32>, s: u32) {}
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {}
 fn record_length(segments: u32, luminance: f32) {}
 

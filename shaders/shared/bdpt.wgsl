@@ -4,11 +4,11 @@
 // weighted by the power heuristic over all strategies that can make its path, from forward and
 // reverse densities (per unit area) stored per vertex.
 //
-// The kernel defines `primary_sample(dim)`, `record_light_splat(film, value, s)` (the t = 1
-// strategy lands anywhere on the film, so its contributions go there, not into the sample's
-// own radiance), `record_strategy(s, t, film, value)` and `record_length(segments, luminance)`,
-// which receive each weighted strategy's value and where it lands, and each path length's
-// luminance (the Metropolis bootstrap's estimates of b per length and its chains' starts).
+// The kernel defines `primary_sample(dim)`, `record_strategy(s, t, film, value)`, which receives
+// each weighted strategy's value and where it lands (the t = 1 strategy lands anywhere on the
+// film, so only the kernel can put it there: it is not in the sample's own radiance), and
+// `record_length(segments, luminance)`, each path length's luminance (the Metropolis
+// bootstrap's estimates of b per length and its chains' starts).
 
 #import lights
 #import camera
@@ -478,11 +478,7 @@ fn sample_bdpt(strategies: StrategyFilter) -> BdptSample {
             if w <= 0.0 || max3(c.value) <= 0.0 { continue; }
             length_total += luminance(c.value * w);
             record_strategy(s, t, select(film, c.film, t == 1u), c.value * w);
-            if t == 1u {
-                record_light_splat(c.film, c.value * w, s);
-            } else {
-                radiance += c.value * w;
-            }
+            if t >= 2u { radiance += c.value * w; }
         }
         record_length(k, length_total);
     }

@@ -29,6 +29,8 @@ use crate::layout::GpuLengthWeights;
 /// the three totals: small steps proposed, accepted, large steps, and two 64-bit sums.
 pub const LENGTH_WORDS: usize = 7;
 pub const COUNTER_TOTALS: usize = 3;
+/// Words before the per-length sums in the bootstrap kernel's counters (rays, guarded).
+pub const BOOTSTRAP_TOTALS: usize = 2;
 /// Units of the large steps' sums of I / b_0 and of its square (mlt_step.wgsl FILM_SCALE and
 /// SQUARE_SCALE).
 const SUM_SCALE: f64 = crate::film::FILM_SCALE;
@@ -95,10 +97,10 @@ fn mean_and_variance(sum: f64, squares: f64, n: f64) -> (f64, f64) {
 #[derive(Clone, Debug, Default)]
 pub struct Length {
     pub chains: u32,
-    pub bootstrap_paths: u64,
+    bootstrap_paths: u64,
     bootstrap_sum: f64,
     bootstrap_square_sum: f64,
-    pub large_steps: u64,
+    large_steps: u64,
     /// Sums of I / b_0 and (I / b_0)^2 over the large steps, fixed point (exact, in any order).
     large_sum: u128,
     large_square_sum: u128,

@@ -2,9 +2,10 @@
 //! parallel, started from a resampled bootstrap so that even short chains are unbiased.
 //!
 //! Schedule: bootstrap (N independent paths, I = luminance(F) each; on the bidirectional
-//! sampler every path length in turn) -> systematic resampling on the host (resample.rs), the
-//! starts ordered by length -> every chain replays its path -> iterations (mutate, trace,
-//! accept, splat), with the per-length weights of lengths.rs refreshed as large steps refine b.
+//! sampler full bidirectional samples) -> systematic resampling on the host (resample.rs) ->
+//! every chain replays its path (on the bidirectional sampler, one strategy of it) -> chains
+//! ordered by length -> iterations (mutate, trace, accept, splat), with the per-length weights
+//! of lengths.rs refreshed as large steps refine b, and restarts from fresh bootstraps.
 //! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
 //! (lengths.rs states the estimator).
 
@@ -347,7 +348,7 @@ impl MltStart {
             let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download()?).to_vec();
             self.rays += c[0] as u64;
             self.guarded += c[1] as u64;
-            self.tallies.add(&c[2..]);
+            self.tallies.add(&c[lengths::BOOTSTRAP_TOTALS..]);
             self.done += count;
         }
         self.seconds += start.elapsed().as_secs_f64();
@@ -412,14 +413,9 @@ impl MltStart {
     /// length, and gives `lengths` their counts and the kernels their weights.
     fn start_chains(&mut self, contrib: &[f32], lengths: &mut Lengths) -> GpuResult<()> {
         let (sampler, depth, chains) = (self.settings.sampler, self.max_depth, self.settings.chains);
-        let segments_of = |i: usize| bootstrap_segments(sampler, depth, i);
-        let weights = lengths.resampling_weights(contrib, segments_of);
+        let weights = lengths.resampling_weights(contrib, |i| bootstrap_segments(sampler, depth, i));
         let epoch_seed = self.seed ^ self.gpu_params.epoch.wrapping_mul(0x9e37_79b9);
-        let mut starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
-        // Chains of one length side by side: a workgroup's invocations do the same work.
-        // (Chains started from full bidirectional samples choose their length in mlt_init:
-        // they are ordered after it.)
-        starts.sort_by_key(|&i| segments_of(i as usize));
+        let starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
         self.starts.upload(bytemuck::cast_slice(&starts))?;
         let init = self.ctx.kernel("mlt_init", &self.constants)?;
         let init_bindings = Bindings::from_available(&self.ctx, &init, &self.named())?;
@@ -435,6 +431,7 @@ impl MltStart {
             self.gpu.init += t.iter().sum::<f64>();
             first += count;
         }
+        // Chains of one length side by side: a workgroup's invocations do the same work.
         let records = self.order_chains_by_length()?;
         lengths.set_chains(records.iter().map(|c| c.segments as usize));
         self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(chains)))

@@ -1,9 +1,9 @@
-// Closest-hit queries for a list of rays (tests compare them with brute force on the host).
+// Ray queries for a list of rays (tests compare them with brute force on the host).
 
 #import intersect
 
 struct Ray {
-    origin: vec4<f32>,   // w unused
+    origin: vec4<f32>,   // w: 1 for an any-hit (occlusion) query, 0 for the closest hit
     dir: vec4<f32>,      // not necessarily unit; w: t_max
 }
 
@@ -22,6 +22,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     let i = id.x + id.y * groups.x * 64u;
     if i >= arrayLength(&rays) { return; }
     let r = rays[i];
-    let h = intersect(r.origin.xyz, r.dir.xyz, r.dir.w, false);
+    let h = intersect(r.origin.xyz, r.dir.xyz, r.dir.w, r.origin.w > 0.0);
     hits[i] = RayHit(h.t, h.triangle, h.b1, h.b2);
 }

@@ -37,19 +37,27 @@ pub struct GpuTriangle {
     pub p2: [f32; 4],
 }
 
-/// What shading needs of a triangle (64 bytes).
+/// What shading needs of a triangle (20 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuShading {
-    /// Shading normals at the vertices (unit, world space); w unused.
-    pub n0: [f32; 4],
-    pub n1: [f32; 4],
-    pub n2: [f32; 4],
+    /// Unit shading normals at the vertices, world space, by `pack_normal`.
+    pub n: [u32; 3],
     pub material: u32,
     /// Probability per unit area (1/m²) that light sampling picks a point on this triangle:
     /// (its share of the emitted power) / area. 0 for triangles that do not emit.
     pub light_area_pdf: f32,
-    pub _pad: [u32; 2],
+}
+
+/// A unit vector in 32 bits: its octahedral projection (Meyer et al. 2010) as two 16-bit snorms,
+/// x in the low half, as WGSL's `unpack2x16snorm` reads them (`unpack_normal` in
+/// shaders/shared/scene.wgsl). The angular error stays below 1e-4 rad (6e-5 measured).
+pub fn pack_normal(n: glam::Vec3) -> u32 {
+    let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
+    let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+    let (x, y) = if n.z >= 0.0 { (n.x, n.y) } else { ((1.0 - n.y.abs()) * sign(n.x), (1.0 - n.x.abs()) * sign(n.y)) };
+    let snorm = |v: f32| ((v.clamp(-1.0, 1.0) * 32767.0).round() as i16) as u16 as u32;
+    snorm(x) | (snorm(y) << 16)
 }
 
 /// A material (112 bytes); see `scene::Material` for the meaning of each field.
@@ -305,4 +313,41 @@ pub struct DisplayParams {
     /// Path tracer: samples of every pixel; pixels below `sweep_pixels` have one more.
     pub samples: u32,
     pub sweep_pixels: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pack_normal;
+    use glam::Vec3;
+
+    /// The decoding of shaders/shared/scene.wgsl's `unpack_normal`, in f32 as there.
+    fn unpack(p: u32) -> Vec3 {
+        let snorm = |h: u32| ((h as u16 as i16) as f32 / 32767.0).max(-1.0);
+        let (x, y) = (snorm(p & 0xffff), snorm(p >> 16));
+        let mut n = Vec3::new(x, y, 1.0 - x.abs() - y.abs());
+        if n.z < 0.0 {
+            let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+            n = Vec3::new((1.0 - y.abs()) * sign(x), (1.0 - x.abs()) * sign(y), n.z);
+        }
+        n.normalize()
+    }
+
+    #[test]
+    fn packed_normals_round_trip_within_their_quantization() {
+        // Axes exactly; other directions within 1e-4 rad (16-bit steps of 3e-5 over the octahedron).
+        for axis in [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z] {
+            assert_eq!(unpack(pack_normal(axis)), axis);
+        }
+        let mut worst = 0.0f32;
+        for i in 0..20000 {
+            // A Fibonacci sphere: directions everywhere, both hemispheres and the seams.
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / 20000.0;
+            let phi = i as f32 * 2.399_963;
+            let r = (1.0 - z * z).sqrt();
+            let n = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+            // The chord, not acos of the dot product, which f32 resolves only to 3e-4 rad.
+            worst = worst.max((unpack(pack_normal(n)) - n).length());
+        }
+        assert!(worst < 1e-4, "worst angular error {worst} rad");
+    }
 }

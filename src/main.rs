@@ -99,7 +99,13 @@ mod readme {
             let mut words = line.split_whitespace();
             if line.starts_with("vkmlt ") {
                 words.next();
-                entries.push((words.next().unwrap_or_default().to_string(), BTreeSet::new()));
+                let name = words.next().unwrap_or_default().to_string();
+                // A command shown in two forms (bench) lists its options over both.
+                let entry = match entries.iter().position(|(n, _)| *n == name) {
+                    Some(i) => entries.remove(i),
+                    None => (name, BTreeSet::new()),
+                };
+                entries.push(entry);
             }
             let Some((_, flags)) = entries.last_mut() else { continue };
             flags.extend(flags_of(line));

@@ -129,7 +129,7 @@ impl PathTracer {
             PixelSampler::Path => "pt",
             PixelSampler::Bidirectional => "bdpt",
         };
-        let kernel = ctx.kernel(name, &features.constants())?;
+        let kernel = ctx.kernel(name, &scene.constants(features))?;
         let film = Buffer::new(ctx, BufferDesc::gpu_only(&format!("{name} film"), pixels * 16))?;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only(&format!("{name} counters"), 8))?;
         let splats = match sampler {
@@ -147,7 +147,7 @@ impl PathTracer {
         };
         let mut frame_buf = Buffer::new(ctx, BufferDesc::constants("frame", std::mem::size_of::<GpuFrame>() as u64))?;
         frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
-        let mut named: Vec<(&str, &Buffer)> = scene.bindings().to_vec();
+        let mut named: Vec<(&str, &Buffer)> = scene.bindings();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
         if let Some(sp) = &splats {
             named.extend([("splat_film", &sp.film), ("path_vertices", &sp.vertices)]);

@@ -1,10 +1,10 @@
 //! A scene on the GPU: BVH, triangles, shading data, materials and the light table, in the
 //! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
 
-use crate::gpu::{Buffer, Context, GpuResult};
+use crate::gpu::{Buffer, Context, GpuError, GpuResult};
 use crate::layout::{
-    GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE,
-    PUNCTUAL_BIT,
+    pack_normal, GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef, GpuTriangle, GpuTriangleUv,
+    NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
@@ -15,15 +15,80 @@ use std::sync::Arc;
 /// shaders/shared/textures.wgsl.
 const MIN_ALPHA: f32 = 1e-3;
 
+/// The paged arrays (shaders/shared/scene.wgsl): their page bindings by name, as the WGSL
+/// declares them, and the override that holds their page size. Their counts fit lavapipe's 32
+/// storage bindings per kernel beside the kernels' own; on lavapipe (128 MiB per binding) they
+/// hold 12.5M triangles (6 pages of 2^21).
+struct PagedArray {
+    names: &'static [&'static str],
+    page_bits_override: &'static str,
+}
+
+const NODES: PagedArray = PagedArray {
+    names: &["bvh_nodes", "bvh_nodes_1", "bvh_nodes_2", "bvh_nodes_3"],
+    page_bits_override: "NODE_PAGE_BITS",
+};
+const TRIANGLES: PagedArray = PagedArray {
+    names: &["triangles", "triangles_1", "triangles_2", "triangles_3", "triangles_4", "triangles_5"],
+    page_bits_override: "TRIANGLE_PAGE_BITS",
+};
+const SHADING: PagedArray =
+    PagedArray { names: &["shading", "shading_1", "shading_2", "shading_3"], page_bits_override: "SHADING_PAGE_BITS" };
+const UVS: PagedArray = PagedArray {
+    names: &["triangle_uvs", "triangle_uvs_1", "triangle_uvs_2", "triangle_uvs_3"],
+    page_bits_override: "UV_PAGE_BITS",
+};
+
+/// An array indexed by triangle or node in pages of 2^page_bits elements, each its own binding.
+pub struct Paged {
+    pub pages: Vec<Buffer>,
+    pub page_bits: u32,
+    array: &'static PagedArray,
+}
+
+impl Paged {
+    /// Uploads `data` in the largest pages of at most `page_bytes` bytes.
+    fn upload<T: bytemuck::Pod>(
+        ctx: &Arc<Context>,
+        array: &'static PagedArray,
+        data: &[T],
+        page_bytes: u64,
+    ) -> GpuResult<Self> {
+        let page_bits = (page_bytes / std::mem::size_of::<T>() as u64).max(1).ilog2().min(31);
+        let pages = data.len().div_ceil(1 << page_bits);
+        if pages > array.names.len() {
+            return Err(GpuError::Limit(format!(
+                "the scene needs {pages} pages of {} {} ({} bytes each) on {}; at most {} are bound",
+                1u64 << page_bits,
+                array.names[0],
+                std::mem::size_of::<T>(),
+                ctx.info.name,
+                array.names.len()
+            )));
+        }
+        let pages = data
+            .chunks(1 << page_bits)
+            .zip(array.names)
+            .map(|(chunk, name)| Buffer::with_data(ctx, name, bytemuck::cast_slice(chunk)))
+            .collect::<GpuResult<_>>()?;
+        Ok(Paged { pages, page_bits, array })
+    }
+
+    /// Every page binding; those past the last page are bound to page 0 (never read).
+    fn bindings(&self) -> impl Iterator<Item = (&'static str, &Buffer)> {
+        self.array.names.iter().enumerate().map(|(k, &name)| (name, self.pages.get(k).unwrap_or(&self.pages[0])))
+    }
+}
+
 pub struct SceneBuffers {
-    pub nodes: Buffer,
-    pub triangles: Buffer,
-    pub shading: Buffer,
+    pub nodes: Paged,
+    pub triangles: Paged,
+    pub shading: Paged,
     pub materials: Buffer,
     pub lights: Buffer,
     pub punctual: Buffer,
     /// Texture coordinates per triangle (a one-entry placeholder without textures).
-    pub uvs: Buffer,
+    pub uvs: Paged,
     pub texture_refs: Buffer,
     pub texels: Buffer,
     pub light_count: u32,
@@ -110,6 +175,11 @@ impl SceneBuffers {
     /// Builds the BVH and uploads everything; shared, since every integrator bound to these
     /// buffers keeps them alive.
     pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Arc<Self>> {
+        Self::upload_paged(ctx, scene, max_page_bytes(ctx))
+    }
+
+    /// As `upload`, with pages of at most `page_bytes` bytes (tests use small pages).
+    pub fn upload_paged(ctx: &Arc<Context>, scene: &Scene, page_bytes: u64) -> GpuResult<Arc<Self>> {
         let bvh = bvh::build(&scene.triangles);
         let (lo, hi) = scene.bounds();
         let (table, area_pdf) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
@@ -119,13 +189,12 @@ impl SceneBuffers {
         for (k, &t) in bvh.order.iter().enumerate() {
             let tri = &scene.triangles[t as usize];
             tris.push(GpuTriangle { p0: v4(tri.p[0]), p1: v4(tri.p[1]), p2: v4(tri.p[2]) });
+            // A missing (zero) vertex normal shades with the face's.
+            let face = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize_or(glam::Vec3::Z);
             shading.push(GpuShading {
-                n0: v4(tri.n[0]),
-                n1: v4(tri.n[1]),
-                n2: v4(tri.n[2]),
+                n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face })),
                 material: tri.material,
                 light_area_pdf: area_pdf[k],
-                _pad: [0; 2],
             });
         }
         let (texture_refs, material_textures, texels) = texture_tables(scene);
@@ -182,13 +251,13 @@ impl SceneBuffers {
         }
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(Arc::new(SceneBuffers {
-            nodes: Buffer::with_data(ctx, "bvh_nodes", bytemuck::cast_slice(&bvh.nodes))?,
-            triangles: Buffer::with_data(ctx, "triangles", bytemuck::cast_slice(&tris))?,
-            shading: Buffer::with_data(ctx, "shading", bytemuck::cast_slice(&shading))?,
+            nodes: Paged::upload(ctx, &NODES, &bvh.nodes, page_bytes)?,
+            triangles: Paged::upload(ctx, &TRIANGLES, &tris, page_bytes)?,
+            shading: Paged::upload(ctx, &SHADING, &shading, page_bytes)?,
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
             lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
             punctual: Buffer::with_data(ctx, "punctual_lights", bytemuck::cast_slice(&punctual))?,
-            uvs: Buffer::with_data(ctx, "triangle_uvs", bytemuck::cast_slice(&uvs))?,
+            uvs: Paged::upload(ctx, &UVS, &uvs, page_bytes)?,
             texture_refs: Buffer::with_data(ctx, "texture_refs", bytemuck::cast_slice(&texture_refs))?,
             texels: Buffer::with_data(ctx, "texels", bytemuck::cast_slice(&texels))?,
             light_count,
@@ -202,23 +271,50 @@ impl SceneBuffers {
 
     /// GPU memory of the scene's buffers, bytes.
     pub fn bytes(&self) -> u64 {
-        self.bindings().iter().map(|(_, b)| b.size()).sum()
+        let paged = [&self.nodes, &self.triangles, &self.shading, &self.uvs];
+        let pages: u64 = paged.iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
+        let single = [&self.materials, &self.lights, &self.punctual, &self.texture_refs, &self.texels];
+        pages + single.iter().map(|b| b.size()).sum::<u64>()
     }
 
     /// The scene's bindings, by the names kernels give them.
-    pub fn bindings(&self) -> [(&'static str, &Buffer); 9] {
-        [
-            ("bvh_nodes", &self.nodes),
-            ("triangles", &self.triangles),
-            ("shading", &self.shading),
+    pub fn bindings(&self) -> Vec<(&'static str, &Buffer)> {
+        let mut all = vec![
             ("materials", &self.materials),
             ("lights", &self.lights),
             ("punctual_lights", &self.punctual),
-            ("triangle_uvs", &self.uvs),
             ("texture_refs", &self.texture_refs),
             ("texels", &self.texels),
-        ]
+        ];
+        for paged in [&self.nodes, &self.triangles, &self.shading, &self.uvs] {
+            all.extend(paged.bindings());
+        }
+        all
     }
+
+    /// The override constants of kernels over this scene: `features` (usually the scene's own)
+    /// and the page layout.
+    pub fn constants(&self, features: &Features) -> Vec<(&'static str, f64)> {
+        let paged = [&self.nodes, &self.triangles, &self.shading, &self.uvs];
+        let mut constants = features.constants();
+        constants.extend(paged.iter().map(|p| (p.array.page_bits_override, p.page_bits as f64)));
+        constants.push(("SCENE_PAGES", paged.iter().map(|p| p.pages.len()).max().unwrap_or(1) as f64));
+        constants
+    }
+}
+
+/// The page constants of kernels compiled without a scene: every array in its most pages of
+/// 2^page_bits elements (`vkmlt::gpu` tests build every kernel with them).
+pub fn all_page_constants(page_bits: u32) -> Vec<(&'static str, f64)> {
+    let arrays = [&NODES, &TRIANGLES, &SHADING, &UVS];
+    let mut constants: Vec<_> = arrays.iter().map(|a| (a.page_bits_override, page_bits as f64)).collect();
+    constants.push(("SCENE_PAGES", arrays.iter().map(|a| a.names.len()).max().unwrap_or(1) as f64));
+    constants
+}
+
+/// The most bytes of one page: what one storage binding (and one allocation) holds.
+pub fn max_page_bytes(ctx: &Context) -> u64 {
+    ctx.info.max_storage_buffer_range.min(ctx.info.max_allocation_size)
 }
 
 /// The texture table (one entry per material texture), each material's indices into it (base

@@ -316,6 +316,34 @@ b_low,b_high"
 }
 
 #[test]
+fn bench_throughput_writes_rates_per_integrator() {
+    let dir = common::temp_dir("cli-throughput");
+    let csv = dir.join("rates.csv");
+    let args = ["bench", &cornell(), "--throughput", "--integrators", "pt,mlt", "--time", "1", "--width", "32"];
+    let o = vkmlt(&[&args[..], &["--height", "32", "--chains", "256", "--csv", csv.to_str().unwrap()]].concat());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("rays/s"), "table: {out}");
+    let (header, rows) = csv_rows(&csv);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    assert_eq!(rows.iter().map(|r| r[0].as_str()).collect::<Vec<_>>(), ["pt", "mlt"]);
+    for (row, unit) in rows.iter().zip(["samples", "mutations"]) {
+        assert_eq!(row[col("path_unit")], unit);
+        let number = |name: &str| row[col(name)].parse::<f64>().unwrap();
+        // Every path traces its camera ray at least: rates and rays per path are positive.
+        assert!(number("paths") > 0.0 && number("paths_per_second") > 0.0, "{row:?}");
+        assert!(number("rays_per_path") >= 1.0, "{row:?}");
+        let rate = number("paths") / number("seconds");
+        assert!((rate / number("paths_per_second") - 1.0).abs() < 1e-3, "{row:?}");
+    }
+    // A reference and --throughput exclude each other; one of them is needed.
+    let o = vkmlt(&["bench", &cornell(), "--throughput", "--reference", "x.exr"]);
+    assert!(!o.status.success() && text(&o).1.contains("cannot be used with"), "{}", text(&o).1);
+    let o = vkmlt(&["bench", &cornell()]);
+    assert!(!o.status.success() && text(&o).1.contains("--reference"), "{}", text(&o).1);
+}
+
+#[test]
 fn scale_reports_each_chain_count() {
     let dir = common::temp_dir("cli-scale");
     let reference = small_reference(&dir);

@@ -89,7 +89,7 @@ fn to_area_density(pdf: f32, source: Vertex, to: Vertex) -> f32 {
 // tracks it), elsewhere there is none.
 fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
     if !USE_TRANSMISSION || !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
-    let m = materials[shading[v.triangle].material];
+    let m = materials[shading_at(v.triangle).material];
     if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
     return exp(-m.absorption.xyz * dist);
 }
@@ -266,14 +266,14 @@ fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
         if !USE_PUNCTUAL { return 0.0; }
         return punctual_emission_pdf(punctual_lights[v.triangle & ~PUNCTUAL_BIT], toward);
     }
-    let double_sided = materials[shading[v.triangle].material].double_sided != 0u;
+    let double_sided = materials[shading_at(v.triangle).material].double_sided != 0u;
     return area_emission_pdf(double_sided, v.ng, toward);
 }
 
 // An offset start for a ray from v toward `target_point` (exact for points that are not surfaces).
 fn ray_start(v: Vertex, toward: vec3<f32>) -> vec3<f32> {
     if !is_surface(v) { return v.position; }
-    let tri = triangles[v.triangle];
+    let tri = triangle_at(v.triangle);
     let pe = point_on_triangle(tri, v.b1, v.b2);
     return offset_origin(pe[0], pe[1], v.ng, toward);
 }
@@ -337,15 +337,15 @@ fn connect(s: u32, t: u32) -> Connection {
     if s == 0u {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
-        if pt.kind != VERTEX_SURFACE || shading[pt.triangle].light_area_pdf <= 0.0 { return c; }
-        let m = material_at(shading[pt.triangle].material, pt.triangle, pt.b1, pt.b2);
+        if pt.kind != VERTEX_SURFACE || shading_at(pt.triangle).light_area_pdf <= 0.0 { return c; }
+        let m = material_at(shading_at(pt.triangle).material, pt.triangle, pt.b1, pt.b2);
         let le = emitted(m, pt.ng, pt.wo);
         if max3(le) <= 0.0 { return c; }
         c.value = pt.beta * le;
         // As a light endpoint: its origin density, and its emission toward pt_minus.
         var light_end = pt;
         light_end.kind = VERTEX_LIGHT + LIGHT_AREA;
-        pt_rev = shading[pt.triangle].light_area_pdf;
+        pt_rev = shading_at(pt.triangle).light_area_pdf;
         pt_minus_rev = to_area_density(emission_pdf(light_end, pt.wo), light_end, camera_vertex(t - 2u));
     } else {
         // a: the camera side's end (the camera itself for t = 1); b: the light side's (a new

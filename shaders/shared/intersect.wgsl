@@ -41,7 +41,7 @@ fn shear_ray(origin: vec3<f32>, dir: vec3<f32>) -> ShearedRay {
 
 // Writes a closer hit into `best` if the ray meets triangle `index` before best.t.
 fn hit_triangle(r: ShearedRay, index: u32, best: ptr<function, Hit>) {
-    let tri = triangles[index];
+    let tri = triangle_at(index);
     let a = permute(tri.p0.xyz, r.kz, r.swap_xy) - r.origin;
     let b = permute(tri.p1.xyz, r.kz, r.swap_xy) - r.origin;
     let c = permute(tri.p2.xyz, r.kz, r.swap_xy) - r.origin;
@@ -119,7 +119,7 @@ fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hi
     var sp = 0u;
     var node = 0u;
     loop {
-        let n = bvh_nodes[node];
+        let n = bvh_node(node);
         if hit_box(n, origin, inv_dir, best.t) >= 0.0 {
             let count = n.count_axis >> 2u;
             if count > 0u {

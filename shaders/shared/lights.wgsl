@@ -52,7 +52,7 @@ struct TrianglePoint {
 }
 
 fn point_on_light(index: u32, u: vec2<f32>) -> TrianglePoint {
-    let tri = triangles[index];
+    let tri = triangle_at(index);
     let su = sqrt(u.x);
     // Uniform on the triangle (pbrt's square-root mapping): b0 = 1 - su, b1 = u.y su.
     let b1 = u.y * su;
@@ -131,8 +131,8 @@ fn sample_light(u_pick: f32, u: vec2<f32>, p: vec3<f32>) -> LightSample {
     if !(ls.dist2 > 0.0) { return ls; }
     ls.wi = d * inverseSqrt(ls.dist2);
     ls.cos_light = abs(dot(ls.ng, ls.wi));
-    ls.le = emitted(material_at(shading[ls.source].material, ls.source, ls.b1, ls.b2), ls.ng, -ls.wi);
-    ls.pdf = shading[ls.source].light_area_pdf;
+    ls.le = emitted(material_at(shading_at(ls.source).material, ls.source, ls.b1, ls.b2), ls.ng, -ls.wi);
+    ls.pdf = shading_at(ls.source).light_area_pdf;
     return ls;
 }
 
@@ -221,14 +221,14 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     es.ng = tp.ng;
     es.b1 = tp.b1;
     es.b2 = tp.b2;
-    let m = material_at(shading[es.source].material, es.source, tp.b1, tp.b2);
+    let m = material_at(shading_at(es.source).material, es.source, tp.b1, tp.b2);
     let local = sample_cosine(u_dir);
     let back = m.double_sided != 0u && u_side < 0.5;
     let n = select(tp.ng, -tp.ng, back);
     es.dir = normalize(to_world(frame_around(n), local));
     es.le = emitted(m, tp.ng, es.dir);
     es.pdf_dir = area_emission_pdf(m.double_sided != 0u, tp.ng, es.dir);
-    es.pdf_origin = shading[es.source].light_area_pdf;
+    es.pdf_origin = shading_at(es.source).light_area_pdf;
     return es;
 }
 

@@ -1,5 +1,5 @@
-// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7
-// (textures.wgsl adds 13-15; mlt.wgsl has 6). Kernels add their own bindings 8-12.
+// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7 and
+// 41-53 (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
 
 struct Frame {
     cam_position: vec4<f32>,
@@ -38,13 +38,22 @@ struct Triangle {
 }
 
 struct Shading {
-    n0: vec4<f32>,             // unit shading normals at the vertices; w unused
-    n1: vec4<f32>,
-    n2: vec4<f32>,
+    n0: u32,                   // unit shading normals at the vertices, octahedral (unpack_normal)
+    n1: u32,
+    n2: u32,
     material: u32,
     light_area_pdf: f32,       // light-sampling probability per m² on this triangle; 0: not a light
-    _pad0: u32,
-    _pad1: u32,
+}
+
+// A unit vector from its octahedral encoding in two 16-bit snorms (src/layout.rs, pack_normal).
+fn unpack_normal(packed: u32) -> vec3<f32> {
+    let e = unpack2x16snorm(packed);
+    var n = vec3<f32>(e, 1.0 - abs(e.x) - abs(e.y));
+    if n.z < 0.0 {
+        let sign_xy = select(vec2<f32>(-1.0), vec2<f32>(1.0), n.xy >= vec2<f32>(0.0));
+        n = vec3<f32>((1.0 - abs(n.yx)) * sign_xy, n.z);
+    }
+    return normalize(n);
 }
 
 struct Material {
@@ -84,9 +93,72 @@ struct PunctualLight {
 }
 
 @group(0) @binding(0) var<storage, read> frame: Frame;
-@group(0) @binding(1) var<storage, read> bvh_nodes: array<BvhNode>;
-@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
-@group(0) @binding(3) var<storage, read> shading: array<Shading>;
 @group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<storage, read> lights: array<Light>;
 @group(0) @binding(7) var<storage, read> punctual_lights: array<PunctualLight>;
+
+// Arrays indexed by triangle or BVH node are paged: element i is element i mod 2^bits of page
+// i >> bits, each page its own binding, so that a scene is not limited to what one storage
+// binding holds (128 MiB on lavapipe). The page counts fit lavapipe's 32 storage bindings per
+// kernel; src/scene_gpu.rs (PAGE_LIMITS) chooses the page sizes and binds page 0 to the pages a
+// scene does not use.
+override NODE_PAGE_BITS: u32;       // 2^bits elements per page
+override TRIANGLE_PAGE_BITS: u32;
+override SHADING_PAGE_BITS: u32;
+override UV_PAGE_BITS: u32;
+override SCENE_PAGES: u32;          // the most pages any paged array of this scene has
+
+// BVH nodes.
+@group(0) @binding(1) var<storage, read> bvh_nodes: array<BvhNode>;
+@group(0) @binding(41) var<storage, read> bvh_nodes_1: array<BvhNode>;
+@group(0) @binding(42) var<storage, read> bvh_nodes_2: array<BvhNode>;
+@group(0) @binding(43) var<storage, read> bvh_nodes_3: array<BvhNode>;
+
+fn bvh_node(i: u32) -> BvhNode {
+    if SCENE_PAGES == 1u { return bvh_nodes[i]; }
+    let j = i & ((1u << NODE_PAGE_BITS) - 1u);
+    switch i >> NODE_PAGE_BITS {
+        case 0u: { return bvh_nodes[j]; }
+        case 1u: { return bvh_nodes_1[j]; }
+        case 2u: { return bvh_nodes_2[j]; }
+        default: { return bvh_nodes_3[j]; }
+    }
+}
+
+// Triangle positions.
+@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
+@group(0) @binding(45) var<storage, read> triangles_1: array<Triangle>;
+@group(0) @binding(46) var<storage, read> triangles_2: array<Triangle>;
+@group(0) @binding(47) var<storage, read> triangles_3: array<Triangle>;
+@group(0) @binding(48) var<storage, read> triangles_4: array<Triangle>;
+@group(0) @binding(49) var<storage, read> triangles_5: array<Triangle>;
+
+fn triangle_at(i: u32) -> Triangle {
+    if SCENE_PAGES == 1u { return triangles[i]; }
+    let j = i & ((1u << TRIANGLE_PAGE_BITS) - 1u);
+    switch i >> TRIANGLE_PAGE_BITS {
+        case 0u: { return triangles[j]; }
+        case 1u: { return triangles_1[j]; }
+        case 2u: { return triangles_2[j]; }
+        case 3u: { return triangles_3[j]; }
+        case 4u: { return triangles_4[j]; }
+        default: { return triangles_5[j]; }
+    }
+}
+
+// What shading needs of each triangle.
+@group(0) @binding(3) var<storage, read> shading: array<Shading>;
+@group(0) @binding(51) var<storage, read> shading_1: array<Shading>;
+@group(0) @binding(52) var<storage, read> shading_2: array<Shading>;
+@group(0) @binding(53) var<storage, read> shading_3: array<Shading>;
+
+fn shading_at(i: u32) -> Shading {
+    if SCENE_PAGES == 1u { return shading[i]; }
+    let j = i & ((1u << SHADING_PAGE_BITS) - 1u);
+    switch i >> SHADING_PAGE_BITS {
+        case 0u: { return shading[j]; }
+        case 1u: { return shading_1[j]; }
+        case 2u: { return shading_2[j]; }
+        default: { return shading_3[j]; }
+    }
+}

@@ -27,14 +27,14 @@ fn point_on_triangle(tri: Triangle, b1: f32, b2: f32) -> array<vec3<f32>, 2> {
 }
 
 fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
-    let tri = triangles[hit.triangle];
-    let sh = shading[hit.triangle];
+    let tri = triangle_at(hit.triangle);
+    let sh = shading_at(hit.triangle);
     let pe = point_on_triangle(tri, hit.b1, hit.b2);
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     let front = dot(ng, ray_dir) < 0.0;
     let ng_facing = select(-ng, ng, front);
     let b0 = 1.0 - hit.b1 - hit.b2;
-    var ns = b0 * sh.n0.xyz + hit.b1 * sh.n1.xyz + hit.b2 * sh.n2.xyz;
+    var ns = b0 * unpack_normal(sh.n0) + hit.b1 * unpack_normal(sh.n1) + hit.b2 * unpack_normal(sh.n2);
     let len = length(ns);
     ns = select(ng_facing, ns / len, len > 1e-8);
     // The shading normal goes to the side the ray came from; where it would put the viewer

@@ -28,7 +28,6 @@ struct TextureRef {
     flags: u32,                // bits 0-1 wrap S, 2-3 wrap T (0 repeat, 1 clamp, 2 mirror), 4 nearest, 5 TEXCOORD_1
 }
 
-@group(0) @binding(15) var<storage, read> triangle_uvs: array<TriangleUv>;
 @group(0) @binding(13) var<storage, read> texture_refs: array<TextureRef>;
 @group(0) @binding(14) var<storage, read> texels: array<u32>;
 
@@ -82,7 +81,7 @@ fn material_at(id: u32, triangle: u32, b1: f32, b2: f32) -> Material {
     let any = m.base_color_texture != NO_TEXTURE || m.metallic_roughness_texture != NO_TEXTURE
         || m.emissive_texture != NO_TEXTURE;
     if !any { return m; }
-    let c = triangle_uvs[triangle];
+    let c = triangle_uv(triangle);
     let uv = (1.0 - b1 - b2) * c.uv0 + b1 * c.uv1 + b2 * c.uv2;
     if m.base_color_texture != NO_TEXTURE {
         m.base_color = vec4<f32>(m.base_color.xyz * sample_texture(m.base_color_texture, uv, true), 0.0);
@@ -97,4 +96,21 @@ fn material_at(id: u32, triangle: u32, b1: f32, b2: f32) -> Material {
         m.emission = vec4<f32>(m.emission.xyz * sample_texture(m.emissive_texture, uv, true), 0.0);
     }
     return m;
+}
+
+// Texture coordinates per triangle corner, paged as scene.wgsl's arrays.
+@group(0) @binding(15) var<storage, read> triangle_uvs: array<TriangleUv>;
+@group(0) @binding(55) var<storage, read> triangle_uvs_1: array<TriangleUv>;
+@group(0) @binding(56) var<storage, read> triangle_uvs_2: array<TriangleUv>;
+@group(0) @binding(57) var<storage, read> triangle_uvs_3: array<TriangleUv>;
+
+fn triangle_uv(i: u32) -> TriangleUv {
+    if SCENE_PAGES == 1u { return triangle_uvs[i]; }
+    let j = i & ((1u << UV_PAGE_BITS) - 1u);
+    switch i >> UV_PAGE_BITS {
+        case 0u: { return triangle_uvs[j]; }
+        case 1u: { return triangle_uvs_1[j]; }
+        case 2u: { return triangle_uvs_2[j]; }
+        default: { return triangle_uvs_3[j]; }
+    }
 }

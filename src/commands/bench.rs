@@ -1,4 +1,5 @@
-//! `vkmlt bench`: error against a reference at log-spaced moments of one run per integrator.
+//! `vkmlt bench`: error against a reference at log-spaced moments of one run per integrator
+//! (with `--throughput`, rates instead: src/commands/throughput.rs).
 
 use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Session};
 use anyhow::{bail, Result};
@@ -16,8 +17,12 @@ pub struct BenchArgs {
     pub scene: SceneArgs,
     /// Reference image (OpenEXR), e.g. a long `vkmlt render --integrator pt`. Its size is the
     /// render size unless --width/--height say otherwise.
+    #[arg(long, required_unless_present = "throughput", conflicts_with = "throughput")]
+    pub reference: Option<PathBuf>,
+    /// Measure rays, samples and mutations per second instead of error (no reference): each
+    /// integrator for --time seconds after its set-up and one warm-up step.
     #[arg(long)]
-    pub reference: PathBuf,
+    pub throughput: bool,
     /// Integrators to compare.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,mlt")]
     pub integrators: Vec<IntegratorKind>,
@@ -61,19 +66,22 @@ luminance_difference,b,b_low,b_high";
 
 pub fn run(mut args: BenchArgs) -> Result<()> {
     check_seconds("--time", Some(args.time))?;
+    let Some(reference_path) = args.reference.clone() else {
+        return super::throughput::run(&args);
+    };
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
     let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
-    vkmlt::output::check_outputs(&[&args.scene.scene, &args.reference], &outputs)?;
-    let reference = Image::read_exr(&args.reference)?;
+    vkmlt::output::check_outputs(&[&args.scene.scene, &reference_path], &outputs)?;
+    let reference = Image::read_exr(&reference_path)?;
     if args.scene.width.is_none() && args.scene.height.is_none() {
         args.scene.width = Some(reference.width);
         args.scene.height = Some(reference.height);
     }
     let session = Session::open(&args.scene)?;
     metrics::check_reference(&reference, session.width, session.height)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.reference.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: {e}", reference_path.display()))?;
     let mlt = session.mlt_settings(&args.mlt, args.chains)?;
     let moments: Vec<f64> = (0..args.points)
         .map(|k| {

@@ -2,7 +2,9 @@
 
 use anyhow::Result;
 use clap::Args;
+use std::mem::size_of;
 use std::path::PathBuf;
+use vkmlt::layout::{BvhNode, GpuShading, GpuTriangle};
 use vkmlt::scene::{self, bvh, features::Features, LoadOptions};
 
 #[derive(Args, Debug)]
@@ -74,7 +76,8 @@ pub fn run(args: InfoArgs) -> Result<()> {
         b.bytes() as f64 / (1 << 20) as f64,
         b.bytes() as f64 / n
     );
-    let gpu_bytes = b.nodes.len() * 32 + scene.triangles.len() * (48 + 64);
+    let gpu_bytes = b.nodes.len() * size_of::<BvhNode>()
+        + scene.triangles.len() * (size_of::<GpuTriangle>() + size_of::<GpuShading>());
     println!(
         "  GPU scene: {:.1} MiB ({:.1} bytes/triangle: BVH nodes, positions, shading)",
         gpu_bytes as f64 / (1 << 20) as f64,

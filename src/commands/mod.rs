@@ -4,4 +4,5 @@ pub mod info;
 pub mod progress;
 pub mod render;
 pub mod scale;
+pub mod throughput;
 pub mod view;

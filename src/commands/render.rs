@@ -146,7 +146,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     if !args.quiet {
         let paths = (integrator.steps() * integrator.paths_per_step(pixels)) as f64;
-        let rays = si(integrator.rays() as f64 / seconds);
+        let rays = si(integrator.rays() as f64 / driver.seconds);
         let rate = si(paths / driver.seconds);
         match integrator.as_metropolis() {
             None => println!(

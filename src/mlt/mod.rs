@@ -184,7 +184,7 @@ impl MltStart {
                 ctx.info.name
             )));
         }
-        let mut constants = features.constants();
+        let mut constants = scene.constants(features);
         constants.extend(settings.constants());
         let (w, h) = (frame.width as f32, frame.height as f32);
         let film = |px: f32, side: f32| (px / side).min(0.5);
@@ -282,7 +282,7 @@ impl MltStart {
 
     /// Every buffer a Metropolis kernel may bind, by its WGSL name.
     fn named(&self) -> Vec<(&str, &Buffer)> {
-        let mut all: Vec<(&str, &Buffer)> = self.scene.bindings().to_vec();
+        let mut all: Vec<(&str, &Buffer)> = self.scene.bindings();
         all.extend([
             ("frame", &self.frame),
             ("mlt", &self.params),

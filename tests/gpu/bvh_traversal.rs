@@ -1,11 +1,13 @@
-//! The GPU BVH traversal agrees with brute force on the host, ray by ray.
+//! The GPU BVH traversal agrees with brute force on the host, ray by ray, for closest-hit and
+//! any-hit queries, with the scene in one page or in many.
 
 use crate::common;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
+use vkmlt::scene::features::Features;
 use vkmlt::scene::Triangle;
-use vkmlt::scene_gpu::SceneBuffers;
+use vkmlt::scene_gpu::{self, SceneBuffers};
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -146,22 +148,28 @@ fn edge_distance(o: Vec3, d: Vec3, t: &Triangle) -> f32 {
     crossing(o, d, t).map_or(0.0, |(_, b)| b.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min))
 }
 
+/// How a test traces: the scene's largest page in bytes (None: as the device allows) and the query.
+#[derive(Clone, Copy, Default)]
+struct Query {
+    page_bytes: Option<u64>,
+    any_hit: bool,
+}
+
 /// Traces `rays` on the GPU; returns hits with triangle indices of the input order.
-fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> Vec<Option<(f32, usize)>> {
+fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], query: Query) -> Vec<Option<(f32, usize)>> {
     let ctx = common::ctx();
     let scene = common::scene_of(tris.to_vec());
-    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
-    let kernel = ctx.kernel("trace_rays", &[]).unwrap();
+    let page_bytes = query.page_bytes.unwrap_or_else(|| scene_gpu::max_page_bytes(&ctx));
+    let buffers = SceneBuffers::upload_paged(&ctx, &scene, page_bytes).unwrap();
+    let kernel = ctx.kernel("trace_rays", &buffers.constants(&Features::all())).unwrap();
+    let flag = if query.any_hit { 1.0 } else { 0.0 };
     let gpu_rays: Vec<Ray> =
-        rays.iter().map(|(o, d, t)| Ray { origin: [o.x, o.y, o.z, 0.0], dir: [d.x, d.y, d.z, *t] }).collect();
+        rays.iter().map(|(o, d, t)| Ray { origin: [o.x, o.y, o.z, flag], dir: [d.x, d.y, d.z, *t] }).collect();
     let ray_buf = Buffer::with_data(&ctx, "rays", bytemuck::cast_slice(&gpu_rays)).unwrap();
     let hit_buf = Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
-    let bindings = Bindings::new(
-        &ctx,
-        &kernel,
-        &[("bvh_nodes", &buffers.nodes), ("triangles", &buffers.triangles), ("rays", &ray_buf), ("hits", &hit_buf)],
-    )
-    .unwrap();
+    let mut named = buffers.bindings();
+    named.extend([("rays", &ray_buf), ("hits", &hit_buf)]);
+    let bindings = Bindings::from_available(&ctx, &kernel, &named).unwrap();
     let groups = vkmlt::gpu::groups_for(rays.len() as u32, 64, ctx.info.max_workgroup_count[0]);
     ctx.run("trace test rays", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();
@@ -183,7 +191,8 @@ const EDGE_TOLERANCE: f32 = 1e-5;
 /// Compares GPU and brute force; returns the number of disagreements explained by a tie in t or a
 /// ray grazing an edge, and panics on any other.
 fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
-    let gpu = trace(tris, rays);
+    let gpu = trace(tris, rays, Query::default());
+    check_any_hit(name, tris, rays, &gpu);
     let mut explained = 0;
     for (i, ((o, d, t_max), g)) in rays.iter().zip(&gpu).enumerate() {
         let c = brute_force(*o, *d, *t_max, tris);
@@ -210,6 +219,49 @@ fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
     explained
 }
 
+/// Any-hit queries find a hit exactly where closest-hit queries do (both run the same triangle
+/// test over every node the ray reaches), and what they find is a crossing before t_max.
+fn check_any_hit(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], closest: &[Option<(f32, usize)>]) {
+    let any = trace(tris, rays, Query { any_hit: true, ..Default::default() });
+    for (i, ((o, d, t_max), (a, c))) in rays.iter().zip(any.iter().zip(closest)).enumerate() {
+        assert_eq!(a.is_some(), c.is_some(), "{name} ray {i}: any-hit {a:?}, closest {c:?}");
+        if let Some((t, k)) = *a {
+            let (tt, _) = crossing(*o, *d, &tris[k]).expect("a hit triangle is not parallel to the ray");
+            let close = (t - tt).abs() <= T_TOLERANCE * t.abs().max(1e-3);
+            assert!(close && t > 0.0 && t < *t_max, "{name} ray {i}: any-hit t {t} on triangle {k} (host {tt})");
+            assert!(c.unwrap().0 <= t, "{name} ray {i}: the closest hit is not closer than another hit");
+        }
+    }
+}
+
+#[test]
+fn paged_scenes_trace_like_one_page() {
+    // Pages of 32 KiB: 2000 triangles in 4 pages of 512, their shading in 2 pages of 1024, their
+    // nodes (about 3300) in 4 pages of 1024.
+    let mut rng = Rng(4);
+    let tris = random_soup(&mut rng, 2000);
+    let rays: Vec<_> = (0..3000)
+        .map(|i| {
+            let t_max = if i % 3 == 0 { 0.2 + rng.next() } else { 3.0e38 };
+            (rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5)), rng.direction(), t_max)
+        })
+        .collect();
+    for any_hit in [false, true] {
+        let one = trace(&tris, &rays, Query { page_bytes: None, any_hit });
+        let paged = trace(&tris, &rays, Query { page_bytes: Some(32 << 10), any_hit });
+        let bits = |h: &Option<(f32, usize)>| h.map(|(t, k)| (t.to_bits(), k));
+        let differ = one.iter().zip(&paged).filter(|(a, b)| bits(a) != bits(b)).count();
+        assert_eq!(differ, 0, "any_hit {any_hit}: {differ} of {} rays differ between one page and many", rays.len());
+    }
+    let buffers = SceneBuffers::upload_paged(&common::ctx(), &common::scene_of(tris.clone()), 32 << 10).unwrap();
+    let pages = [&buffers.nodes, &buffers.triangles, &buffers.shading].map(|p| p.pages.len());
+    assert_eq!(pages, [4, 4, 2], "pages of nodes, triangles and shading");
+    // Pages of 4 KiB: the nodes would need about 8 pages of 128, the triangles 32 of 64.
+    let scene = common::scene_of(tris);
+    let err = SceneBuffers::upload_paged(&common::ctx(), &scene, 4 << 10).err().expect("too many pages are refused");
+    assert!(err.to_string().contains(" pages of ") && err.to_string().contains("at most"), "{err}");
+}
+
 #[test]
 fn traversal_matches_brute_force_on_random_triangles() {
     let mut rng = Rng(1);
@@ -231,7 +283,7 @@ fn traversal_is_watertight_inside_a_closed_sphere() {
     let tris = sphere(24, 48);
     let rays: Vec<_> = (0..3000).map(|_| (rng.direction() * 0.9 * rng.next(), rng.direction(), 3.0e38)).collect();
     compare("sphere", &tris, &rays);
-    let gpu = trace(&tris, &rays);
+    let gpu = trace(&tris, &rays, Query::default());
     let misses = gpu.iter().filter(|h| h.is_none()).count();
     assert_eq!(misses, 0, "{misses} rays escaped a closed mesh");
 }

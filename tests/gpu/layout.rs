@@ -27,12 +27,18 @@ fn every_wgsl_file_validates() {
 fn every_kernel_builds_a_pipeline_with_all_features() {
     let ctx = common::ctx();
     for name in shader::kernel_names() {
-        let kernel =
-            ctx.kernel(name, &vkmlt::scene::features::Features::all().constants()).unwrap_or_else(|e| panic!("{e}"));
+        let kernel = ctx.kernel(name, &all_features_all_pages()).unwrap_or_else(|e| panic!("{e}"));
         // Kernels over items flatten their id with 64 invocations per group (`groups.x * 64u`).
         assert_eq!(kernel.workgroup_size, [64, 1, 1], "{name}: the WGSL and the host assume 64x1x1");
     }
     common::assert_no_validation_errors();
+}
+
+/// The override constants of the kernel that renders any scene, paged as far as it goes.
+fn all_features_all_pages() -> Vec<(&'static str, f64)> {
+    let mut constants = vkmlt::scene::features::Features::all().constants();
+    constants.extend(vkmlt::scene_gpu::all_page_constants(16));
+    constants
 }
 
 /// naga's (offset, size) of each member of WGSL struct `name`, and the struct's size.
@@ -125,9 +131,9 @@ fn layout_matches_wgsl() {
         "Shading",
         size_of::<GpuShading>(),
         &[
-            ("n0", offset_of!(GpuShading, n0)),
-            ("n1", offset_of!(GpuShading, n1)),
-            ("n2", offset_of!(GpuShading, n2)),
+            ("n0", offset_of!(GpuShading, n)),
+            ("n1", offset_of!(GpuShading, n) + 4),
+            ("n2", offset_of!(GpuShading, n) + 8),
             ("material", offset_of!(GpuShading, material)),
             ("light_area_pdf", offset_of!(GpuShading, light_area_pdf)),
         ],
@@ -334,7 +340,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
     );
     // Each kernel with per-dispatch parameters declares them at the binding the host fills.
     for kernel in ["pt", "bdpt", "mlt_bootstrap", "mlt_step", "view_tonemap"] {
-        let compiled = shader::compile(kernel, &vkmlt::scene::features::Features::all().constants()).unwrap();
+        let compiled = shader::compile(kernel, &all_features_all_pages()).unwrap();
         let params: Vec<_> =
             compiled.bindings.iter().filter(|b| b.kind == shader::BindingKind::DispatchParams).collect();
         assert_eq!(params.len(), 1, "{kernel}");

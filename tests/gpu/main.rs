@@ -10,5 +10,6 @@ mod bvh_traversal;
 mod cornell;
 mod layout;
 mod metropolis;
+mod paging;
 mod textures;
 mod viewer;

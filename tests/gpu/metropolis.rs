@@ -236,12 +236,12 @@ fn block_agreement(renders: &[Image], references: &[Image], side: u32) -> (f64, 
     (mean_z2, z2.iter().cloned().fold(0.0, f64::max).sqrt())
 }
 
-/// The bounds on `block_agreement`'s figures for 4 to 8 renders against 3 or 4 references: z is
-/// then near Student's t with about 4 degrees of freedom, E[z^2] about 2 and the standard
-/// deviation of the mean of 16 such z^2 about 1.5 (heavy-tailed), so 6 is 2.7 of them above;
-/// |t_4| > 8 has probability 1.3e-3 per block. A bias of a few standard errors per block (a
-/// wrong weight, a lost strategy) lands far above both. The seeds are fixed: a render that
-/// passes keeps passing until the code changes.
+/// The bounds on `block_agreement`'s figures for 8 renders against 4 or 8 references: z is then
+/// near Student's t with 7 to 14 degrees of freedom, E[z^2] 1.2 to 1.4 and the standard deviation
+/// of the mean of 16 or more such z^2 at most 0.8, so 6 is 6 of them above; |t_7| > 8 has
+/// probability 1e-4 per block. A bias of 2.5 standard errors per block (a wrong weight, a lost
+/// strategy) lands above 6. The seeds are fixed: a render that passes keeps passing until the
+/// code changes.
 fn assert_blocks_agree(mean_z2: f64, max_z: f64, what: &str) {
     assert!(mean_z2 < 6.0 && max_z < 8.0, "{what}: per block mean z^2 {mean_z2:.2}, max |z| {max_z:.2}");
 }
@@ -359,15 +359,18 @@ fn bad_metropolis_settings_are_clear_errors() {
 fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str) {
     let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
     let (w, h) = (16, 16);
-    let bdpt = |seed| PtRender { width: w, height: h, spp: 256, per_pass: 64, seed, ..PtRender::bdpt() }.run(&scene);
-    let references: Vec<Image> = (1..5)
+    // Eight seeds of each (not four of twice the work): block errors from the spread of four
+    // seeds make z heavy-tailed enough that a render in agreement failed the bounds (mean z^2
+    // 6.65 for seeds 20-23 of spot-caustic's lens steps, 1.4 and 2.4 for seeds 40-43 and 60-63).
+    let bdpt = |seed| PtRender { width: w, height: h, spp: 128, per_pass: 64, seed, ..PtRender::bdpt() }.run(&scene);
+    let references: Vec<Image> = (1..9)
         .map(|seed| {
             let (img, stats) = bdpt(seed);
             assert_eq!(stats.guarded, 0, "{name}: guarded bdpt samples");
             img
         })
         .collect();
-    let renders: Vec<(Image, Mlt)> = (0..4).map(|seed| mlt_render(&scene, w, h, 128, 20 + seed, settings())).collect();
+    let renders: Vec<(Image, Mlt)> = (0..8).map(|seed| mlt_render(&scene, w, h, 64, 20 + seed, settings())).collect();
     for (img, mlt) in &renders {
         assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
         assert!(img.is_finite(), "{name}: non-finite Metropolis pixels");

@@ -36,12 +36,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let seconds = driver.seconds.max(1e-9);
         let per_path = rays as f64 / paths.max(1) as f64;
         println!(
-            "{:<4} {setup:>9.2} {seconds:>9.2} {:>12} {:>10} {:>10} {per_path:>9.2}  ({} per path)",
+            "{:<4} {setup:>9.2} {seconds:>9.2} {:>12} {:>10} {:>10} {per_path:>9.2}  (paths: {})",
             kind.name(),
             si(paths as f64),
             si(paths as f64 / seconds),
             si(rays as f64 / seconds),
-            kind.step_unit().trim_end_matches('s'),
+            kind.step_unit(),
         );
         csv += &format!(
             "{},{width},{height},{setup:.4},{seconds:.4},{paths},{},{:.6e},{rays},{:.6e},{per_path:.4}\n",

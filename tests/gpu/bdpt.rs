@@ -165,3 +165,75 @@ fn a_light_touching_a_surface_stays_finite() {
     let s = common::write_and_load(&g, "touching-light");
     assert_agrees(&s, "a light standing on the floor", 256, 32);
 }
+
+/// One path of shaders/mis_check.wgsl: its strategies' MIS weights summed, the strategies that
+/// could make it but gave no weight and those that cannot but gave one, and its length.
+struct MisPath {
+    sum: f32,
+    missing: f32,
+    extra: f32,
+    length: u32,
+}
+
+/// Runs shaders/mis_check.wgsl over `invocations`; returns the paths they made.
+fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
+    use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
+    use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+    let scene = scene(name);
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let fs = FrameSettings { width: 64, height: 64, max_depth, rr_depth: 3, seed: 9 };
+    let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+    let kernel = ctx.kernel("mis_check", &buffers.constants(&buffers.features)).unwrap();
+    let mut frame_buf =
+        Buffer::new(&ctx, BufferDesc::constants("frame", std::mem::size_of_val(&frame) as u64)).unwrap();
+    frame_buf.write_mapped(bytemuck::bytes_of(&frame)).unwrap();
+    // Vertex records of 80 bytes, 2 (max_depth + 1) per invocation (shaders/shared/bdpt.wgsl).
+    let vertex_bytes = invocations as u64 * 2 * (max_depth as u64 + 1) * 80;
+    let vertices = Buffer::new(&ctx, BufferDesc::gpu_only("path_vertices", vertex_bytes)).unwrap();
+    let results = Buffer::new(&ctx, BufferDesc::gpu_only("results", invocations as u64 * 16)).unwrap();
+    let mut named = buffers.bindings();
+    named.extend([("frame", &frame_buf), ("path_vertices", &vertices), ("results", &results)]);
+    let bindings = Bindings::from_available(&ctx, &kernel, &named).unwrap();
+    let groups = vkmlt::gpu::groups_for(invocations, 64, ctx.info.max_workgroup_count[0]);
+    ctx.run("mis check", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
+    common::assert_no_validation_errors();
+    let bytes = results.download().unwrap();
+    let values: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+    values[..invocations as usize]
+        .iter()
+        .filter(|r| r[2] > 0.0)
+        .map(|r| MisPath { sum: r[0], missing: r[1], extra: r[3], length: r[2] as u32 })
+        .collect()
+}
+
+#[test]
+fn mis_weights_of_each_path_sum_to_one() {
+    // Diffuse walls; smooth glass (delta lobes); a spot light (a delta in position) through glass.
+    for name in ["scenes/cornell-box.gltf", "scenes/caustic-sphere.gltf", "scenes/spot-caustic.gltf"] {
+        let paths = mis_paths(name, 16384, 8);
+        let lengths: std::collections::BTreeSet<u32> = paths.iter().map(|p| p.length).collect();
+        assert!(paths.len() >= 500 && lengths.len() >= 4, "{name}: {} paths of lengths {lengths:?}", paths.len());
+        // A strategy that cannot make the path (a connection at a delta lobe) never weighs.
+        assert!(paths.iter().all(|p| p.extra == 0.0), "{name}: an impossible strategy has a weight");
+        // A possible strategy may lose its path to rounding (its shadow ray grazes a surface),
+        // rarely (none lost on these seeds).
+        let complete: Vec<&MisPath> = paths.iter().filter(|p| p.missing == 0.0).collect();
+        let lost = paths.len() - complete.len();
+        assert!(lost * 100 <= paths.len(), "{name}: {lost} of {} paths lost a strategy", paths.len());
+        // Sums are 1 up to f32 rounding of densities multiplied along up to 8 vertices, which
+        // grows at grazing angles and short segments: measured on these seeds, |sum - 1| has a
+        // median of 1e-7 or less, a 99th percentile of 3.4e-5 at most and a largest value of
+        // 1.8e-2 (one Cornell path of 9396). A wrong density or weight rule moves the sums of a
+        // whole class of paths (a length, a strategy, every glass vertex) by 0.1 or more.
+        let mut deviations: Vec<f32> = complete.iter().map(|p| (p.sum - 1.0).abs()).collect();
+        deviations.sort_by(f32::total_cmp);
+        let quantile = |q: f64| deviations[((deviations.len() - 1) as f64 * q) as usize];
+        let (median, q99, largest) = (quantile(0.5), quantile(0.99), quantile(1.0));
+        eprintln!("{name}: {} paths; |sum - 1| median {median:.1e}, 99% {q99:.1e}, largest {largest:.1e}", paths.len());
+        assert!(
+            median < 1e-5 && q99 < 2e-4 && largest < 5e-2,
+            "{name}: |sum - 1| median {median}, 99% {q99}, largest {largest}"
+        );
+    }
+}

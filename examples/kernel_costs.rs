@@ -18,7 +18,7 @@ fn main() -> anyhow::Result<()> {
     let buffers = SceneBuffers::upload(&ctx, &scene)?;
     let mut constants = buffers.constants(&buffers.features);
     constants.extend(MltSettings::default().constants());
-    println!("{path} on {}: kernel, naga s, SPIR-V KiB, pipeline s", ctx.info.name);
+    println!("{path} on {}: kernel, naga s, SPIR-V KiB, pipeline s, bindings", ctx.info.name);
     for name in ["pt", "bdpt", "mlt_bootstrap", "mlt_init", "mlt_step"] {
         let start = Instant::now();
         let compiled = shader::compile(name, &constants)?;
@@ -27,7 +27,8 @@ fn main() -> anyhow::Result<()> {
         ctx.kernel(name, &constants)?;
         // ctx.kernel runs naga again (it does not keep the SPIR-V): take that share out.
         let pipeline = start.elapsed().as_secs_f64() - naga;
-        println!("{name:<14} {naga:>6.3} {:>8.1} {pipeline:>8.3}", compiled.spirv.len() as f64 * 4.0 / 1024.0);
+        let kib = compiled.spirv.len() as f64 * 4.0 / 1024.0;
+        println!("{name:<14} {naga:>6.3} {kib:>8.1} {pipeline:>8.3} {:>4}", compiled.bindings.len());
     }
     Ok(())
 }

@@ -42,7 +42,7 @@ const UVS: PagedArray = PagedArray {
 /// An array indexed by triangle or node in pages of 2^page_bits elements, each its own binding.
 pub struct Paged {
     pub pages: Vec<Buffer>,
-    pub page_bits: u32,
+    page_bits: u32,
     array: &'static PagedArray,
 }
 

@@ -100,7 +100,8 @@ struct PunctualLight {
 // Arrays indexed by triangle or BVH node are paged: element i is element i mod 2^bits of page
 // i >> bits, each page its own binding, so that a scene is not limited to what one storage
 // binding holds (128 MiB on lavapipe). The page counts fit lavapipe's 32 storage bindings per
-// kernel; src/scene_gpu.rs (PAGE_LIMITS) chooses the page sizes and binds page 0 to the pages a
+// kernel: mlt_step binds exactly 32 (examples/kernel_costs.rs lists them), so a binding added
+// there costs a page. src/scene_gpu.rs chooses the page sizes and binds page 0 to the pages a
 // scene does not use.
 override NODE_PAGE_BITS: u32;       // 2^bits elements per page
 override TRIANGLE_PAGE_BITS: u32;

@@ -29,6 +29,8 @@ pub struct DeviceInfo {
     pub max_storage_buffer_range: u64,
     /// Largest single allocation, in bytes.
     pub max_allocation_size: u64,
+    /// Most storage buffers one kernel may bind (32 on lavapipe).
+    pub max_storage_buffers_per_kernel: u32,
     pub max_workgroup_count: [u32; 3],
     /// Largest 2D image side, in pixels (a film larger than this cannot be shown or copied).
     pub max_image_dimension_2d: u32,
@@ -223,6 +225,7 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, f
         api_version: (vk::api_version_major(v), vk::api_version_minor(v), vk::api_version_patch(v)),
         max_storage_buffer_range: props.limits.max_storage_buffer_range as u64,
         max_allocation_size: maint3.max_memory_allocation_size,
+        max_storage_buffers_per_kernel: props.limits.max_per_stage_descriptor_storage_buffers,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
         timestamp_period_ns: if has_timestamps { props.limits.timestamp_period } else { 0.0 },

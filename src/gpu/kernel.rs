@@ -73,6 +73,13 @@ impl Context {
     }
 
     fn create_pipeline(&self, name: &str, compiled: shader::CompiledKernel) -> GpuResult<Kernel> {
+        let storage = compiled.bindings.iter().filter(|b| b.kind != BindingKind::StorageImage).count();
+        if storage > self.info.max_storage_buffers_per_kernel as usize {
+            return Err(GpuError::Limit(format!(
+                "kernel '{name}' binds {storage} storage buffers; {} allows {} per kernel",
+                self.info.name, self.info.max_storage_buffers_per_kernel
+            )));
+        }
         let d = &self.device;
         let set_bindings: Vec<_> = compiled
             .bindings

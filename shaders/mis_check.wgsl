@@ -24,8 +24,6 @@ fn record_length(segments: u32, luminance: f32) {}
 fn set_camera_vertex(i: u32, v: Vertex) { path_vertices[vertex_base + i] = v; }
 fn set_light_vertex(i: u32, v: Vertex) { path_vertices[vertex_base + light_base() + i] = v; }
 
-fn unit(d: vec3<f32>) -> vec3<f32> { return d * inverseSqrt(dot(d, d)); }
-
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let slot = id.x + id.y * groups.x * 64u;
@@ -61,7 +59,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     // Densities per unit area of each vertex sampled from the light's side (the light subpath's
     // pdf_fwd) and from the camera's (its pdf_rev), computed afresh except the camera walk's own
     // forward densities. light_vertex(j) = x_{k-j}.
-    let to_light = unit(light.position - a.position);
+    let to_light = normalize(light.position - a.position);
     let fwd_light = to_area_density(scatter(a, to_light, false).pdf_fwd, a, light);
     var l0 = light;
     l0.pdf_fwd = ls.pdf;
@@ -70,7 +68,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     for (var j = 1u; j < k; j++) {
         var v = camera_vertex(k - j);
         let source = light_vertex(j - 1u);
-        v.wo = unit(source.position - v.position);
+        v.wo = normalize(source.position - v.position);
         v.beta = vec3<f32>(1.0);
         v.pdf_rev = v.pdf_fwd;
         if j == 1u {

@@ -190,9 +190,9 @@ impl SceneBuffers {
             let tri = &scene.triangles[t as usize];
             tris.push(GpuTriangle { p0: v4(tri.p[0]), p1: v4(tri.p[1]), p2: v4(tri.p[2]) });
             // A missing (zero) vertex normal shades with the face's.
-            let face = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize_or(glam::Vec3::Z);
+            let face = || (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize_or(glam::Vec3::Z);
             shading.push(GpuShading {
-                n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face })),
+                n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face() })),
                 material: tri.material,
                 light_area_pdf: area_pdf[k],
             });
@@ -269,10 +269,14 @@ impl SceneBuffers {
         }))
     }
 
+    /// The paged arrays.
+    fn paged(&self) -> [&Paged; 4] {
+        [&self.nodes, &self.triangles, &self.shading, &self.uvs]
+    }
+
     /// GPU memory of the scene's buffers, bytes.
     pub fn bytes(&self) -> u64 {
-        let paged = [&self.nodes, &self.triangles, &self.shading, &self.uvs];
-        let pages: u64 = paged.iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
+        let pages: u64 = self.paged().iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
         let single = [&self.materials, &self.lights, &self.punctual, &self.texture_refs, &self.texels];
         pages + single.iter().map(|b| b.size()).sum::<u64>()
     }
@@ -286,7 +290,7 @@ impl SceneBuffers {
             ("texture_refs", &self.texture_refs),
             ("texels", &self.texels),
         ];
-        for paged in [&self.nodes, &self.triangles, &self.shading, &self.uvs] {
+        for paged in self.paged() {
             all.extend(paged.bindings());
         }
         all
@@ -295,21 +299,23 @@ impl SceneBuffers {
     /// The override constants of kernels over this scene: `features` (usually the scene's own)
     /// and the page layout.
     pub fn constants(&self, features: &Features) -> Vec<(&'static str, f64)> {
-        let paged = [&self.nodes, &self.triangles, &self.shading, &self.uvs];
         let mut constants = features.constants();
-        constants.extend(paged.iter().map(|p| (p.array.page_bits_override, p.page_bits as f64)));
-        constants.push(("SCENE_PAGES", paged.iter().map(|p| p.pages.len()).max().unwrap_or(1) as f64));
+        constants.extend(page_constants(self.paged().map(|p| (p.array, p.page_bits, p.pages.len()))));
         constants
     }
+}
+
+/// The override constants of a page layout: each paged array with its page bits and page count.
+fn page_constants(arrays: [(&PagedArray, u32, usize); 4]) -> Vec<(&'static str, f64)> {
+    let mut constants: Vec<_> = arrays.iter().map(|(a, bits, _)| (a.page_bits_override, *bits as f64)).collect();
+    constants.push(("SCENE_PAGES", arrays.iter().map(|(_, _, pages)| *pages).max().unwrap_or(1) as f64));
+    constants
 }
 
 /// The page constants of kernels compiled without a scene: every array in its most pages of
 /// 2^page_bits elements (`vkmlt::gpu` tests build every kernel with them).
 pub fn all_page_constants(page_bits: u32) -> Vec<(&'static str, f64)> {
-    let arrays = [&NODES, &TRIANGLES, &SHADING, &UVS];
-    let mut constants: Vec<_> = arrays.iter().map(|a| (a.page_bits_override, page_bits as f64)).collect();
-    constants.push(("SCENE_PAGES", arrays.iter().map(|a| a.names.len()).max().unwrap_or(1) as f64));
-    constants
+    page_constants([&NODES, &TRIANGLES, &SHADING, &UVS].map(|a| (a, page_bits, a.names.len())))
 }
 
 /// The most bytes of one page: what one storage binding (and one allocation) holds.

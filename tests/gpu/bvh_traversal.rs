@@ -85,6 +85,18 @@ fn sphere(rings: usize, segments: usize) -> Vec<Triangle> {
     out
 }
 
+/// Rays from random points around `random_soup`'s triangles in random directions; every third
+/// has a finite t_max, so clipping is tested too.
+fn soup_rays(rng: &mut Rng, count: usize) -> Vec<(Vec3, Vec3, f32)> {
+    (0..count)
+        .map(|i| {
+            let o = rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5));
+            let t_max = if i % 3 == 0 { 0.2 + rng.next() } else { 3.0e38 };
+            (o, rng.direction(), t_max)
+        })
+        .collect()
+}
+
 /// A finely tessellated plane (many shared edges) at y = 0.
 fn grid(n: usize) -> Vec<Triangle> {
     let p = |i: usize, j: usize| Vec3::new(i as f32 / n as f32 * 2.0 - 1.0, 0.0, j as f32 / n as f32 * 2.0 - 1.0);
@@ -240,12 +252,7 @@ fn paged_scenes_trace_like_one_page() {
     // nodes (about 3300) in 4 pages of 1024.
     let mut rng = Rng(4);
     let tris = random_soup(&mut rng, 2000);
-    let rays: Vec<_> = (0..3000)
-        .map(|i| {
-            let t_max = if i % 3 == 0 { 0.2 + rng.next() } else { 3.0e38 };
-            (rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5)), rng.direction(), t_max)
-        })
-        .collect();
+    let rays = soup_rays(&mut rng, 3000);
     for any_hit in [false, true] {
         let one = trace(&tris, &rays, Query { page_bytes: None, any_hit });
         let paged = trace(&tris, &rays, Query { page_bytes: Some(32 << 10), any_hit });
@@ -253,11 +260,11 @@ fn paged_scenes_trace_like_one_page() {
         let differ = one.iter().zip(&paged).filter(|(a, b)| bits(a) != bits(b)).count();
         assert_eq!(differ, 0, "any_hit {any_hit}: {differ} of {} rays differ between one page and many", rays.len());
     }
-    let buffers = SceneBuffers::upload_paged(&common::ctx(), &common::scene_of(tris.clone()), 32 << 10).unwrap();
+    let scene = common::scene_of(tris);
+    let buffers = SceneBuffers::upload_paged(&common::ctx(), &scene, 32 << 10).unwrap();
     let pages = [&buffers.nodes, &buffers.triangles, &buffers.shading].map(|p| p.pages.len());
     assert_eq!(pages, [4, 4, 2], "pages of nodes, triangles and shading");
     // Pages of 4 KiB: the nodes would need about 8 pages of 128, the triangles 32 of 64.
-    let scene = common::scene_of(tris);
     let err = SceneBuffers::upload_paged(&common::ctx(), &scene, 4 << 10).err().expect("too many pages are refused");
     assert!(err.to_string().contains(" pages of ") && err.to_string().contains("at most"), "{err}");
 }
@@ -266,14 +273,7 @@ fn paged_scenes_trace_like_one_page() {
 fn traversal_matches_brute_force_on_random_triangles() {
     let mut rng = Rng(1);
     let tris = random_soup(&mut rng, 2000);
-    let rays: Vec<_> = (0..6000)
-        .map(|i| {
-            let o = rng.in_box(Vec3::splat(-1.5), Vec3::splat(1.5));
-            // Every third ray has a finite t_max, so clipping is tested too.
-            let t_max = if i % 3 == 0 { 0.2 + rng.next() } else { 3.0e38 };
-            (o, rng.direction(), t_max)
-        })
-        .collect();
+    let rays = soup_rays(&mut rng, 6000);
     compare("soup", &tris, &rays);
 }
 

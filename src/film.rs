@@ -34,7 +34,6 @@ impl Image {
     }
 
     pub fn write_exr(&self, path: &Path, metadata: &[(String, String)]) -> Result<()> {
-        use exr::meta::attribute::{AttributeValue, Text};
         use exr::prelude::*;
         let (w, h) = (self.width as usize, self.height as usize);
         let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
@@ -43,12 +42,7 @@ impl Image {
         });
         let layer = Layer::new((w, h), LayerAttributes::named("rgb"), Encoding::SMALL_LOSSLESS, channels);
         let mut image = exr::image::Image::from_layer(layer);
-        for (key, value) in metadata {
-            let text = |s: &str| {
-                Text::new_or_none(s).unwrap_or_else(|| Text::new_or_panic(s.replace(|c: char| !c.is_ascii(), "?")))
-            };
-            image.attributes.other.insert(text(&format!("vkmlt.{key}")), AttributeValue::Text(text(value)));
-        }
+        add_header(&mut image.attributes, metadata);
         write_atomically(path, |tmp| image.write().to_file(tmp).map_err(anyhow::Error::from))
     }
 
@@ -109,6 +103,17 @@ impl Image {
             writer.finish()?;
             Ok(())
         })
+    }
+}
+
+/// Adds `metadata` to an EXR header as `vkmlt.KEY` text attributes (non-ASCII as '?').
+pub fn add_header(attributes: &mut exr::meta::header::ImageAttributes, metadata: &[(String, String)]) {
+    use exr::meta::attribute::{AttributeValue, Text};
+    for (key, value) in metadata {
+        let text = |s: &str| {
+            Text::new_or_none(s).unwrap_or_else(|| Text::new_or_panic(s.replace(|c: char| !c.is_ascii(), "?")))
+        };
+        attributes.other.insert(text(&format!("vkmlt.{key}")), AttributeValue::Text(text(value)));
     }
 }
 

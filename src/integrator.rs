@@ -8,6 +8,7 @@ use crate::mlt::{Mlt, MltSettings};
 use crate::pt::{PathTracer, PixelSampler};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
+use crate::shard::PartialFilm;
 use std::sync::Arc;
 
 /// Which integrator: the command line's `--integrator` and the viewer's menu.
@@ -78,8 +79,14 @@ pub trait Method {
     fn image(&self) -> GpuResult<Image>;
     /// What the EXR header records of this integrator's own state.
     fn metadata(&self) -> GpuResult<Vec<(String, String)>>;
+    /// The raw sums behind `image` (whole steps only), for a shard's partial EXR.
+    fn partial_film(&self) -> GpuResult<PartialFilm>;
     /// Metropolis' own state (b, chains, diagnostics), for the readouts that show it.
     fn as_metropolis(&self) -> Option<&Mlt> {
+        None
+    }
+    /// The per-pixel integrators (pt, bdpt), e.g. to start a shard's samples at its first.
+    fn as_pixel_integrator_mut(&mut self) -> Option<&mut PathTracer> {
         None
     }
 }
@@ -209,6 +216,12 @@ impl Method for PathTracer {
     fn metadata(&self) -> GpuResult<Vec<(String, String)>> {
         Ok(vec![("samples_per_pixel".into(), self.stats.samples.to_string())])
     }
+    fn partial_film(&self) -> GpuResult<PartialFilm> {
+        PathTracer::partial_film(self)
+    }
+    fn as_pixel_integrator_mut(&mut self) -> Option<&mut PathTracer> {
+        Some(self)
+    }
 }
 
 impl Method for Mlt {
@@ -267,6 +280,9 @@ impl Method for Mlt {
         ];
         out.extend(self.diagnostics()?.metadata());
         Ok(out)
+    }
+    fn partial_film(&self) -> GpuResult<PartialFilm> {
+        Mlt::partial_film(self)
     }
     fn as_metropolis(&self) -> Option<&Mlt> {
         Some(self)

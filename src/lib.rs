@@ -10,5 +10,6 @@ pub mod plot;
 pub mod pt;
 pub mod scene;
 pub mod scene_gpu;
+pub mod shard;
 pub mod sweep;
 pub mod view;

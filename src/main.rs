@@ -16,12 +16,16 @@ struct Cli {
 enum Command {
     /// Render a glTF scene to an OpenEXR image.
     Render(commands::render::RenderArgs),
+    /// Put the partial EXRs of a sharded render (`render --shard I/N`) together into one image.
+    Merge(commands::merge::MergeArgs),
     /// List Vulkan devices; with a scene, its statistics, BVH build figures and features.
     Info(commands::info::InfoArgs),
     /// Error against a reference over time, for each integrator, as a table, CSV and plot.
     Bench(commands::bench::BenchArgs),
     /// Metropolis throughput and error against the number of chains.
     Scale(commands::scale::ScaleArgs),
+    /// Put the CSV tables of several `scale` runs (e.g. Slurm array tasks) into one, with its plot.
+    ScaleMerge(commands::scale::ScaleMergeArgs),
     /// Open a window that shows the render converge, with its controls.
     View(commands::view::ViewArgs),
     /// Print a shell completion script (e.g. `vkmlt completions bash > /etc/bash_completion.d/vkmlt`).
@@ -35,9 +39,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => commands::render::run(args),
+        Command::Merge(args) => commands::merge::run(args),
         Command::Info(args) => commands::info::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Scale(args) => commands::scale::run(args),
+        Command::ScaleMerge(args) => commands::scale::run_merge(args),
         Command::View(args) => commands::view::run(args),
         Command::Completions { shell } => {
             clap_complete::generate(

@@ -2,11 +2,12 @@
 //! path sampler (pt) or the bidirectional one (bdpt, whose light-tracing strategy also splats
 //! into a fixed-point film).
 
-use crate::film::{fixed_point_sum, Image, FILM_SCALE, FILM_WORDS};
+use crate::film::{Image, FILM_WORDS};
 use crate::gpu::{Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
 use crate::layout::{BdptPass, GpuFrame, PtPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
+use crate::shard::{add_splats, sample_mean, splat_scale, PartialFilm};
 use crate::sweep::{Slice, Sweep};
 use std::sync::Arc;
 
@@ -72,6 +73,8 @@ pub struct PathTracer {
     /// Pixels that already have the sample in progress (a viewer slice may end inside a sample).
     pub sweep: Sweep,
     pub stats: PtStats,
+    /// The index of this render's first sample per pixel (a shard renders later ones).
+    first_sample: u32,
 }
 
 /// An image side must lie in 1..=the device's largest 2D image side.
@@ -175,7 +178,15 @@ impl PathTracer {
             height: frame.height,
             sweep: Sweep::new(frame.width * frame.height),
             stats: PtStats::default(),
+            first_sample: 0,
         })
+    }
+
+    /// Starts the samples at index `first` (a shard's share of a render's samples); only before
+    /// any sample.
+    pub fn start_at_sample(&mut self, first: u32) {
+        assert!(self.stats.samples == 0 && self.sweep.done == 0, "start_at_sample after sampling");
+        self.first_sample = first;
     }
 
     pub fn sampler(&self) -> PixelSampler {
@@ -240,7 +251,7 @@ impl PathTracer {
                     let groups =
                         crate::gpu::groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
                     let pt = PtPass {
-                        first_sample: self.stats.samples + done,
+                        first_sample: self.first_sample + self.stats.samples + done,
                         samples: n,
                         first_pixel: first,
                         pixel_count: pixels,
@@ -277,14 +288,9 @@ impl PathTracer {
         Ok(())
     }
 
-    /// bdpt's light-tracing film and its scale from film units to pixel values (each of the
-    /// light subpaths so far is an estimate of the whole image: pixels / light paths).
+    /// bdpt's light-tracing film and its scale from film units to pixel values.
     pub fn splat_film(&self) -> Option<(&Buffer, f64)> {
-        self.splats.as_ref().map(|sp| {
-            let per_pixel = sp.light_paths as f64 / self.pixels() as f64;
-            let scale = if sp.light_paths > 0 { 1.0 / (FILM_SCALE * sp.scale as f64 * per_pixel) } else { 0.0 };
-            (&sp.film, scale)
-        })
+        self.splats.as_ref().map(|sp| (&sp.film, splat_scale(sp.light_paths, sp.scale, self.pixels() as u64)))
     }
 
     /// Renders until every pixel has `spp` samples, in passes of at most `per_pass`.
@@ -319,6 +325,25 @@ impl PathTracer {
         Ok(Image { width: self.width, height: self.height, pixels })
     }
 
+    /// The raw sums of whole samples (a shard's part of a render; `PartialFilm::image` makes
+    /// the same image from them as `image`).
+    pub fn partial_film(&self) -> GpuResult<PartialFilm> {
+        if self.sweep.done > 0 {
+            return Err(GpuError::Limit("the film holds a sample in progress".into()));
+        }
+        let data = self.film.download()?;
+        let sums = bytemuck::cast_slice::<u8, [f32; 4]>(&data).iter().map(|s| [s[0], s[1], s[2]]).collect();
+        let splats = match &self.splats {
+            None => None,
+            Some(sp) => Some(crate::shard::Splats {
+                words: bytemuck::cast_slice(&sp.film.download()?).to_vec(),
+                light_paths: sp.light_paths,
+                value_scale: sp.scale,
+            }),
+        };
+        Ok(PartialFilm::Samples { sums, samples: self.stats.samples, splats })
+    }
+
     /// One pixel's mean so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
         let data = self.film.download_range(index as u64 * 16, 16)?;
@@ -333,14 +358,7 @@ impl PathTracer {
     }
 
     fn mean(&self, pixel: u32, sum: &[f32; 4]) -> [f32; 3] {
-        let scale = 1.0 / self.samples_of(pixel).max(1) as f32;
-        [sum[0] * scale, sum[1] * scale, sum[2] * scale]
-    }
-}
-
-fn add_splats(p: &mut [f32; 3], words: &[u32], scale: f64) {
-    for (c, v) in p.iter_mut().enumerate() {
-        *v += (fixed_point_sum(words[2 * c], words[2 * c + 1]) * scale) as f32;
+        sample_mean([sum[0], sum[1], sum[2]], self.samples_of(pixel))
     }
 }
 

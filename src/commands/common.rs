@@ -62,11 +62,37 @@ pub struct SceneArgs {
     /// file: URIs, '..'); without it a scene reads only the files beside it.
     #[arg(long)]
     pub allow_outside_files: bool,
+    /// The glTF animation that poses the scene, by name or index [default: the first, if any].
+    #[arg(long)]
+    pub animation: Option<String>,
+    /// The moment of the animation to render, in its seconds [default: 0].
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "frame")]
+    pub time_point: Option<f32>,
+    /// Render frame N of the animation (the moment N / --fps seconds).
+    #[arg(long, requires = "fps", allow_negative_numbers = true)]
+    pub frame: Option<u32>,
+    /// Frames per second of --frame.
+    #[arg(long, requires = "frame", allow_negative_numbers = true)]
+    pub fps: Option<f32>,
 }
 
 impl SceneArgs {
-    pub fn load_options(&self) -> LoadOptions {
-        LoadOptions { camera: self.camera.clone(), allow_outside_files: self.allow_outside_files }
+    pub fn load_options(&self) -> Result<LoadOptions> {
+        let time = match (self.time_point, self.frame, self.fps) {
+            (Some(t), _, _) => t,
+            (None, Some(n), Some(fps)) if fps.is_finite() && fps > 0.0 => n as f32 / fps,
+            (None, Some(_), Some(fps)) => bail!("--fps must be a positive number of frames per second, not {fps}"),
+            _ => 0.0,
+        };
+        if !time.is_finite() {
+            bail!("--time-point must be a finite number of seconds, not {time}");
+        }
+        Ok(LoadOptions {
+            camera: self.camera.clone(),
+            allow_outside_files: self.allow_outside_files,
+            animation: self.animation.clone(),
+            time,
+        })
     }
 }
 
@@ -187,7 +213,7 @@ impl Session {
         if args.max_depth == 0 {
             bail!("--max-depth must be at least 1 (1 renders the emitters seen directly)");
         }
-        let scene = scene::load(&args.scene, &args.load_options())?;
+        let scene = scene::load(&args.scene, &args.load_options()?)?;
         for w in &scene.warnings {
             eprintln!("warning: {}: {w}", args.scene.display());
         }
@@ -238,8 +264,20 @@ impl Session {
             ("version".into(), env!("CARGO_PKG_VERSION").into()),
             ("kernel_features".into(), self.features.describe()),
         ];
+        m.extend(self.pose());
         m.extend(integrator.header()?);
         Ok(m)
+    }
+
+    /// The animation and moment that posed the scene, for the headers that record it.
+    pub fn pose(&self) -> Vec<(String, String)> {
+        match self.scene.posed_by {
+            None => Vec::new(),
+            Some((index, time)) => vec![
+                ("animation".into(), format!("{index} '{}'", self.scene.animations[index].name)),
+                ("time_point".into(), format!("{time}")),
+            ],
+        }
     }
 
     pub fn integrator(&self, kind: IntegratorKind, mlt: &MltSettings) -> Result<Integrator> {

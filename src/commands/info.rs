@@ -44,7 +44,8 @@ pub fn run(args: InfoArgs) -> Result<()> {
     let Some(path) = args.scene else {
         return Ok(());
     };
-    let options = LoadOptions { camera: args.camera, allow_outside_files: args.allow_outside_files };
+    let options =
+        LoadOptions { camera: args.camera, allow_outside_files: args.allow_outside_files, ..Default::default() };
     let scene = scene::load(&path, &options)?;
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
@@ -65,6 +66,10 @@ pub fn run(args: InfoArgs) -> Result<()> {
         c.yfov.to_degrees()
     );
     println!("  features: {}", Features::detect(&scene).describe());
+    for a in &scene.animations {
+        let posing = if scene.posed_by.is_some_and(|(i, _)| i == a.index) { " (poses the scene at 0 s)" } else { "" };
+        println!("  animation {}{posing}", a.describe());
+    }
     let b = bvh::build(&scene.triangles);
     let n = scene.triangles.len() as f64;
     println!(

@@ -1,6 +1,7 @@
 pub mod bench;
 pub mod common;
 pub mod info;
+pub mod merge;
 pub mod progress;
 pub mod render;
 pub mod scale;

@@ -31,6 +31,8 @@ pub struct Progress {
     /// The last tenth of the render (plain) or bootstrap percentage reported.
     last_reported: i64,
     rendering: bool,
+    /// Put before every line, e.g. "shard 1/4: ".
+    prefix: String,
 }
 
 impl Progress {
@@ -39,12 +41,18 @@ impl Progress {
         let plain = !std::io::stderr().is_terminal();
         let bar = if quiet || plain { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
         bar.enable_steady_tick(Duration::from_millis(200));
-        Progress { bar, plain, quiet, last_reported: -1, rendering: false }
+        Progress { bar, plain, quiet, last_reported: -1, rendering: false, prefix: String::new() }
+    }
+
+    /// Every line and message starts with `prefix` (a shard says which it is).
+    pub fn with_prefix(mut self, prefix: String) -> Self {
+        self.prefix = prefix;
+        self
     }
 
     fn line(&self, text: &str) {
         if self.plain && !self.quiet {
-            eprintln!("{text}");
+            eprintln!("{}{text}", self.prefix);
         }
     }
 
@@ -64,7 +72,7 @@ impl Progress {
             }
             Phase::StartingChains => "starting chains".to_string(),
         };
-        self.bar.set_message(text.clone());
+        self.bar.set_message(format!("{}{text}", self.prefix));
         self.line(&text);
     }
 
@@ -82,7 +90,7 @@ impl Progress {
         }
         let fraction = fraction.clamp(0.0, 1.0);
         self.bar.set_position((fraction * BAR_STEPS as f64) as u64);
-        self.bar.set_message(status.to_string());
+        self.bar.set_message(format!("{}{status}", self.prefix));
         let tenth = (fraction * 10.0).floor() as i64;
         if tenth > self.last_reported {
             self.last_reported = tenth;

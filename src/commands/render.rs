@@ -6,8 +6,10 @@ use anyhow::{bail, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vkmlt::film::{Image, ToneCurve};
+use vkmlt::film::ToneCurve;
 use vkmlt::integrator::{Integrator, IntegratorKind};
+use vkmlt::mlt::MltSettings;
+use vkmlt::shard::{Partial, Shard};
 
 /// Samples (pt) or mutations (mlt) per pixel when neither a count nor --time is given.
 const DEFAULT_PER_PIXEL: u32 = 64;
@@ -52,6 +54,11 @@ pub struct RenderArgs {
     /// No progress, no summary and no list of the files written.
     #[arg(long)]
     pub quiet: bool,
+    /// Render shard I of N (0 <= I < N): its share of the samples per pixel (pt, bdpt) or of the
+    /// chains and the bootstrap (mlt), written as a partial EXR that `vkmlt merge` puts together
+    /// with the others. Needs a fixed count (--spp or --mutations-per-pixel), not --time.
+    #[arg(long, value_name = "I/N", value_parser = Shard::parse, conflicts_with = "time")]
+    pub shard: Option<Shard>,
 }
 
 /// `-o`, or SCENE_STEM.exr in the working directory.
@@ -87,25 +94,49 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let png = png_path(&args, &exr);
     let outputs = [("-o", Some(exr.as_path())), ("--png", png.as_deref())];
     vkmlt::output::check_outputs(&[&args.scene.scene], &outputs)?;
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    if !mlt {
+        shard.check_split(per_pixel as u64, "samples per pixel").map_err(anyhow::Error::msg)?;
+    }
     // --time is the wall time of the whole render, loading and set-up included.
     let start = Instant::now();
-    let mut progress = Progress::new(args.quiet);
+    let prefix = args.shard.map_or(String::new(), |s| format!("shard {}: ", s.label()));
+    let mut progress = Progress::new(args.quiet).with_prefix(prefix.clone());
     progress.phase(Phase::Loading);
-    let session = Session::open(&args.scene)?;
-    let mlt_settings = session.mlt_settings(&args.mlt, args.chains)?;
-    let (width, height, pixels) = (session.width, session.height, session.pixels());
+    let mut session = Session::open(&args.scene)?;
+    let total_settings = session.mlt_settings(&args.mlt, args.chains)?;
+    let pixels = session.pixels();
+    // This shard's part: pt and bdpt its samples per pixel, Metropolis its chains and bootstrap
+    // (with its own seed) for as many iterations as the whole render's chains run.
+    let (first_sample, end_sample) = shard.range(per_pixel as u64);
+    let mut mlt_settings = total_settings.clone();
+    if mlt {
+        mlt_settings = shard.mlt_settings(&total_settings).map_err(anyhow::Error::msg)?;
+        session.frame.seed = shard.seed(session.frame.seed);
+    }
+    let (width, height) = (session.width, session.height);
     let mut integrator = session.start_integrator(args.integrator, &mlt_settings, &mut |p| progress.phase(p))?;
+    if let Some(pixel_integrator) = integrator.as_pixel_integrator_mut() {
+        pixel_integrator.start_at_sample(first_sample as u32);
+    }
     if let Some(m) = integrator.as_metropolis() {
         if m.b == 0.0 {
-            eprintln!("note: the bootstrap found no light (b = 0): the image is black");
+            eprintln!("{prefix}note: the bootstrap found no light (b = 0): the image is black");
         }
     }
     // Steps: samples per pixel (pt) or iterations per chain (mlt). A time budget leaves at
     // least one step after the set-up.
+    let total_steps = match mlt {
+        true => (per_pixel as u64 * pixels).div_ceil(total_settings.chains as u64).max(1),
+        false => end_sample - first_sample,
+    };
     let budget = match args.time {
         Some(t) => Budget::Seconds((t - start.elapsed().as_secs_f64()).max(1e-9)),
-        None => Budget::Steps((per_pixel as u64 * pixels).div_ceil(integrator.paths_per_step(pixels)).max(1)),
+        None => Budget::Steps(total_steps),
     };
+    let shard_settings = partial_settings(&args, &session, &total_settings, per_pixel);
+    let outputs =
+        Outputs { exr: &exr, png: png.as_deref(), args: &args, shard_settings: &shard_settings, width, height };
     let metadata = |integrator: &Integrator, seconds: f64| {
         session.metadata(&args.scene, args.scene.max_depth, seconds, integrator)
     };
@@ -122,27 +153,28 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 (elapsed / t, format!("{elapsed:.1}/{t} s, {per_pixel_done:.1} {unit} per pixel, {rate}"))
             }
             None => {
-                (per_pixel_done / per_pixel as f64, format!("{per_pixel_done:.1}/{per_pixel} {unit} per pixel, {rate}"))
+                let of = (total_steps * integrator.paths_per_step(pixels)) as f64 / pixels as f64;
+                let fraction = integrator.steps() as f64 / total_steps as f64;
+                (fraction, format!("{per_pixel_done:.1}/{of:.0} {unit} per pixel, {rate}"))
             }
         };
         progress.render(fraction, &status);
         if let Some(c) = args.checkpoint {
             if last_checkpoint.elapsed().as_secs_f64() >= c {
-                let meta = metadata(&integrator, start.elapsed().as_secs_f64())?;
-                write_outputs(&exr, png.as_deref(), &args, &integrator.image()?, &meta)?;
+                outputs.write(&integrator, metadata(&integrator, start.elapsed().as_secs_f64())?)?;
                 last_checkpoint = Instant::now();
             }
         }
     }
     let seconds = start.elapsed().as_secs_f64();
     progress.finish();
-    write_outputs(&exr, png.as_deref(), &args, &integrator.image()?, &metadata(&integrator, seconds)?)?;
+    outputs.write(&integrator, metadata(&integrator, seconds)?)?;
     if !session.scene.has_light() {
-        eprintln!("note: the scene has no light, so the image is black");
+        eprintln!("{prefix}note: the scene has no light, so the image is black");
     }
     let guarded = integrator.guarded();
     if guarded > 0 {
-        eprintln!("warning: {guarded} paths had a NaN, infinite or negative radiance and were dropped");
+        eprintln!("{prefix}warning: {guarded} paths had a NaN, infinite or negative radiance and were dropped");
     }
     if !args.quiet {
         let paths = (integrator.steps() * integrator.paths_per_step(pixels)) as f64;
@@ -150,14 +182,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let rate = si(paths / driver.seconds);
         match integrator.as_metropolis() {
             None => println!(
-                "{} {} spp ({} samples) at {width}x{height} in {seconds:.2} s: {rate} samples/s, {rays} rays/s, {guarded} guarded",
+                "{prefix}{} {} spp ({} samples) at {width}x{height} in {seconds:.2} s: {rate} samples/s, {rays} rays/s, {guarded} guarded",
                 integrator.name(),
                 integrator.steps(),
                 si(paths),
             ),
             Some(m) => {
                 println!(
-                    "{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): \
+                    "{prefix}{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): \
                      {rate} mutations/s, {rays} rays/s, {guarded} guarded",
                     si(paths),
                     m.chain_count,
@@ -173,22 +205,65 @@ pub fn run(args: RenderArgs) -> Result<()> {
             }
         }
         let written: Vec<String> = std::iter::once(&exr).chain(png.as_ref()).map(|p| p.display().to_string()).collect();
-        println!("wrote {}", written.join(", "));
+        println!("{prefix}wrote {}", written.join(", "));
     }
     Ok(())
 }
 
-/// Writes the EXR and, if asked, the PNG; each file whole or not at all.
-fn write_outputs(
-    exr: &Path,
-    png: Option<&Path>,
-    args: &RenderArgs,
-    image: &Image,
-    metadata: &[(String, String)],
-) -> Result<()> {
-    image.write_exr(exr, metadata)?;
-    if let Some(png) = png {
-        image.write_png(png, args.exposure, args.tonemap)?;
+/// What every shard of one render must share, recorded in each partial for `vkmlt merge`.
+fn partial_settings(args: &RenderArgs, session: &Session, mlt: &MltSettings, per_pixel: u32) -> Vec<(String, String)> {
+    let f = &session.frame;
+    let mut out: Vec<(String, String)> = vec![
+        ("scene_hash".into(), format!("{:016x}", session.scene.content_hash)),
+        ("integrator".into(), args.integrator.name().into()),
+        ("width".into(), session.width.to_string()),
+        ("height".into(), session.height.to_string()),
+        ("max_depth".into(), f.max_depth.to_string()),
+        ("rr_depth".into(), f.rr_depth.to_string()),
+        ("seed".into(), args.scene.seed.to_string()),
+        ("per_pixel".into(), per_pixel.to_string()),
+        ("camera".into(), args.scene.camera.clone().unwrap_or_default()),
+        ("kernel_features".into(), session.features.describe()),
+        ("version".into(), env!("CARGO_PKG_VERSION").into()),
+    ];
+    out.extend(session.pose());
+    if args.integrator == IntegratorKind::Mlt {
+        out.push(("mlt".into(), format!("{mlt:?}")));
     }
-    Ok(())
+    out
+}
+
+/// Where a render's image goes: the EXR (a partial one for a shard) and, if asked, the PNG;
+/// each file whole or not at all.
+struct Outputs<'a> {
+    exr: &'a Path,
+    png: Option<&'a Path>,
+    args: &'a RenderArgs,
+    shard_settings: &'a [(String, String)],
+    width: u32,
+    height: u32,
+}
+
+impl Outputs<'_> {
+    fn write(&self, integrator: &Integrator, metadata: Vec<(String, String)>) -> Result<()> {
+        let image = match self.args.shard {
+            None => {
+                let image = integrator.image()?;
+                image.write_exr(self.exr, &metadata)?;
+                image
+            }
+            Some(shard) => {
+                let film = integrator.partial_film()?;
+                let (width, height) = (self.width, self.height);
+                let settings = self.shard_settings.to_vec();
+                let partial = Partial { shard, width, height, film, settings, metadata };
+                partial.write(self.exr)?;
+                partial.film.image(width, height)
+            }
+        };
+        if let Some(png) = self.png {
+            image.write_png(png, self.args.exposure, self.args.tonemap)?;
+        }
+        Ok(())
+    }
 }

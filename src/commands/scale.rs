@@ -1,9 +1,9 @@
 //! `vkmlt scale`: throughput and error of the Metropolis integrator against the chain count.
 
 use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Session};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vkmlt::film::Image;
 use vkmlt::integrator::{Integrator, IntegratorKind};
@@ -177,53 +177,133 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
     }
 
     if let Some(path) = &args.csv {
-        let mut text = String::from(CSV_HEADER);
-        text.push('\n');
-        let opt = |v: Option<f64>| v.map(|e| format!("{e:.6e}")).unwrap_or_default();
-        for r in &rows {
-            let rate = if r.fits { r.mutations as f64 / r.iteration_seconds } else { 0.0 };
-            text += &format!(
-                "{},{},{},{:.4},{:.4},{:.1},{},{},{:.4},{},{},{}\n",
-                r.chains,
-                r.fits,
-                r.mutations,
-                r.bootstrap_seconds,
-                r.iteration_seconds,
-                rate,
-                r.bytes_per_chain,
-                r.gpu_bytes,
-                r.acceptance,
-                opt(r.relmse_mutations),
-                if r.relmse_time.is_some() { format!("{:.4}", r.equal_time_seconds) } else { String::new() },
-                opt(r.relmse_time)
-            );
-        }
-        vkmlt::output::write_atomically(path, |tmp| Ok(std::fs::write(tmp, text)?))?;
+        vkmlt::output::write_atomically(path, |tmp| Ok(std::fs::write(tmp, csv_text(&rows))?))?;
     }
     if let Some(path) = &args.plot {
-        let fitted: Vec<&Row> = rows.iter().filter(|r| r.fits).collect();
-        let throughput = Panel {
-            title: "throughput".into(),
-            x_label: "chains".into(),
-            y_label: "mutations per second".into(),
-            series: vec![(
-                "mlt".into(),
-                fitted.iter().map(|r| (r.chains as f64, r.mutations as f64 / r.iteration_seconds)).collect(),
-            )],
-        };
-        let by = |f: fn(&Row) -> Option<f64>| {
-            fitted.iter().filter_map(|r| f(r).map(|e| (r.chains as f64, e))).collect::<Vec<_>>()
-        };
-        let mut panels = vec![throughput];
-        // Without a reference there is no error to draw.
-        if reference.is_some() {
-            let series = vec![
-                ("equal mutations".to_string(), by(|r| r.relmse_mutations)),
-                (format!("equal time ({equal_time:.1} s)"), by(|r| r.relmse_time)),
-            ];
-            panels.push(Panel { title: "error".into(), x_label: "chains".into(), y_label: "relMSE".into(), series });
-        }
-        plot::write_png(path, &panels)?;
+        write_plot(path, &rows, reference.is_some(), equal_time)?;
     }
+    Ok(())
+}
+
+/// The table as CSV, one row per chain count.
+fn csv_text(rows: &[Row]) -> String {
+    let mut text = String::from(CSV_HEADER);
+    text.push('\n');
+    let opt = |v: Option<f64>| v.map(|e| format!("{e:.6e}")).unwrap_or_default();
+    for r in rows {
+        let rate = if r.fits { r.mutations as f64 / r.iteration_seconds } else { 0.0 };
+        text += &format!(
+            "{},{},{},{:.4},{:.4},{:.1},{},{},{:.4},{},{},{}\n",
+            r.chains,
+            r.fits,
+            r.mutations,
+            r.bootstrap_seconds,
+            r.iteration_seconds,
+            rate,
+            r.bytes_per_chain,
+            r.gpu_bytes,
+            r.acceptance,
+            opt(r.relmse_mutations),
+            if r.relmse_time.is_some() { format!("{:.4}", r.equal_time_seconds) } else { String::new() },
+            opt(r.relmse_time)
+        );
+    }
+    text
+}
+
+/// The rows of a CSV that `csv_text` wrote.
+fn parse_csv(text: &str, path: &Path) -> Result<Vec<Row>> {
+    let mut lines = text.lines();
+    if lines.next() != Some(CSV_HEADER) {
+        bail!("{} is not a `vkmlt scale --csv` table (its first line is not the header)", path.display());
+    }
+    lines
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(n, line)| {
+            let at = || format!("{} line {}", path.display(), n + 2);
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != CSV_HEADER.split(',').count() {
+                bail!("{}: {} fields, expected {}", at(), f.len(), CSV_HEADER.split(',').count());
+            }
+            let num = |i: usize| f[i].parse::<f64>().with_context(|| format!("{}: field {i} '{}'", at(), f[i]));
+            let opt = |i: usize| if f[i].is_empty() { Ok(None) } else { num(i).map(Some) };
+            Ok(Row {
+                chains: num(0)? as u32,
+                fits: f[1] == "true",
+                mutations: num(2)? as u64,
+                bootstrap_seconds: num(3)?,
+                iteration_seconds: num(4)?,
+                bytes_per_chain: num(6)? as u64,
+                gpu_bytes: num(7)? as u64,
+                acceptance: num(8)?,
+                relmse_mutations: opt(9)?,
+                equal_time_seconds: opt(10)?.unwrap_or(0.0),
+                relmse_time: opt(11)?,
+            })
+        })
+        .collect()
+}
+
+/// Throughput against chain count, and with a reference the error at equal mutations and time.
+fn write_plot(path: &Path, rows: &[Row], with_error: bool, equal_time: f64) -> Result<()> {
+    let fitted: Vec<&Row> = rows.iter().filter(|r| r.fits).collect();
+    let throughput = Panel {
+        title: "throughput".into(),
+        x_label: "chains".into(),
+        y_label: "mutations per second".into(),
+        series: vec![(
+            "mlt".into(),
+            fitted.iter().map(|r| (r.chains as f64, r.mutations as f64 / r.iteration_seconds)).collect(),
+        )],
+    };
+    let by = |f: fn(&Row) -> Option<f64>| {
+        fitted.iter().filter_map(|r| f(r).map(|e| (r.chains as f64, e))).collect::<Vec<_>>()
+    };
+    let mut panels = vec![throughput];
+    // Without a reference there is no error to draw.
+    if with_error {
+        let series = vec![
+            ("equal mutations".to_string(), by(|r| r.relmse_mutations)),
+            (format!("equal time ({equal_time:.1} s)"), by(|r| r.relmse_time)),
+        ];
+        panels.push(Panel { title: "error".into(), x_label: "chains".into(), y_label: "relMSE".into(), series });
+    }
+    plot::write_png(path, &panels)
+}
+
+#[derive(Args, Debug)]
+pub struct ScaleMergeArgs {
+    /// CSVs of `vkmlt scale --csv` runs (e.g. one chain count per Slurm array task).
+    #[arg(required = true)]
+    pub tables: Vec<PathBuf>,
+    /// The combined table, one row per chain count in increasing order.
+    #[arg(long)]
+    pub csv: PathBuf,
+    /// Throughput and error against chain count, as `vkmlt scale --plot` draws them.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+/// `vkmlt scale-merge`: the tables of several `scale` runs as one, with its plot.
+pub fn run_merge(args: ScaleMergeArgs) -> Result<()> {
+    let inputs: Vec<&Path> = args.tables.iter().map(PathBuf::as_path).collect();
+    vkmlt::output::check_outputs(&inputs, &[("--csv", Some(&args.csv)), ("--plot", args.plot.as_deref())])?;
+    let mut rows = Vec::new();
+    for path in &args.tables {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        rows.extend(parse_csv(&text, path)?);
+    }
+    rows.sort_by_key(|r| r.chains);
+    if let Some(pair) = rows.windows(2).find(|p| p[0].chains == p[1].chains) {
+        bail!("the tables have two rows of {} chains", pair[0].chains);
+    }
+    vkmlt::output::write_atomically(&args.csv, |tmp| Ok(std::fs::write(tmp, csv_text(&rows))?))?;
+    if let Some(path) = &args.plot {
+        let with_error = rows.iter().any(|r| r.relmse_mutations.is_some());
+        let equal_time = rows.iter().find(|r| r.relmse_time.is_some()).map_or(0.0, |r| r.equal_time_seconds);
+        write_plot(path, &rows, with_error, equal_time)?;
+    }
+    println!("{} chain counts from {} tables into {}", rows.len(), args.tables.len(), args.csv.display());
     Ok(())
 }

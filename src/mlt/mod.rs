@@ -613,21 +613,20 @@ impl Mlt {
 
     /// The image so far: splat sums * b_0 * pixels / mutations.
     pub fn image(&self) -> GpuResult<Image> {
-        let words: Vec<u32> = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
-        let pixels = words.chunks_exact(crate::film::FILM_WORDS).map(|w| self.film_pixel(w)).collect();
-        Ok(Image { width: self.width, height: self.height, pixels })
+        Ok(self.partial_film()?.image(self.width, self.height))
+    }
+
+    /// The film's raw sums and their scale (a shard's part of a render; `image` is made from them).
+    pub fn partial_film(&self) -> GpuResult<crate::shard::PartialFilm> {
+        let words = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
+        Ok(crate::shard::PartialFilm::Chains { words, scale: self.film_scale(), mutations: self.stats.mutations })
     }
 
     /// One pixel so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
         let bytes = self.start.film.download_range(index as u64 * 24, 24)?;
-        Ok(self.film_pixel(&bytemuck::pod_read_unaligned::<[u32; 6]>(&bytes)))
-    }
-
-    /// A pixel's value from its six film words (per channel a 64-bit sum, low word first).
-    fn film_pixel(&self, w: &[u32]) -> [f32; 3] {
-        let scale = self.film_scale();
-        [0, 1, 2].map(|c| (crate::film::fixed_point_sum(w[2 * c], w[2 * c + 1]) * scale) as f32)
+        let words: [u32; 6] = bytemuck::pod_read_unaligned(&bytes);
+        Ok(crate::shard::chain_pixel(&words, self.film_scale()))
     }
 
     /// Replaces every chain's state: its record and its stored samples (dimension-major:

@@ -27,6 +27,10 @@ pub struct LoadOptions {
     /// Let buffer and image URIs name files outside the scene's directory (absolute paths,
     /// `file:` URIs, `..` past the directory); off, a scene reads only the files beside it.
     pub allow_outside_files: bool,
+    /// The animation that poses the nodes, by name or index [default: the first, if any].
+    pub animation: Option<String>,
+    /// The time of the pose, seconds of the animation [default: 0].
+    pub time: f32,
 }
 
 /// Largest scene file (.gltf or .glb), in bytes.
@@ -153,7 +157,13 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
 
     let scene = document.default_scene().or_else(|| document.scenes().next()).context("the file has no scene")?;
     let textured: Vec<bool> = materials.iter().map(|m| m.textures().next().is_some()).collect();
-    let mut out = Collected { textured, ..Default::default() };
+    let animations = super::animation::load(&document, &buffers, &mut warnings)?;
+    let chosen = super::animation::choose(&animations, options.animation.as_deref())?;
+    if !options.time.is_finite() {
+        bail!("the time point must be a finite number of seconds, not {}", options.time);
+    }
+    let poses = chosen.map(|a| a.pose(options.time)).unwrap_or_default();
+    let mut out = Collected { textured, poses, ..Default::default() };
     for node in scene.nodes() {
         visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, &mut warnings, 0)?;
     }
@@ -170,6 +180,14 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     if !punctual_lit && !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
         warnings.push("the scene has no light (no emissive triangle): it renders black".into());
     }
+    let mut hash = super::ContentHash::default();
+    hash.add(bytes);
+    for b in &buffers {
+        hash.add(b);
+    }
+    for image in &textures.images {
+        hash.add(&image.rgba);
+    }
     Ok(Scene {
         path: path.to_path_buf(),
         triangles: out.triangles,
@@ -180,6 +198,9 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         uvs: out.uvs,
         warnings,
         degenerate_triangles: out.degenerate,
+        content_hash: hash.0,
+        posed_by: chosen.map(|a| (a.index, options.time)),
+        animations,
     })
 }
 
@@ -276,9 +297,23 @@ struct Collected {
     cameras: Vec<Camera>,
     lights: Vec<PunctualLight>,
     degenerate: usize,
+    /// The chosen animation's pose of each animated node.
+    poses: std::collections::HashMap<usize, super::animation::Pose>,
 }
 
 const MAX_NODE_DEPTH: usize = 256;
+
+/// A node's local transform, with the animated parts of its pose in place of its own (composed
+/// as glTF composes TRS, so a pose equal to the node's own gives the same matrix).
+fn local_transform(node: &gltf::Node, pose: Option<&super::animation::Pose>) -> gltf::scene::Transform {
+    let Some(pose) = pose else { return node.transform() };
+    let (t, r, s) = node.transform().decomposed();
+    gltf::scene::Transform::Decomposed {
+        translation: pose.translation.map_or(t, |v| v.to_array()),
+        rotation: pose.rotation.map_or(r, |q| q.to_array()),
+        scale: pose.scale.map_or(s, |v| v.to_array()),
+    }
+}
 
 fn visit(
     node: &gltf::Node,
@@ -292,7 +327,7 @@ fn visit(
     if depth > MAX_NODE_DEPTH {
         bail!("node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}", node.index());
     }
-    let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+    let local = Mat4::from_cols_array_2d(&local_transform(node, out.poses.get(&node.index())).matrix());
     let world = parent * local;
     if !world.is_finite() {
         bail!("node {} has a non-finite transform", node.index());

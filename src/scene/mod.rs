@@ -1,5 +1,6 @@
 //! Scenes: what the renderer knows of a glTF file, in world space.
 
+pub mod animation;
 pub mod bvh;
 pub mod features;
 mod files;
@@ -182,6 +183,41 @@ pub struct Scene {
     pub warnings: Vec<String>,
     /// Triangles dropped because they had no area.
     pub degenerate_triangles: usize,
+    /// The file's animations, and the one that posed the scene with its time (seconds).
+    pub animations: Vec<animation::Animation>,
+    pub posed_by: Option<(usize, f32)>,
+    /// A hash of what the scene was loaded from (the glTF, its buffers, its decoded images):
+    /// shards of one render must agree on it (`shard.rs`).
+    pub content_hash: u64,
+}
+
+/// FNV-1a over 64-bit words (the tail zero-padded): a stable hash of a scene's bytes, the same
+/// on every host and version; it tells scenes apart, it does not guard against tampering.
+#[derive(Clone, Copy, Debug)]
+pub struct ContentHash(pub u64);
+
+impl Default for ContentHash {
+    fn default() -> Self {
+        ContentHash(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl ContentHash {
+    pub fn add(&mut self, bytes: &[u8]) {
+        let mut words = bytes.chunks_exact(8);
+        for w in &mut words {
+            self.word(u64::from_le_bytes(w.try_into().unwrap()));
+        }
+        let mut tail = [0u8; 8];
+        tail[..words.remainder().len()].copy_from_slice(words.remainder());
+        self.word(u64::from_le_bytes(tail));
+        // The length, so that trailing zeros and the split into parts count.
+        self.word(bytes.len() as u64);
+    }
+
+    fn word(&mut self, w: u64) {
+        self.0 = (self.0 ^ w).wrapping_mul(0x0000_0100_0000_01b3);
+    }
 }
 
 impl Scene {

@@ -18,8 +18,15 @@ pub struct GltfWriter {
     pub images: Vec<Value>,
     pub samplers: Vec<Value>,
     pub textures: Vec<Value>,
+    pub animations: Vec<Value>,
     pub extensions_used: Vec<String>,
+    /// The scene's root nodes [default: every node].
+    pub roots: Option<Vec<usize>>,
 }
+
+/// An animation channel: (node, "translation" | "rotation" | "scale" | "weights", interpolation,
+/// key times, flat values).
+pub type ChannelDesc<'a> = (usize, &'a str, &'a str, &'a [f32], &'a [f32]);
 
 /// One emitting triangle ("lamp", radiance 1) in the z = 0 plane, with no camera.
 pub fn one_triangle() -> GltfWriter {
@@ -200,6 +207,47 @@ impl GltfWriter {
         self.mesh(&positions, &indices, None, material)
     }
 
+    /// Float data as an accessor of `kind` ("SCALAR", "VEC3", "VEC4"), no buffer-view target
+    /// (animation data); returns the accessor.
+    pub fn float_accessor(&mut self, data: &[f32], kind: &str) -> usize {
+        let per = match kind {
+            "SCALAR" => 1,
+            "VEC3" => 3,
+            _ => 4,
+        };
+        let bytes: Vec<u8> = data.iter().flat_map(|f| f.to_le_bytes()).collect();
+        let view = self.push_view(&bytes, None);
+        let mut acc = json!({"bufferView": view, "componentType": 5126, "count": data.len() / per, "type": kind});
+        if kind == "SCALAR" && !data.is_empty() && data.iter().all(|x| x.is_finite()) {
+            let (lo, hi) = data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            acc["min"] = json!([lo]);
+            acc["max"] = json!([hi]);
+        }
+        self.accessors.push(acc);
+        self.accessors.len() - 1
+    }
+
+    /// An animation of one channel per entry; returns the animation.
+    pub fn animation(&mut self, name: &str, channels: &[ChannelDesc]) -> usize {
+        let mut samplers = Vec::new();
+        let mut list = Vec::new();
+        for (i, (node, path, interpolation, times, values)) in channels.iter().enumerate() {
+            let input = self.float_accessor(times, "SCALAR");
+            let kind = if *path == "rotation" {
+                "VEC4"
+            } else if *path == "weights" {
+                "SCALAR"
+            } else {
+                "VEC3"
+            };
+            let output = self.float_accessor(values, kind);
+            samplers.push(json!({"input": input, "output": output, "interpolation": interpolation}));
+            list.push(json!({"sampler": i, "target": {"node": node, "path": path}}));
+        }
+        self.animations.push(json!({"name": name, "samplers": samplers, "channels": list}));
+        self.animations.len() - 1
+    }
+
     pub fn node(&mut self, node: Value) -> usize {
         self.nodes.push(node);
         self.nodes.len() - 1
@@ -252,7 +300,7 @@ impl GltfWriter {
         let mut root = json!({
             "asset": {"version": "2.0", "generator": "vkmlt gltf_writer"},
             "scene": 0,
-            "scenes": [{"nodes": (0..self.nodes.len()).collect::<Vec<_>>()}],
+            "scenes": [{"nodes": self.roots.clone().unwrap_or_else(|| (0..self.nodes.len()).collect())}],
             "nodes": self.nodes,
             "meshes": self.meshes,
             "accessors": self.accessors,
@@ -265,7 +313,13 @@ impl GltfWriter {
         if !self.cameras.is_empty() {
             root["cameras"] = json!(self.cameras);
         }
-        for (key, list) in [("images", &self.images), ("samplers", &self.samplers), ("textures", &self.textures)] {
+        let lists = [
+            ("images", &self.images),
+            ("samplers", &self.samplers),
+            ("textures", &self.textures),
+            ("animations", &self.animations),
+        ];
+        for (key, list) in lists {
             if !list.is_empty() {
                 root[key] = json!(list);
             }

@@ -73,6 +73,9 @@ pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
         uvs: vec![],
         warnings: vec![],
         degenerate_triangles: 0,
+        content_hash: 0,
+        animations: Vec::new(),
+        posed_by: None,
     }
 }
 

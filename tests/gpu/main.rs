@@ -11,5 +11,6 @@ mod cornell;
 mod layout;
 mod metropolis;
 mod paging;
+mod shard;
 mod textures;
 mod viewer;

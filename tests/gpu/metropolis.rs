@@ -354,9 +354,23 @@ fn bad_metropolis_settings_are_clear_errors() {
     assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
 }
 
-/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels, 4 seeds of each: per block and
+/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels, 8 seeds of each: per block and
 /// in mean.
 fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str) {
+    check_renders_against_bdpt(
+        name,
+        |scene, seed| {
+            let (img, mlt) = mlt_render(scene, 16, 16, 64, seed, settings());
+            assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
+            img
+        },
+        what,
+    )
+}
+
+/// Renders of `scene` at 16x16 by `render` (scene, seed) against bdpt, 8 seeds of each: per block
+/// and in mean.
+pub(crate) fn check_renders_against_bdpt(name: &str, render: impl Fn(&Scene, u32) -> Image, what: &str) {
     let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
     let (w, h) = (16, 16);
     // Eight seeds of each (not four of twice the work): block errors from the spread of four
@@ -370,12 +384,11 @@ fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str
             img
         })
         .collect();
-    let renders: Vec<(Image, Mlt)> = (0..8).map(|seed| mlt_render(&scene, w, h, 64, 20 + seed, settings())).collect();
-    for (img, mlt) in &renders {
-        assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
+    let images: Vec<Image> = (0..8).map(|seed| render(&scene, 20 + seed)).collect();
+    for img in &images {
         assert!(img.is_finite(), "{name}: non-finite Metropolis pixels");
+        assert_eq!((img.width, img.height), (w, h));
     }
-    let images: Vec<Image> = renders.iter().map(|(i, _)| i.clone()).collect();
     let (mean_z2, max_z) = block_agreement(&images, &references, 4);
     let (m, e) = common::mean_and_error(images.iter().map(|i| i.mean_luminance()));
     let (r, re) = common::mean_and_error(references.iter().map(|i| i.mean_luminance()));

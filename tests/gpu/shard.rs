@@ -184,16 +184,15 @@ fn one_metropolis_shard_is_the_unsharded_render() {
 #[test]
 fn metropolis_shards_merge_to_an_image_that_agrees_with_bdpt() {
     let dir = common::temp_dir("shard-mlt");
-    for count in [7] {
-        check_renders_against_bdpt(
-            "cornell-box",
-            |scene, seed| {
-                let films =
-                    (0..count).map(|index| mlt_shard(scene, seed, &mlt_whole(), 64, Shard { index, count })).collect();
-                merged(&write_partials(&dir, films))
-            },
-            &format!("{count} Metropolis shards"),
-        );
-    }
+    let count = 7;
+    check_renders_against_bdpt(
+        "cornell-box",
+        |scene, seed| {
+            let films =
+                (0..count).map(|index| mlt_shard(scene, seed, &mlt_whole(), 64, Shard { index, count })).collect();
+            merged(&write_partials(&dir, films))
+        },
+        "7 Metropolis shards",
+    );
     common::assert_no_validation_errors();
 }

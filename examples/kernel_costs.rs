@@ -19,7 +19,7 @@ fn main() -> anyhow::Result<()> {
     let mut constants = buffers.constants(&buffers.features);
     constants.extend(MltSettings::default().constants());
     println!("{path} on {}: kernel, naga s, SPIR-V KiB, pipeline s, bindings", ctx.info.name);
-    for name in ["pt", "bdpt", "mlt_bootstrap", "mlt_init", "mlt_step"] {
+    for name in ["pt", "bdpt", "mlt_start", "mlt_step"] {
         let start = Instant::now();
         let compiled = shader::compile(name, &constants)?;
         let naga = start.elapsed().as_secs_f64();

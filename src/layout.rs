@@ -275,16 +275,23 @@ pub struct BdptPass {
     pub unweighted: u32,
 }
 
-/// The bootstrap's per-dispatch parameters (shaders/mlt_bootstrap.wgsl `Pass`), and the chain
-/// starts' (shaders/mlt_init.wgsl `Pass`: chains instead of paths).
+/// The per-dispatch parameters of shaders/mlt_start.wgsl (`Pass`): bootstrap paths or chain
+/// starts.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct BootstrapPass {
-    /// Index of the dispatch's first bootstrap path.
+pub struct StartPass {
+    /// Index of the dispatch's first bootstrap path (or chain).
     pub first: u32,
-    /// Paths in this dispatch.
+    /// Paths (or chains) in this dispatch.
     pub count: u32,
+    /// `START_BOOTSTRAP` or `START_CHAINS`.
+    pub mode: u32,
 }
+
+/// `StartPass::mode`: bootstrap paths (mlt_start.wgsl MODE_BOOTSTRAP).
+pub const START_BOOTSTRAP: u32 = 0;
+/// `StartPass::mode`: chains replay their bootstrap paths.
+pub const START_CHAINS: u32 = 1;
 
 /// A Metropolis step's per-dispatch parameters (shaders/mlt_step.wgsl `Pass`).
 #[repr(C)]

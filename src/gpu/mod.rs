@@ -34,7 +34,8 @@ pub fn groups_for(items: u32, width: u32, max_x: u32) -> [u32; 3] {
 mod tests {
     #[test]
     fn workgroup_rows_cover_the_items_in_rows_of_equal_length() {
-        for (items, max_x) in [(0, 65535), (1, 65535), (4194304, 65535), (4194240, 65535), (8294400, 65535), (1000, 3)] {
+        for (items, max_x) in [(0, 65535), (1, 65535), (4194304, 65535), (4194240, 65535), (8294400, 65535), (1000, 3)]
+        {
             let [x, y, z] = super::groups_for(items, 64, max_x);
             assert!(x <= max_x && z == 1, "{items}: {x} x {y}");
             assert!(x as u64 * y as u64 * 64 >= items as u64, "{items}: {x} x {y} too few");

@@ -42,7 +42,7 @@ const ADAPT_DECAY: f64 = 0.6;
 const SCALE_RANGE: (f64, f64) = (1.0 / 64.0, 32.0);
 
 /// The bootstrap's full bidirectional samples, per length: sums of the length's luminance and of
-/// its square (shaders/mlt_bootstrap.wgsl; exact 64-bit sums, added in any order).
+/// its square (shaders/mlt_start.wgsl; exact 64-bit sums, added in any order).
 #[derive(Clone, Debug, Default)]
 pub struct Tallies {
     sums: Vec<u128>,

@@ -16,7 +16,7 @@ pub mod settings;
 
 use crate::film::Image;
 use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::{BootstrapPass, GpuChain, GpuFrame, GpuMltParams, StepPass};
+use crate::layout::{GpuChain, GpuFrame, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -125,9 +125,10 @@ pub struct MltStart {
     ctx: Arc<Context>,
     settings: MltSettings,
     constants: Vec<(&'static str, f64)>,
-    bootstrap: Arc<Kernel>,
+    /// The bootstrap and chain-start kernel (shaders/mlt_start.wgsl).
+    kernel: Arc<Kernel>,
     /// Made on the first piece of the bootstrap (it binds the buffers below).
-    bootstrap_bindings: Option<Bindings>,
+    bindings: Option<Bindings>,
     film: Buffer,
     counters: Buffer,
     chains: Buffer,
@@ -242,7 +243,7 @@ impl MltStart {
             Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions", settings.bootstrap as u64 * 4))?;
         let starts = Buffer::new(ctx, BufferDesc::gpu_only("chain starts", settings.chains as u64 * 4))?;
 
-        let bootstrap = ctx.kernel("mlt_bootstrap", &constants)?;
+        let kernel = ctx.kernel("mlt_start", &constants)?;
         ctx.run("clear mlt buffers", |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);
@@ -251,8 +252,8 @@ impl MltStart {
             ctx: ctx.clone(),
             settings: settings.clone(),
             constants,
-            bootstrap,
-            bootstrap_bindings: None,
+            kernel,
+            bindings: None,
             film,
             counters,
             chains,
@@ -321,6 +322,14 @@ impl MltStart {
         Ok(sorted)
     }
 
+    /// Makes the start kernel's bindings once (they bind the buffers above).
+    fn make_bindings(&mut self) -> GpuResult<()> {
+        if self.bindings.is_none() {
+            self.bindings = Some(Bindings::from_available(&self.ctx, &self.kernel, &self.named())?);
+        }
+        Ok(())
+    }
+
     /// Bootstrap paths still to run.
     pub fn remaining(&self) -> u32 {
         self.settings.bootstrap - self.done
@@ -329,19 +338,18 @@ impl MltStart {
     /// Runs up to `paths` more bootstrap paths (at least one while any remain).
     pub fn bootstrap(&mut self, paths: u32) -> GpuResult<()> {
         let start = Instant::now();
-        if self.bootstrap_bindings.is_none() {
-            self.bootstrap_bindings = Some(Bindings::from_available(&self.ctx, &self.bootstrap, &self.named())?);
-        }
-        let bindings = self.bootstrap_bindings.as_ref().unwrap();
+        self.make_bindings()?;
+        let bindings = self.bindings.as_ref().unwrap();
         let end = self.done + paths.clamp(1, self.remaining().max(1)).min(self.remaining());
         while self.done < end {
             let (first, count) = (self.done, BOOTSTRAP_BATCH.min(self.slots).min(end - self.done));
-            let groups = groups_for(count, self.bootstrap.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let pass = StartPass { first, count, mode: START_BOOTSTRAP };
             let t = self.ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
                 rec.fill(&self.counters, 0);
                 rec.barrier();
                 rec.timestamp();
-                rec.dispatch(&self.bootstrap, bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
+                rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
                 rec.timestamp();
             })?;
             self.gpu.bootstrap += t.iter().sum::<f64>();
@@ -417,15 +425,16 @@ impl MltStart {
         let epoch_seed = self.seed ^ self.gpu_params.epoch.wrapping_mul(0x9e37_79b9);
         let starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
         self.starts.upload(bytemuck::cast_slice(&starts))?;
-        let init = self.ctx.kernel("mlt_init", &self.constants)?;
-        let init_bindings = Bindings::from_available(&self.ctx, &init, &self.named())?;
+        self.make_bindings()?;
+        let bindings = self.bindings.as_ref().unwrap();
         let mut first = 0;
         while first < chains {
             let count = self.slots.min(chains - first);
-            let groups = groups_for(count, init.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+            let pass = StartPass { first, count, mode: START_CHAINS };
             let t = self.ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
                 rec.timestamp();
-                rec.dispatch(&init, &init_bindings, bytemuck::bytes_of(&BootstrapPass { first, count }), groups);
+                rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
                 rec.timestamp();
             })?;
             self.gpu.init += t.iter().sum::<f64>();

@@ -303,16 +303,14 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         ],
     );
     check(
-        &module("mlt_bootstrap"),
+        &module("mlt_start"),
         "Pass",
-        size_of::<BootstrapPass>(),
-        &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
-    );
-    check(
-        &module("mlt_init"),
-        "Pass",
-        size_of::<BootstrapPass>(),
-        &[("first", offset_of!(BootstrapPass, first)), ("count", offset_of!(BootstrapPass, count))],
+        size_of::<StartPass>(),
+        &[
+            ("first", offset_of!(StartPass, first)),
+            ("count", offset_of!(StartPass, count)),
+            ("mode", offset_of!(StartPass, mode)),
+        ],
     );
     check(
         &module("mlt_step"),
@@ -339,7 +337,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
         ],
     );
     // Each kernel with per-dispatch parameters declares them at the binding the host fills.
-    for kernel in ["pt", "bdpt", "mlt_bootstrap", "mlt_step", "view_tonemap"] {
+    for kernel in ["pt", "bdpt", "mlt_start", "mlt_step", "view_tonemap"] {
         let compiled = shader::compile(kernel, &all_features_all_pages()).unwrap();
         let params: Vec<_> =
             compiled.bindings.iter().filter(|b| b.kind == shader::BindingKind::DispatchParams).collect();

@@ -9,8 +9,10 @@ use std::time::Instant;
 const BINS: usize = 16;
 /// Largest leaf that SAH may choose; more triangles are split even if SAH prefers a leaf.
 const MAX_LEAF: usize = 4;
-/// Deepest level built; the GPU traversal stack (64 entries) must stay deeper than this.
-pub const MAX_DEPTH: u32 = 56;
+/// Deepest level built; the GPU traversal stack (shaders/shared/intersect.wgsl BVH_STACK, 32
+/// entries) must stay deeper than this. SAH trees of 1M triangles reach depth 24; deeper
+/// subtrees end in larger leaves.
+pub const MAX_DEPTH: u32 = 30;
 /// Cost of a node visit relative to one triangle test.
 const TRAVERSAL_COST: f32 = 1.0;
 

@@ -384,6 +384,8 @@ fn constants_shared_with_wgsl_agree() {
     ] {
         assert_eq!(wgsl_constant(&bdpt, name), rust as f64, "{name}");
     }
+    // The traversal stack holds a pending child per level: deeper than the deepest tree built.
+    assert!(wgsl_constant(&bdpt, "BVH_STACK") > vkmlt::scene::bvh::MAX_DEPTH as f64, "BVH_STACK");
     let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
     assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");
 }

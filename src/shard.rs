@@ -153,6 +153,14 @@ fn add_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]]) -> Resu
 }
 
 impl PartialFilm {
+    /// The work behind the sums: samples per pixel, or mutations.
+    pub fn work(&self) -> u64 {
+        match self {
+            PartialFilm::Samples { samples, .. } => *samples as u64,
+            PartialFilm::Chains { mutations, .. } => *mutations,
+        }
+    }
+
     /// The image these sums make (what the integrator that made them shows).
     pub fn image(&self, width: u32, height: u32) -> Image {
         let pixels = match self {
@@ -210,13 +218,7 @@ fn merge_films(films: &[&PartialFilm], width: u32, height: u32) -> Result<Image>
             Ok(PartialFilm::Samples { sums, samples, splats: merged_splats }.image(width, height))
         }
         PartialFilm::Chains { .. } => {
-            let total: u64 = films
-                .iter()
-                .map(|f| match f {
-                    PartialFilm::Chains { mutations, .. } => *mutations,
-                    PartialFilm::Samples { .. } => 0,
-                })
-                .sum();
+            let total: u64 = films.iter().map(|f| f.work()).sum();
             let mut out = vec![[0f64; 3]; pixels];
             for film in films {
                 let PartialFilm::Chains { words, scale, mutations } = film else {
@@ -450,28 +452,15 @@ fn merged_counts(parts: &[(PathBuf, Partial)]) -> Vec<(String, String)> {
         |p: &Partial, key: &str| p.metadata.iter().find(|(k, _)| k == key).and_then(|(_, v)| v.parse::<f64>().ok());
     let sum = |key: &str| parts.iter().filter_map(|(_, p)| get(p, key)).sum::<f64>();
     let mut out = vec![("seconds_all_shards".into(), format!("{:.3}", sum("seconds")))];
+    let total: u64 = parts.iter().map(|(_, p)| p.film.work()).sum();
     match &parts[0].1.film {
-        PartialFilm::Samples { .. } => {
-            let spp: u64 = parts
-                .iter()
-                .map(|(_, p)| match p.film {
-                    PartialFilm::Samples { samples, .. } => samples as u64,
-                    PartialFilm::Chains { .. } => 0,
-                })
-                .sum();
-            out.push(("samples_per_pixel".into(), spp.to_string()));
-        }
+        PartialFilm::Samples { .. } => out.push(("samples_per_pixel".into(), total.to_string())),
         PartialFilm::Chains { .. } => {
-            let mutations = |p: &Partial| match p.film {
-                PartialFilm::Chains { mutations, .. } => mutations as f64,
-                PartialFilm::Samples { .. } => 0.0,
-            };
-            let total: f64 = parts.iter().map(|(_, p)| mutations(p)).sum();
             // b of the merge: the shards' b weighted as their images are; their errors are
             // independent.
             let (mut b, mut variance) = (0.0, 0.0);
             for (_, p) in parts {
-                let w = mutations(p) / total.max(1.0);
+                let w = p.film.work() as f64 / total.max(1) as f64;
                 b += w * get(p, "b").unwrap_or(0.0);
                 variance += (w * get(p, "b_standard_error").unwrap_or(0.0)).powi(2);
             }

@@ -170,7 +170,7 @@ fn renders_record_their_moment_and_refuse_bad_times() {
             "1",
         ];
         args.extend(extra);
-        std::process::Command::new(env!("CARGO_BIN_EXE_vkmlt")).args(&args).output().unwrap()
+        common::vkmlt(&args)
     };
     let o = run(&["--frame", "3", "--fps", "24"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -2,17 +2,9 @@
 
 mod common;
 
+use common::vkmlt;
 use std::path::Path;
 use std::process::{Command, Output};
-
-fn vkmlt(args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vkmlt"));
-    cmd.args(args);
-    if vkmlt::gpu::validation_layer_available() {
-        cmd.env("VKMLT_VALIDATE", "1");
-    }
-    cmd.output().unwrap()
-}
 
 fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
@@ -20,10 +12,7 @@ fn text(o: &Output) -> (String, String) {
 
 /// The run failed with a message containing `expected`, and did not panic.
 fn assert_fails_with(o: &Output, expected: &str) {
-    let (_, err) = text(o);
-    assert!(!o.status.success(), "should fail: {err}");
-    assert!(err.contains("error:") && err.contains(expected), "expected '{expected}' in: {err}");
-    assert!(!err.contains("panicked"), "must not panic: {err}");
+    common::assert_fails_with(o, &[expected]);
 }
 
 fn cornell() -> String {

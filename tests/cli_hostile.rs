@@ -4,6 +4,8 @@
 
 mod common;
 
+use common::assert_fails_with;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -18,17 +20,6 @@ fn vkmlt_env(args: &[&str], env: &[(&str, &str)]) -> Output {
 
 fn vkmlt(args: &[&str]) -> Output {
     vkmlt_env(args, &[])
-}
-
-/// The run failed with a message containing each of `expected`, without a panic.
-fn assert_fails_with(o: &Output, expected: &[&str]) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success(), "should fail: {err}");
-    assert!(!err.contains("panicked"), "must not panic: {err}");
-    for e in expected {
-        assert!(err.contains("error:") && err.contains(e), "expected '{e}' in: {err}");
-    }
-    err
 }
 
 /// A copy of the Cornell box in a fresh directory (tests here may try to overwrite it).

@@ -3,18 +3,11 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use vkmlt::film::Image;
+use common::{assert_fails_with, vkmlt};
 
-fn vkmlt(args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vkmlt"));
-    cmd.args(args);
-    if vkmlt::gpu::validation_layer_available() {
-        cmd.env("VKMLT_VALIDATE", "1");
-    }
-    cmd.output().unwrap()
-}
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use vkmlt::film::Image;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -25,14 +18,6 @@ fn assert_ok(o: &Output) -> String {
     assert!(o.status.success(), "{err}");
     assert!(!err.contains("validation error"), "{err}");
     String::from_utf8_lossy(&o.stdout).into_owned() + &err
-}
-
-/// The run failed with a message containing each of `expected`, without a panic.
-fn assert_fails_with(o: &Output, expected: &[&str]) {
-    let err = stderr(o);
-    assert!(!o.status.success(), "should fail: {err}");
-    assert!(err.contains("error:") && expected.iter().all(|e| err.contains(e)), "expected {expected:?} in: {err}");
-    assert!(!err.contains("panicked"), "must not panic: {err}");
 }
 
 fn s(p: &Path) -> &str {

@@ -22,7 +22,6 @@ set -euo pipefail
 
 vkmlt="${VKMLT:-vkmlt}"
 script="$(readlink -f "${BASH_SOURCE[0]}")"
-read -r -a extra <<< "${VKMLT_SBATCH_OPTIONS:-}"
 
 case "${1:-}" in
 --task)
@@ -43,10 +42,8 @@ case "${1:-}" in
     ;;
 esac
 
-if [ $# -lt 3 ]; then
-    sed -n '2,/^set -euo/p' "$script" | sed '$d' | sed 's/^# \{0,1\}//' >&2
-    exit 2
-fi
+source "$(dirname "$script")/submit.sh"
+[ $# -ge 3 ] || usage
 shards="$1" out="$2" scene="$3"
 shift 3
 if ! [[ "$shards" =~ ^[1-9][0-9]*$ ]]; then
@@ -56,13 +53,7 @@ fi
 mkdir -p "$out"
 out="$(readlink -f "$out")"
 scene="$(readlink -f "$scene")"
-gpus=()
-if [ "${VKMLT_GPUS_PER_TASK:-1}" != 0 ]; then gpus=(--gpus-per-task="${VKMLT_GPUS_PER_TASK:-1}"); fi
-array=$(sbatch --parsable "${extra[@]}" "${gpus[@]}" --job-name=vkmlt-shards --array="0-$((shards - 1))" \
-    --ntasks=1 --output="$out/shard-%a.log" "$script" --task "$out" "$scene" "$@")
-array="${array%%;*}"
-merge=$(sbatch --parsable "${extra[@]}" --job-name=vkmlt-merge --dependency="afterok:$array" \
-    --ntasks=1 --output="$out/merge.log" "$script" --merge "$shards" "$out")
-merge="${merge%%;*}"
-printf 'shards %s\nmerge %s\n' "$array" "$merge" > "$out/jobs"
+task_args=("$out" "$scene" "$@")
+merge_args=("$shards" "$out")
+submit_array shards "$shards" shard
 echo "submitted shards as array job $array and the merge as job $merge; the image will be $out/merged.exr"

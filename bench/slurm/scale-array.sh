@@ -16,7 +16,6 @@ set -euo pipefail
 
 vkmlt="${VKMLT:-vkmlt}"
 script="$(readlink -f "${BASH_SOURCE[0]}")"
-read -r -a extra <<< "${VKMLT_SBATCH_OPTIONS:-}"
 
 case "${1:-}" in
 --task)
@@ -37,10 +36,8 @@ case "${1:-}" in
     ;;
 esac
 
-if [ $# -lt 3 ]; then
-    sed -n '2,/^set -euo/p' "$script" | sed '$d' | sed 's/^# \{0,1\}//' >&2
-    exit 2
-fi
+source "$(dirname "$script")/submit.sh"
+[ $# -ge 3 ] || usage
 out="$1" scene="$2" counts="$3"
 shift 3
 if [[ " $* " == *" --reference "* && " $* " != *" --equal-time "* ]]; then
@@ -52,13 +49,7 @@ tasks=${#list[@]}
 mkdir -p "$out"
 out="$(readlink -f "$out")"
 scene="$(readlink -f "$scene")"
-gpus=()
-if [ "${VKMLT_GPUS_PER_TASK:-1}" != 0 ]; then gpus=(--gpus-per-task="${VKMLT_GPUS_PER_TASK:-1}"); fi
-array=$(sbatch --parsable "${extra[@]}" "${gpus[@]}" --job-name=vkmlt-scale --array="0-$((tasks - 1))" \
-    --ntasks=1 --output="$out/scale-%a.log" "$script" --task "$out" "$scene" "$counts" "$@")
-array="${array%%;*}"
-merge=$(sbatch --parsable "${extra[@]}" --job-name=vkmlt-scale-merge --dependency="afterok:$array" \
-    --ntasks=1 --output="$out/merge.log" "$script" --merge "$tasks" "$out")
-merge="${merge%%;*}"
-printf 'tasks %s\nmerge %s\n' "$array" "$merge" > "$out/jobs"
+task_args=("$out" "$scene" "$counts" "$@")
+merge_args=("$tasks" "$out")
+submit_array scale "$tasks" scale
 echo "submitted $tasks chain counts as array job $array and the merge as job $merge; the table will be $out/scale.csv"

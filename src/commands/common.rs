@@ -84,9 +84,6 @@ impl SceneArgs {
             (None, Some(_), Some(fps)) => bail!("--fps must be a positive number of frames per second, not {fps}"),
             _ => 0.0,
         };
-        if !time.is_finite() {
-            bail!("--time-point must be a finite number of seconds, not {time}");
-        }
         Ok(LoadOptions {
             camera: self.camera.clone(),
             allow_outside_files: self.allow_outside_files,

@@ -109,9 +109,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
     // This shard's part: pt and bdpt its samples per pixel, Metropolis its chains and bootstrap
     // (with its own seed) for as many iterations as the whole render's chains run.
     let (first_sample, end_sample) = shard.range(per_pixel as u64);
-    let mut mlt_settings = total_settings.clone();
+    let mlt_settings = match mlt {
+        true => shard.mlt_settings(&total_settings).map_err(anyhow::Error::msg)?,
+        false => total_settings.clone(),
+    };
     if mlt {
-        mlt_settings = shard.mlt_settings(&total_settings).map_err(anyhow::Error::msg)?;
         session.frame.seed = shard.seed(session.frame.seed);
     }
     let (width, height) = (session.width, session.height);

@@ -160,7 +160,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let animations = super::animation::load(&document, &buffers, &mut warnings)?;
     let chosen = super::animation::choose(&animations, options.animation.as_deref())?;
     if !options.time.is_finite() {
-        bail!("the time point must be a finite number of seconds, not {}", options.time);
+        bail!("--time-point must be a finite number of seconds, not {}", options.time);
     }
     let poses = chosen.map(|a| a.pose(options.time)).unwrap_or_default();
     let mut out = Collected { textured, poses, ..Default::default() };

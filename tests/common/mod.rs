@@ -28,6 +28,28 @@ pub fn ctx() -> Arc<Context> {
     .clone()
 }
 
+/// Runs the `vkmlt` binary with `args`, with the validation layer where it is installed.
+pub fn vkmlt(args: &[&str]) -> std::process::Output {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_vkmlt"));
+    cmd.args(args);
+    if vkmlt::gpu::validation_layer_available() {
+        cmd.env("VKMLT_VALIDATE", "1");
+    }
+    cmd.output().unwrap()
+}
+
+/// The run failed with an error message containing each of `expected`, without a panic;
+/// returns its stderr.
+pub fn assert_fails_with(o: &std::process::Output, expected: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "should fail: {err}");
+    assert!(!err.contains("panicked"), "must not panic: {err}");
+    for e in expected {
+        assert!(err.contains("error:") && err.contains(e), "expected '{e}' in: {err}");
+    }
+    err
+}
+
 /// Fails the test if the validation layer reported an error so far.
 pub fn assert_no_validation_errors() {
     let n = vkmlt::gpu::VALIDATION_ERRORS.load(Ordering::Relaxed);

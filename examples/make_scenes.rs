@@ -210,16 +210,48 @@ fn door_ajar(path: &Path) {
     g.write_gltf(path);
 }
 
+/// Motion blur: a small, bright emissive ball flies across a dark room in one shutter interval
+/// (0 to 1/48 s, the default shutter at time 0), above a glossy floor; a small dim ceiling light
+/// shows the room. Each pixel of the streak sees the ball for a short moment only, and the ball's
+/// reflection and its light on the floor move with it.
+fn motion_blur(path: &Path) {
+    let mut g = GltfWriter::default();
+    let walls = g.material(&MaterialDesc::diffuse("walls", [0.6, 0.6, 0.6]));
+    let mut floor = MaterialDesc::diffuse("floor", [0.3, 0.3, 0.35]);
+    floor.roughness = 0.2;
+    floor.specular = Some(1.0);
+    let floor = g.material(&floor);
+    let lamp = g.material(&MaterialDesc::diffuse("lamp", [0.0; 3]).emitting([20.0, 19.0, 17.0]));
+    let ball = g.material(&MaterialDesc::diffuse("ball", [0.0; 3]).emitting([800.0, 500.0, 250.0]));
+    let (w, h, d) = (2.0f32, 2.0f32, 2.0f32);
+    let mut shell = gltf_writer::box_quads([-w, 0.0, -d], [w, h, d]);
+    shell.remove(2); // the floor is its own material
+    let room = g.quads(&shell, Some(walls));
+    let ground = g.quads(&[[[-w, 0.0, -d], [-w, 0.0, d], [w, 0.0, d], [w, 0.0, -d]]], Some(floor));
+    let light = g.quads(&[ceiling_light(0.0, h - 0.01, -1.0, 0.15)], Some(lamp));
+    for m in [room, ground, light] {
+        g.mesh_node(m);
+    }
+    let (positions, indices) = gltf_writer::uv_sphere(16, 32, [0.0; 3], 0.05);
+    let ball_mesh = g.mesh(&positions, &indices, None, Some(ball));
+    let ball_node = g.node(serde_json::json!({"mesh": ball_mesh, "translation": [-1.2, 0.5, 0.0]}));
+    let shutter = 1.0 / 48.0;
+    g.animation("fly", &[(ball_node, "translation", "LINEAR", &[0.0, shutter], &[-1.2, 0.5, 0.0, 1.2, 0.7, 0.0])]);
+    g.camera("camera", [0.0, 1.0, 1.9], [0.0, 0.6, 0.0], [0.0, 1.0, 0.0], 1.0, Some(1.0));
+    g.write_gltf(path);
+}
+
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     type Make = fn(&Path);
-    let scenes: [(&str, Make); 6] = [
+    let scenes: [(&str, Make); 7] = [
         ("cornell-box.gltf", cornell_box),
         ("caustic-sphere.gltf", caustic_sphere),
         ("spot-caustic.gltf", spot_caustic),
         ("glass-light.gltf", glass_light),
         ("torus-glass-cube.gltf", torus_glass_cube),
         ("door-ajar.gltf", door_ajar),
+        ("motion-blur.gltf", motion_blur),
     ];
     for (name, make) in scenes {
         make(&dir.join(name));

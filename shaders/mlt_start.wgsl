@@ -128,7 +128,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     stream_key = bootstrap_key(path);
     strategy_value = -1.0;
     // One call of each sampler, whichever the pass: the kernel holds each once.
-    if BIDIRECTIONAL && !TARGET_1D {
+    if BIDIRECTIONAL && !test_target() {
         total = 0.0;
         reservoir_sum = 0.0;
         reservoir_count = 0u;

@@ -39,6 +39,7 @@ fn proposal_sample(dim: u32) -> f32 {
     if large || dim >= mlt.state_dims { return stream_value(proposal_key_value, dim); }
     let u = chain_u[dim * mlt.chains + chain_index];
     if lens && dim % STREAMS != STREAM_CAMERA { return u; }
+    if is_time_dim(dim) && mlt.time_hi <= 0.0 { return u; }
     return small_step(u, dim, proposal_key_value, step_scale);
 }
 

@@ -5,6 +5,7 @@
 struct Ray {
     origin: vec4<f32>,   // w: 1 for an any-hit (occlusion) query, 0 for the closest hit
     dir: vec4<f32>,      // not necessarily unit; w: t_max
+    time: vec4<f32>,     // x: the ray's time in a moving scene (a fraction of the shutter)
 }
 
 struct RayHit {
@@ -22,6 +23,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     let i = id.x + id.y * groups.x * 64u;
     if i >= arrayLength(&rays) { return; }
     let r = rays[i];
+    set_path_time(r.time.x);
     let h = intersect(r.origin.xyz, r.dir.xyz, r.dir.w, r.origin.w > 0.0);
     hits[i] = RayHit(h.t, h.triangle, h.b1, h.b2);
 }

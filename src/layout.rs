@@ -146,7 +146,18 @@ pub struct GpuPunctual {
     pub _pad: u32,
 }
 
-/// Camera and settings of a render (uniform, 112 bytes).
+/// The camera at one motion key (shaders/shared/scene.wgsl MotionKey, 64 bytes): as GpuFrame's.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuMotionKey {
+    /// Camera position, meters; w: the key's time, a fraction of the shutter interval.
+    pub cam_position: [f32; 4],
+    pub cam_right: [f32; 4],
+    pub cam_up: [f32; 4],
+    pub cam_forward: [f32; 4],
+}
+
+/// Camera and settings of a render (read-only storage, 1152 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuFrame {
@@ -166,14 +177,23 @@ pub struct GpuFrame {
     pub rr_depth: u32,
     pub seed: u32,
     pub light_count: u32,
-    pub _pad: [u32; 2],
+    /// Keys in `motion` (0 in a static scene).
+    pub motion_keys: u32,
+    /// Triangles per motion key.
+    pub triangle_count: u32,
     /// Bounding-box diagonal of the scene, meters (scales ray epsilons).
     pub scene_extent: f32,
     /// Center of the scene's bounding box, meters (directional lights' subpaths start around it).
     pub scene_center: [f32; 3],
+    /// BVH trees, one per time segment of a moving scene, each of `tree_nodes` nodes.
+    pub bvh_time_segments: u32,
+    pub tree_nodes: u32,
+    pub _pad: [u32; 2],
+    /// The camera at each motion key (scene::motion), read by kernels of moving scenes only.
+    pub motion: [GpuMotionKey; crate::scene::motion::MAX_MOTION_KEYS],
 }
 
-/// Metropolis settings on the GPU (read-only storage, 68 bytes); see `mlt::MltSettings`.
+/// Metropolis settings on the GPU (read-only storage, 76 bytes); see `mlt::MltSettings`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMltParams {
@@ -204,6 +224,11 @@ pub struct GpuMltParams {
     pub tally_scale: f32,
     /// Restarts so far (each has its own bootstrap and chain keys).
     pub epoch: u32,
+    /// Largest small step of a moving scene's time (a fraction of the shutter); 0: small steps
+    /// keep the time.
+    pub time_hi: f32,
+    /// ln(time_hi / smallest time step).
+    pub time_log_ratio: f32,
 }
 
 /// Per path length, what the Metropolis splats are weighted by (shaders/shared/mlt.wgsl

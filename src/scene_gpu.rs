@@ -3,10 +3,11 @@
 
 use crate::gpu::{Buffer, Context, GpuError, GpuResult};
 use crate::layout::{
-    pack_normal, GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef, GpuTriangle, GpuTriangleUv,
-    NO_TEXTURE, PUNCTUAL_BIT,
+    pack_normal, BvhNode, GpuFrame, GpuLight, GpuMaterial, GpuMotionKey, GpuPunctual, GpuShading, GpuTextureRef,
+    GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
+use crate::scene::motion::{Motion, BVH_TIME_SEGMENTS, MAX_MOTION_KEYS};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
 use std::sync::Arc;
 
@@ -22,6 +23,19 @@ const MIN_ALPHA: f32 = 1e-3;
 struct PagedArray {
     names: &'static [&'static str],
     page_bits_override: &'static str,
+}
+
+/// Page size, as a power of two of elements, for elements of `size` bytes in pages of at most
+/// `page_bytes`.
+fn page_bits(size: usize, page_bytes: u64) -> u32 {
+    (page_bytes / size as u64).max(1).ilog2().min(31)
+}
+
+impl PagedArray {
+    /// The most elements of `size` bytes it holds in pages of at most `page_bytes`.
+    fn capacity(&self, size: usize, page_bytes: u64) -> u64 {
+        (self.names.len() as u64) << page_bits(size, page_bytes)
+    }
 }
 
 const NODES: PagedArray = PagedArray {
@@ -54,7 +68,7 @@ impl Paged {
         data: &[T],
         page_bytes: u64,
     ) -> GpuResult<Self> {
-        let page_bits = (page_bytes / std::mem::size_of::<T>() as u64).max(1).ilog2().min(31);
+        let page_bits = page_bits(std::mem::size_of::<T>(), page_bytes);
         let pages = data.len().div_ceil(1 << page_bits);
         if pages > array.names.len() {
             return Err(GpuError::Limit(format!(
@@ -93,6 +107,8 @@ pub struct SceneBuffers {
     pub texels: Buffer,
     pub light_count: u32,
     pub bvh: Bvh,
+    /// Trees of the BVH, one per time segment of a moving scene (scene::motion); 1 if static.
+    pub bvh_time_segments: u32,
     pub features: Features,
     /// Bounding-box diagonal, meters.
     pub extent: f32,
@@ -136,15 +152,17 @@ fn punctual_power(l: &PunctualLight, radius: f32) -> f64 {
 }
 
 /// Power-proportional light table over emissive triangles (in BVH order) and punctual lights,
-/// and each triangle's area density of being sampled.
-fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec<f32>) {
+/// and each triangle's probability of being picked. A moving triangle's power is that of its
+/// mean area over the motion keys.
+fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec<f64>) {
     let mut power = Vec::new();
     for (k, &t) in order.iter().enumerate() {
         let tri = &scene.triangles[t as usize];
         let m = &scene.materials[tri.material as usize];
         if m.is_emissive() {
             let sides = if m.double_sided { 2.0 } else { 1.0 };
-            let p = crate::film::luminance(m.emission.into()) * tri.area() as f64 * std::f64::consts::PI * sides;
+            let area = scene.motion.as_ref().map_or(tri.area(), |motion| motion.mean_area(t as usize));
+            let p = crate::film::luminance(m.emission.into()) * area as f64 * std::f64::consts::PI * sides;
             if p > 0.0 {
                 power.push((k as u32, p));
             }
@@ -157,7 +175,7 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
         }
     }
     let total: f64 = power.iter().map(|(_, p)| p).sum();
-    let mut area_pdf = vec![0f32; order.len()];
+    let mut pick = vec![0f64; order.len()];
     let mut table = Vec::with_capacity(power.len());
     let mut acc = 0.0;
     for (i, &(k, p)) in power.iter().enumerate() {
@@ -165,10 +183,29 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
         let cdf = if i + 1 == power.len() { 1.0 } else { (acc / total) as f32 };
         table.push(GpuLight { source: k, cdf });
         if k & PUNCTUAL_BIT == 0 {
-            area_pdf[k as usize] = ((p / total) / scene.triangles[order[k as usize] as usize].area() as f64) as f32;
+            pick[k as usize] = p / total;
         }
     }
-    (table, area_pdf)
+    (table, pick)
+}
+
+/// A moving scene's BVH: the topology of the scene at mid-shutter, with the triangles that move
+/// (`moves`) apart from the others, and its nodes once per time segment, refitted to bound the
+/// triangles over that segment; with the number of segments (fewer than BVH_TIME_SEGMENTS where
+/// the nodes would not fit their pages).
+fn moving_bvh(scene: &Scene, motion: &Motion, moves: &[bool], page_bytes: u64) -> (Bvh, Vec<BvhNode>, u32) {
+    let middle: Vec<_> = scene
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(i, t)| crate::scene::Triangle { p: motion.vertices_at(i, 0.5), ..*t })
+        .collect();
+    let bvh = bvh::build_split(&middle, moves);
+    let fit = NODES.capacity(std::mem::size_of::<BvhNode>(), page_bytes) / bvh.nodes.len() as u64;
+    let segments = (BVH_TIME_SEGMENTS as u64).min(fit).max(1) as u32;
+    let span = |s: u32| s as f32 / segments as f32;
+    let nodes = (0..segments).flat_map(|s| bvh::refit(&bvh, &motion.bounds_over(span(s), span(s + 1)))).collect();
+    (bvh, nodes, segments)
 }
 
 impl SceneBuffers {
@@ -180,22 +217,48 @@ impl SceneBuffers {
 
     /// As `upload`, with pages of at most `page_bytes` bytes (tests use small pages).
     pub fn upload_paged(ctx: &Arc<Context>, scene: &Scene, page_bytes: u64) -> GpuResult<Arc<Self>> {
-        let bvh = bvh::build(&scene.triangles);
+        // Each motion key's triangles follow the first's: element k N + i is triangle i at key k.
+        let keys: Vec<&[crate::scene::Triangle]> = match &scene.motion {
+            Some(m) => m.keys.iter().map(|k| &k.triangles[..]).collect(),
+            None => vec![&scene.triangles[..]],
+        };
+        let moves: Vec<bool> = match &scene.motion {
+            Some(m) => (0..scene.triangles.len()).map(|t| m.moves(t)).collect(),
+            None => Vec::new(),
+        };
+        let (bvh, time_nodes, bvh_time_segments) = match &scene.motion {
+            None => (bvh::build(&scene.triangles), None, 1),
+            Some(m) => {
+                let (bvh, nodes, segments) = moving_bvh(scene, m, &moves, page_bytes);
+                (bvh, Some(nodes), segments)
+            }
+        };
         let (lo, hi) = scene.bounds();
-        let (table, area_pdf) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
+        let (table, pick) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
         let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
-        let mut tris = Vec::with_capacity(bvh.order.len());
-        let mut shading = Vec::with_capacity(bvh.order.len());
-        for (k, &t) in bvh.order.iter().enumerate() {
-            let tri = &scene.triangles[t as usize];
-            tris.push(GpuTriangle { p0: v4(tri.p[0]), p1: v4(tri.p[1]), p2: v4(tri.p[2]) });
-            // A missing (zero) vertex normal shades with the face's.
-            let face = || (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize_or(glam::Vec3::Z);
-            shading.push(GpuShading {
-                n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face() })),
-                material: tri.material,
-                light_area_pdf: area_pdf[k],
-            });
+        let moving = scene.motion.is_some();
+        let mut tris = Vec::with_capacity(keys.len() * bvh.order.len());
+        let mut shading = Vec::with_capacity(keys.len() * bvh.order.len());
+        for key in &keys {
+            for (k, &t) in bvh.order.iter().enumerate() {
+                let tri = &key[t as usize];
+                let (mut p0, mut p1) = (v4(tri.p[0]), v4(tri.p[1]));
+                // Moving scenes: the light-pick probability, divided by the area at the path's
+                // time in the kernel, and whether the triangle moves (motion.wgsl).
+                if moving {
+                    p0[3] = pick[k] as f32;
+                    p1[3] = if moves[t as usize] { 1.0 } else { 0.0 };
+                }
+                tris.push(GpuTriangle { p0, p1, p2: v4(tri.p[2]) });
+                // A missing (zero) vertex normal shades with the face's.
+                let face = || (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize_or(glam::Vec3::Z);
+                let area = tri.area() as f64;
+                shading.push(GpuShading {
+                    n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face() })),
+                    material: tri.material,
+                    light_area_pdf: if pick[k] > 0.0 && area > 0.0 { (pick[k] / area) as f32 } else { 0.0 },
+                });
+            }
         }
         let (texture_refs, material_textures, texels) = texture_tables(scene);
         let uvs: Vec<GpuTriangleUv> = if scene.uvs.is_empty() {
@@ -226,9 +289,14 @@ impl SceneBuffers {
             })
             .collect();
         let light_count = table.len() as u32;
-        let mut punctual: Vec<GpuPunctual> = scene
-            .lights
+        // As the triangles: every key's lights in turn.
+        let light_keys: Vec<&[PunctualLight]> = match &scene.motion {
+            Some(m) => m.keys.iter().map(|k| &k.lights[..]).collect(),
+            None => vec![&scene.lights[..]],
+        };
+        let mut punctual: Vec<GpuPunctual> = light_keys
             .iter()
+            .flat_map(|lights| lights.iter())
             .map(|l| {
                 let (kind, cos_inner, cos_outer) = match l.kind {
                     PunctualKind::Point => (0, 1.0, -1.0),
@@ -251,7 +319,7 @@ impl SceneBuffers {
         }
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(Arc::new(SceneBuffers {
-            nodes: Paged::upload(ctx, &NODES, &bvh.nodes, page_bytes)?,
+            nodes: Paged::upload(ctx, &NODES, time_nodes.as_deref().unwrap_or(&bvh.nodes), page_bytes)?,
             triangles: Paged::upload(ctx, &TRIANGLES, &tris, page_bytes)?,
             shading: Paged::upload(ctx, &SHADING, &shading, page_bytes)?,
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
@@ -262,6 +330,7 @@ impl SceneBuffers {
             texels: Buffer::with_data(ctx, "texels", bytemuck::cast_slice(&texels))?,
             light_count,
             bvh,
+            bvh_time_segments,
             features: Features::detect(scene),
             extent: (hi - lo).length(),
             center: (0.5 * (hi + lo)).to_array(),
@@ -381,23 +450,40 @@ pub const DEFAULT_MAX_DEPTH: u32 = 64;
 pub const DEFAULT_RR_DEPTH: u32 = 5;
 
 pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> GpuFrame {
-    let c = &scene.camera;
-    let half_h = (0.5 * c.yfov).tan();
+    let half_h = (0.5 * scene.camera.yfov).tan();
     let half_w = half_h * s.width as f32 / s.height as f32;
-    let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+    let v4 = |v: glam::Vec3, w: f32| [v.x, v.y, v.z, w];
+    // The camera's vectors, scaled to the image's edges; the position's w is `time`.
+    let camera = |c: &crate::scene::Camera, time: f32| GpuMotionKey {
+        cam_position: v4(c.position, time),
+        cam_right: v4(c.right * half_w, 0.0),
+        cam_up: v4(c.up * half_h, 0.0),
+        cam_forward: v4(c.forward, 0.0),
+    };
+    let still = camera(&scene.camera, 0.0);
+    let mut motion = [GpuMotionKey::default(); MAX_MOTION_KEYS];
+    let keys = scene.motion.as_ref().map_or(&[][..], |m| &m.keys[..]);
+    for (slot, key) in motion.iter_mut().zip(keys) {
+        *slot = camera(&key.camera, key.time);
+    }
     GpuFrame {
-        cam_position: v4(c.position),
-        cam_right: v4(c.right * half_w),
-        cam_up: v4(c.up * half_h),
-        cam_forward: v4(c.forward),
+        cam_position: still.cam_position,
+        cam_right: still.cam_right,
+        cam_up: still.cam_up,
+        cam_forward: still.cam_forward,
         width: s.width,
         height: s.height,
         max_depth: s.max_depth,
         rr_depth: s.rr_depth,
         seed: s.seed,
         light_count: buffers.light_count,
+        motion_keys: keys.len() as u32,
+        triangle_count: buffers.bvh.order.len() as u32,
         scene_extent: buffers.extent,
         scene_center: buffers.center,
-        ..Default::default()
+        bvh_time_segments: buffers.bvh_time_segments,
+        tree_nodes: buffers.bvh.nodes.len() as u32,
+        _pad: [0; 2],
+        motion,
     }
 }

@@ -33,6 +33,10 @@ fn load_at(g: &GltfWriter, tag: &str, animation: Option<&str>, time: f32) -> any
     scene::load(&write(g, tag), &options)
 }
 
+fn load_over(g: &GltfWriter, tag: &str, shutter: (f32, f32)) -> anyhow::Result<Scene> {
+    scene::load(&write(g, tag), &LoadOptions { shutter: Some(shutter), ..Default::default() })
+}
+
 fn vertices(s: &Scene) -> Vec<[f32; 3]> {
     s.triangles[0].p.iter().map(|p| p.to_array()).collect()
 }
@@ -69,6 +73,7 @@ fn an_animated_camera_moves_and_a_constant_animation_changes_nothing() {
     // triangles, camera, lights) is the static one bit for bit, so its renders are too.
     g.animation("still", &[(parent, "translation", "LINEAR", &[0.0, 1.0, 3.0], &[0.0; 9])]);
     let still = load_at(&g, "still", None, 2.0).unwrap();
+    assert!(load_over(&g, "still-shutter", (0.5, 2.5)).unwrap().motion.is_none(), "nothing moves");
     // Debug output tells -0 from 0: equal text is equal bits.
     assert_eq!(format!("{:?}", still.triangles), format!("{:?}", static_scene.triangles));
     assert_eq!(format!("{:?}", still.camera), format!("{:?}", static_scene.camera));
@@ -151,6 +156,40 @@ fn splines_and_weights_load_and_bad_channels_are_clear_errors() {
 }
 
 #[test]
+fn a_shutter_keys_the_motion_inside_it() {
+    let (mut g, parent, child) = rig();
+    g.animation("slide", &[(parent, "translation", "LINEAR", &[0.0, 2.0], &[0.0, 0.0, 0.0, 4.0, 0.0, 0.0])]);
+    // A linear slide: its two ends are exact keys, the scene's own triangles those at open.
+    let s = load_over(&g, "slide", (0.5, 1.0)).unwrap();
+    let m = s.motion.as_ref().expect("the slide moves");
+    assert_eq!(m.keys.iter().map(|k| k.time).collect::<Vec<_>>(), [0.0, 1.0]);
+    assert_eq!(vertices(&s)[0], [1.0, 0.0, -1.0]);
+    assert_eq!(m.keys[1].triangles[0].p[0].to_array(), [2.0, 0.0, -1.0]);
+    // A STEP turn at 1 s: keys just before and at the jump, at one time.
+    let (mut g, _, _) = rig();
+    let (s2, c2) = (std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2);
+    g.animation("turn", &[(child, "rotation", "STEP", &[0.0, 1.0], &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, s2, c2])]);
+    let s = load_over(&g, "step", (0.5, 1.5)).unwrap();
+    let m = s.motion.as_ref().expect("the turn moves");
+    assert_eq!(m.keys.iter().map(|k| k.time).collect::<Vec<_>>(), [0.0, 0.5, 0.5, 1.0]);
+    assert_eq!(m.keys[1].triangles[0].p[1].to_array(), [1.0, 0.0, -1.0], "just before the jump");
+    assert!((m.keys[2].triangles[0].p[1] - Vec3::new(0.0, 1.0, -1.0)).length() < 1e-6, "at the jump");
+    // A smooth quarter turn: keys between the ends until a linear blend is within the tolerance
+    // of the slerp (or the keys run out).
+    let (mut g, _, _) = rig();
+    g.animation("spin", &[(child, "rotation", "LINEAR", &[0.0, 1.0], &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, s2, c2])]);
+    let s = load_over(&g, "spin", (0.0, 1.0)).unwrap();
+    let m = s.motion.as_ref().expect("the spin moves");
+    assert!(m.keys.len() > 2 && m.keys.len() <= scene::motion::MAX_MOTION_KEYS, "{} keys", m.keys.len());
+    assert!(m.keys.windows(2).all(|w| w[0].time < w[1].time));
+    // Bad shutters are clear errors.
+    for bad in [(1.0, 0.5), (0.0, f32::NAN)] {
+        let e = format!("{:#}", load_over(&g, "bad-shutter", bad).err().unwrap());
+        assert!(e.contains("--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN"), "{e}");
+    }
+}
+
+#[test]
 fn renders_record_their_moment_and_refuse_bad_times() {
     let (mut g, parent, _) = rig();
     g.animation("slide", &[(parent, "translation", "LINEAR", &[0.0, 2.0], &[0.0, 0.0, 0.0, 4.0, 0.0, 0.0])]);
@@ -178,11 +217,26 @@ fn renders_record_their_moment_and_refuse_bad_times() {
     let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
     assert_eq!(get("animation").as_deref(), Some("0 'slide'"));
     assert_eq!(get("time_point").as_deref(), Some("0.125"));
+    // Half a frame of shutter from --frame, as keys of the motion.
+    assert_eq!(get("shutter").as_deref(), Some("0.125,0.14583333"));
+    assert_eq!(get("motion_keys").as_deref(), Some("2"));
+    let o = run(&["--shutter", "0.5,1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let meta = vkmlt::film::Image::read_exr_metadata(&out).unwrap();
+    let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
+    assert_eq!(get("shutter").as_deref(), Some("0.5,1"));
     for (extra, expected) in [
         (&["--frame", "3", "--fps", "0"][..], "--fps must be a positive number"),
         (&["--time-point", "inf"][..], "--time-point must be a finite number"),
         (&["--frame", "3"][..], "--fps"),
         (&["--animation", "run"][..], "no such animation (the scene has 0 'slide')"),
+        (&["--shutter", "1,0.5"][..], "--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN, not 1,0.5"),
+        (&["--shutter", "1"][..], "expected OPEN,CLOSE"),
+        (&["--shutter", "0,1", "--time-point", "1"][..], "cannot be used with"),
+        (
+            &["--integrator", "mlt", "--time-mutation-size", "0.5,0.1"][..],
+            "--time-mutation-size LO,HI needs 0 < LO <= HI < 1, not 0.5,0.1",
+        ),
     ] {
         let o = run(extra);
         let err = String::from_utf8_lossy(&o.stderr);

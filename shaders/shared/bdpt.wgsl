@@ -219,7 +219,7 @@ fn trace_subpath(side: u32, film: vec2<f32>, max_vertices: u32) -> u32 {
     var beta = vec3<f32>(1.0);
     var pdf_dir: f32;
     if side == 0u {
-        v.position = frame.cam_position.xyz;
+        v.position = camera_position();
         v.kind = VERTEX_CAMERA;
         v.beta = vec3<f32>(1.0);
         v.ng = camera_forward();
@@ -264,7 +264,7 @@ fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
     if v.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL { return 1.0 / (PI * scene_radius() * scene_radius()); }
     if v.kind == VERTEX_LIGHT + LIGHT_POINT {
         if !USE_PUNCTUAL { return 0.0; }
-        return punctual_emission_pdf(punctual_lights[v.triangle & ~PUNCTUAL_BIT], toward);
+        return punctual_emission_pdf(punctual_now(v.triangle & ~PUNCTUAL_BIT), toward);
     }
     let double_sided = materials[shading_at(v.triangle).material].double_sided != 0u;
     return area_emission_pdf(double_sided, v.ng, toward);
@@ -273,7 +273,7 @@ fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
 // An offset start for a ray from v toward `target_point` (exact for points that are not surfaces).
 fn ray_start(v: Vertex, toward: vec3<f32>) -> vec3<f32> {
     if !is_surface(v) { return v.position; }
-    let tri = triangle_at(v.triangle);
+    let tri = triangle_now(v.triangle);
     let pe = point_on_triangle(tri, v.b1, v.b2);
     return offset_origin(pe[0], pe[1], v.ng, toward);
 }
@@ -337,7 +337,7 @@ fn connect(s: u32, t: u32) -> Connection {
     if s == 0u {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
-        if pt.kind != VERTEX_SURFACE || shading_at(pt.triangle).light_area_pdf <= 0.0 { return c; }
+        if pt.kind != VERTEX_SURFACE || light_area_pdf(pt.triangle) <= 0.0 { return c; }
         let m = material_at(shading_at(pt.triangle).material, pt.triangle, pt.b1, pt.b2);
         let le = emitted(m, pt.ng, pt.wo);
         if max3(le) <= 0.0 { return c; }
@@ -345,7 +345,7 @@ fn connect(s: u32, t: u32) -> Connection {
         // As a light endpoint: its origin density, and its emission toward pt_minus.
         var light_end = pt;
         light_end.kind = VERTEX_LIGHT + LIGHT_AREA;
-        pt_rev = shading_at(pt.triangle).light_area_pdf;
+        pt_rev = light_area_pdf(pt.triangle);
         pt_minus_rev = to_area_density(emission_pdf(light_end, pt.wo), light_end, camera_vertex(t - 2u));
     } else {
         // a: the camera side's end (the camera itself for t = 1); b: the light side's (a new
@@ -447,13 +447,15 @@ fn connect(s: u32, t: u32) -> Connection {
     return c;
 }
 
-fn film_sample() -> vec2<f32> {
+// The film position of a new path; sets the path's time in a moving scene.
+fn start_path() -> vec2<f32> {
+    if time_dims() > 0u { set_path_time(primary_sample(time_dim())); }
     return vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
 }
 
 fn sample_bdpt(strategies: StrategyFilter) -> BdptSample {
     bdpt_rays = 0u;
-    let film = film_sample();
+    let film = start_path();
     var counts: array<u32, 2>;
     for (var side = 0u; side < 2u; side++) {
         // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices
@@ -504,7 +506,7 @@ fn strategy_count(segments: u32) -> u32 {
 
 fn sample_strategy(segments: u32) -> StrategySample {
     bdpt_rays = 0u;
-    var out = StrategySample(film_sample(), vec3<f32>(0.0), 0u);
+    var out = StrategySample(start_path(), vec3<f32>(0.0), 0u);
     let n = strategy_count(segments);
     var s = 0u;
     if n > 1u { s = min(u32(primary_sample(strategy_dim()) * f32(n)), n - 1u); }

@@ -1,7 +1,7 @@
 // Ray queries against the BVH: a stack traversal with a watertight ray-triangle test
 // (Woop, Benthin and Wald 2013).
 
-#import scene
+#import motion
 
 // Deeper than scene::bvh::MAX_DEPTH (a layout test checks). 32 entries, not 64: a smaller
 // per-lane stack measured 13% more path-traced samples/s on the Cornell box and 2-5% on a 1M-
@@ -44,7 +44,7 @@ fn shear_ray(origin: vec3<f32>, dir: vec3<f32>) -> ShearedRay {
 
 // Writes a closer hit into `best` if the ray meets triangle `index` before best.t.
 fn hit_triangle(r: ShearedRay, index: u32, best: ptr<function, Hit>) {
-    let tri = triangle_at(index);
+    let tri = triangle_now(index);
     let a = permute(tri.p0.xyz, r.kz, r.swap_xy) - r.origin;
     let b = permute(tri.p1.xyz, r.kz, r.swap_xy) - r.origin;
     let c = permute(tri.p2.xyz, r.kz, r.swap_xy) - r.origin;
@@ -122,7 +122,7 @@ fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hi
     var sp = 0u;
     var node = 0u;
     loop {
-        let n = bvh_node(node);
+        let n = bvh_node(tree_base() + node);
         if hit_box(n, origin, inv_dir, best.t) >= 0.0 {
             let count = n.count_axis >> 2u;
             if count > 0u {

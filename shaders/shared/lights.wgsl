@@ -52,7 +52,7 @@ struct TrianglePoint {
 }
 
 fn point_on_light(index: u32, u: vec2<f32>) -> TrianglePoint {
-    let tri = triangle_at(index);
+    let tri = triangle_now(index);
     let su = sqrt(u.x);
     // Uniform on the triangle (pbrt's square-root mapping): b0 = 1 - su, b1 = u.y su.
     let b1 = u.y * su;
@@ -100,7 +100,7 @@ fn sample_light(u_pick: f32, u: vec2<f32>, p: vec3<f32>) -> LightSample {
     let pick = pick_light(u_pick);
     ls.source = lights[pick].source;
     if USE_PUNCTUAL && (ls.source & PUNCTUAL_BIT) != 0u {
-        let pl = punctual_lights[ls.source & ~PUNCTUAL_BIT];
+        let pl = punctual_now(ls.source & ~PUNCTUAL_BIT);
         ls.pdf = pick_probability(pick);
         ls.cos_light = 1.0;
         if pl.kind == 2u {
@@ -132,7 +132,7 @@ fn sample_light(u_pick: f32, u: vec2<f32>, p: vec3<f32>) -> LightSample {
     ls.wi = d * inverseSqrt(ls.dist2);
     ls.cos_light = abs(dot(ls.ng, ls.wi));
     ls.le = emitted(material_at(shading_at(ls.source).material, ls.source, ls.b1, ls.b2), ls.ng, -ls.wi);
-    ls.pdf = shading_at(ls.source).light_area_pdf;
+    ls.pdf = light_area_pdf(ls.source);
     return ls;
 }
 
@@ -183,7 +183,7 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     let pick = pick_light(u_pick);
     es.source = lights[pick].source;
     if USE_PUNCTUAL && (es.source & PUNCTUAL_BIT) != 0u {
-        let pl = punctual_lights[es.source & ~PUNCTUAL_BIT];
+        let pl = punctual_now(es.source & ~PUNCTUAL_BIT);
         es.pdf_origin = pick_probability(pick);
         if pl.kind == 2u {
             // A ray from a disk perpendicular to the light, beyond the bounding sphere (pbrt).
@@ -228,7 +228,7 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     es.dir = normalize(to_world(frame_around(n), local));
     es.le = emitted(m, tp.ng, es.dir);
     es.pdf_dir = area_emission_pdf(m.double_sided != 0u, tp.ng, es.dir);
-    es.pdf_origin = shading_at(es.source).light_area_pdf;
+    es.pdf_origin = light_area_pdf(es.source);
     return es;
 }
 

@@ -6,10 +6,11 @@
 // `sample_strategy`): each chain keeps one path length, its `segments`, and a proposal's
 // strategy comes from a primary sample.
 //
-// Two override constants exist for tests of the Metropolis machinery itself (they are compiled
+// Three override constants exist for tests of the Metropolis machinery itself (they are compiled
 // out of renders): TARGET_1D replaces the path sampler by the seed lecture's 1D function
-// f(x) = (x - 0.5)^2 on the film's x axis; SMALL_STEP_UNIFORM replaces Kelemen's exponential
-// small step by the lecture's uniform one, x + hi (xi - 0.5).
+// f(x) = (x - 0.5)^2 on the film's x axis; TARGET_TIME_1D by a narrow pulse in the path's time
+// (`time_pulse`, with MOTION on), shown on the film's x axis; SMALL_STEP_UNIFORM replaces
+// Kelemen's exponential small step by the lecture's uniform one, x + hi (xi - 0.5).
 
 #import rng
 #import path
@@ -17,8 +18,12 @@
 #import film
 
 override TARGET_1D: bool = false;
+override TARGET_TIME_1D: bool = false;
 override SMALL_STEP_UNIFORM: bool = false;
 override BIDIRECTIONAL: bool = false;
+
+// Whether a 1D test target replaces the path samplers.
+fn test_target() -> bool { return TARGET_1D || TARGET_TIME_1D; }
 
 struct MltParams {
     chains: u32,
@@ -38,6 +43,8 @@ struct MltParams {
     lum_scale: f32,           // I times this is near 1 (1 / the bootstrap's b): for the large-step sums
     tally_scale: f32,         // the bootstrap's per-length luminance sums are in units of this times FILM_SCALE
     epoch: u32,               // restarts so far: each has its own bootstrap and chain keys
+    time_hi: f32,             // largest small step of the path's time (moving scenes); 0: kept
+    time_log_ratio: f32,      // ln(time_hi / smallest time step)
 }
 
 // Per path length (index `segments`; 0 for the path sampler's chains, which have every length),
@@ -116,6 +123,18 @@ fn film_dim(axis: u32) -> u32 {
     return axis;
 }
 
+// The path's time (moving scenes): the path sampler's dimension after the film, the camera
+// stream's third.
+fn path_time_dim() -> u32 {
+    if BIDIRECTIONAL { return time_dim(); }
+    return CAMERA_DIMS;
+}
+
+// Whether dimension `dim` is the path's time.
+fn is_time_dim(dim: u32) -> bool {
+    return time_dims() > 0u && dim == path_time_dim();
+}
+
 // Kelemen's small step of dimension `dim` from value u: a perturbation of size
 // hi exp(-ln(hi/lo) xi) in [lo, hi] with a random sign, wrapped around [0,1). Symmetric. The
 // path dimensions' sizes are scaled by `scale` (the adaptive size), the film's are in pixels.
@@ -125,6 +144,8 @@ fn small_step(u: f32, dim: u32, key: u32, scale: f32) -> f32 {
     var log_ratio = mlt.small_log_ratio;
     if dim == film_dim(0u) { hi = mlt.film_hi_x; log_ratio = mlt.film_log_ratio_x; }
     if dim == film_dim(1u) { hi = mlt.film_hi_y; log_ratio = mlt.film_log_ratio_y; }
+    // The seed lecture's exponential mutation of time, with its own sizes.
+    if is_time_dim(dim) { hi = mlt.time_hi; log_ratio = mlt.time_log_ratio; }
     var v: f32;
     if SMALL_STEP_UNIFORM {
         v = u + hi * (to_unit(h) - 0.5);
@@ -144,11 +165,21 @@ fn evaluate(segments: u32) -> PathSample {
         let f = (x - 0.5) * (x - 0.5);
         return PathSample(vec2<f32>(x, 0.5), vec3<f32>(f), 0u);
     }
+    if TARGET_TIME_1D {
+        let t = primary_sample(path_time_dim());
+        return PathSample(vec2<f32>(t, 0.5), vec3<f32>(time_pulse(t)), 0u);
+    }
     if BIDIRECTIONAL {
         let p = sample_strategy(segments);
         return PathSample(p.film, p.radiance, p.rays);
     }
     return sample_path();
+}
+
+// TARGET_TIME_1D's function of time: a pulse 0.02 wide at 0.4 on a floor of 0.02, so half its
+// integral lies in the pulse (tests/gpu/motion.rs has its twin).
+fn time_pulse(t: f32) -> f32 {
+    return select(0.02, 1.02, t >= 0.39 && t < 0.41);
 }
 
 // Whether this invocation's subpath vertices (vertex_base, set by the kernel) fit the buffer the

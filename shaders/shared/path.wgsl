@@ -3,8 +3,10 @@
 // Every random number comes from `primary_sample(dim)`, which the kernel defines (hashing for the
 // path tracer, a chain's state for Metropolis). The budget of dimensions is fixed:
 //   0, 1                    film position in [0,1)^2 (x right, y down)
-//   2 + 7 (k - 1) + j       at the k-th surface vertex: j = 0 light pick, 1-2 light point,
-//                           3 lobe, 4-5 direction, 6 Russian roulette.
+//   2                       in moving scenes only: the path's time (motion.wgsl)
+//   C + 7 (k - 1) + j       at the k-th surface vertex (C = CAMERA_DIMS + time_dims()):
+//                           j = 0 light pick, 1-2 light point, 3 lobe, 4-5 direction,
+//                           6 Russian roulette.
 
 #import lights
 #import camera
@@ -21,13 +23,14 @@ struct PathSample {
 }
 
 fn vertex_dim(vertex: u32, j: u32) -> u32 {
-    return CAMERA_DIMS + DIMS_PER_VERTEX * (vertex - 1u) + j;
+    return CAMERA_DIMS + time_dims() + DIMS_PER_VERTEX * (vertex - 1u) + j;
 }
 
 
 fn sample_path() -> PathSample {
+    if time_dims() > 0u { set_path_time(primary_sample(CAMERA_DIMS)); }
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
-    var origin = frame.cam_position.xyz;
+    var origin = camera_position();
     var dir = camera_direction(film);
     var beta = vec3<f32>(1.0);
     var radiance = vec3<f32>(0.0);

@@ -3,12 +3,15 @@
 // keep the others. Index i of stream k is dimension STREAMS * i + k. src/mlt/settings.rs has
 // the Rust twins of these constants (checked by a test).
 //
-//   camera stream      0, 1: film position; then per surface vertex v >= 1 of the camera
-//                      subpath CAMERA_VERTEX_DIMS: lobe, direction (2), Russian roulette
+//   camera stream      0, 1: film position; 2, in moving scenes only: the path's time
+//                      (motion.wgsl); then per surface vertex v >= 1 of the camera subpath
+//                      CAMERA_VERTEX_DIMS: lobe, direction (2), Russian roulette
 //   light stream       LIGHT_START_DIMS for the emitter: pick, point (2), direction (2), side;
 //                      then per surface vertex LIGHT_VERTEX_DIMS: lobe, direction (2), Russian roulette
 //   connection stream  STRATEGY_DIMS: the strategy of a multiplexed Metropolis proposal; then
 //                      per camera vertex v >= 1 CONNECT_DIMS: light pick, point (2)
+
+#import motion
 
 const STREAMS: u32 = 3u;
 const STREAM_CAMERA: u32 = 0u;
@@ -27,7 +30,12 @@ fn stream_dim(stream: u32, index: u32) -> u32 {
 
 // Dimension j of camera surface vertex v (v >= 1).
 fn camera_dim(v: u32, j: u32) -> u32 {
-    return stream_dim(STREAM_CAMERA, FILM_DIMS + CAMERA_VERTEX_DIMS * (v - 1u) + j);
+    return stream_dim(STREAM_CAMERA, FILM_DIMS + time_dims() + CAMERA_VERTEX_DIMS * (v - 1u) + j);
+}
+
+// The path's time (used in moving scenes only).
+fn time_dim() -> u32 {
+    return stream_dim(STREAM_CAMERA, FILM_DIMS);
 }
 
 // Dimension j of the emitter (v = 0) or of light surface vertex v >= 1.

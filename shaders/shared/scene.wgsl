@@ -12,12 +12,26 @@ struct Frame {
     rr_depth: u32,             // Russian roulette from this many segments on; 0: off
     seed: u32,
     light_count: u32,
-    _pad0: u32,
-    _pad1: u32,
+    motion_keys: u32,          // keys in `motion`; 0: a static scene
+    triangle_count: u32,       // triangles per motion key
     scene_extent: f32,         // bounding-box diagonal, meters
     scene_center_x: f32,       // center of the bounding box, meters
     scene_center_y: f32,
     scene_center_z: f32,
+    bvh_time_segments: u32,    // BVH trees, one per time segment of a moving scene (motion.wgsl)
+    tree_nodes: u32,           // nodes per tree
+    _pad0: u32,
+    _pad1: u32,
+    motion: array<MotionKey, 16>,   // src/scene/motion.rs MAX_MOTION_KEYS; read by motion.wgsl
+}
+
+// The camera at a motion key, as Frame's own camera; cam_position.w: the key's time, a fraction
+// of the shutter interval.
+struct MotionKey {
+    cam_position: vec4<f32>,
+    cam_right: vec4<f32>,
+    cam_up: vec4<f32>,
+    cam_forward: vec4<f32>,
 }
 
 struct BvhNode {

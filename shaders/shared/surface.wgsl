@@ -27,21 +27,22 @@ fn point_on_triangle(tri: Triangle, b1: f32, b2: f32) -> array<vec3<f32>, 2> {
 }
 
 fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
-    let tri = triangle_at(hit.triangle);
+    let tri = triangle_now(hit.triangle);
     let sh = shading_at(hit.triangle);
+    let n = vertex_normals_now(hit.triangle, tri);
     let pe = point_on_triangle(tri, hit.b1, hit.b2);
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     let front = dot(ng, ray_dir) < 0.0;
     let ng_facing = select(-ng, ng, front);
     let b0 = 1.0 - hit.b1 - hit.b2;
-    var ns = b0 * unpack_normal(sh.n0) + hit.b1 * unpack_normal(sh.n1) + hit.b2 * unpack_normal(sh.n2);
+    var ns = b0 * n[0] + hit.b1 * n[1] + hit.b2 * n[2];
     let len = length(ns);
     ns = select(ng_facing, ns / len, len > 1e-8);
     // The shading normal goes to the side the ray came from; where it would put the viewer
     // below the shading hemisphere, the geometric normal is used instead.
     if dot(ns, ng_facing) < 0.0 { ns = -ns; }
     if dot(ns, -ray_dir) <= 0.0 { ns = ng_facing; }
-    return Surface(pe[0], pe[1], ng, ns, ng_facing, front, sh.material, sh.light_area_pdf);
+    return Surface(pe[0], pe[1], ng, ns, ng_facing, front, sh.material, light_area_pdf(hit.triangle));
 }
 
 // The float next to x away from zero in the direction of `toward`'s sign.

@@ -13,7 +13,7 @@ use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::layout::GpuFrame;
 use vkmlt::mlt::{settings, MltSettings, MltStart};
 use vkmlt::scene::features::Features;
-use vkmlt::scene::{self, LoadOptions, Scene};
+use vkmlt::scene::{self, motion, LoadOptions, Scene};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
 /// Passes are sized to take about this long, so progress and time budgets stay responsive.
@@ -74,27 +74,44 @@ pub struct SceneArgs {
     /// Frames per second of --frame.
     #[arg(long, requires = "frame", allow_negative_numbers = true)]
     pub fps: Option<f32>,
+    /// Shutter open and close, in the animation's seconds: the scene moves between them (motion
+    /// blur); OPEN,OPEN renders the instant [default: 1/48 s from --time-point; half a frame
+    /// from --frame].
+    #[arg(long, value_name = "OPEN,CLOSE", value_parser = parse_shutter, allow_hyphen_values = true,
+          conflicts_with_all = ["time_point", "frame"])]
+    pub shutter: Option<(f32, f32)>,
 }
 
 impl SceneArgs {
     pub fn load_options(&self) -> Result<LoadOptions> {
-        let time = match (self.time_point, self.frame, self.fps) {
-            (Some(t), _, _) => t,
-            (None, Some(n), Some(fps)) if fps.is_finite() && fps > 0.0 => n as f32 / fps,
+        let (time, shutter_seconds) = match (self.time_point, self.frame, self.fps) {
+            (Some(t), _, _) => (t, motion::DEFAULT_SHUTTER_SECONDS),
+            (None, Some(n), Some(fps)) if fps.is_finite() && fps > 0.0 => (n as f32 / fps, 0.5 / fps),
             (None, Some(_), Some(fps)) => bail!("--fps must be a positive number of frames per second, not {fps}"),
-            _ => 0.0,
+            _ => (0.0, motion::DEFAULT_SHUTTER_SECONDS),
         };
+        let shutter = self.shutter.unwrap_or((time, time + shutter_seconds));
         Ok(LoadOptions {
             camera: self.camera.clone(),
             allow_outside_files: self.allow_outside_files,
             animation: self.animation.clone(),
-            time,
+            time: shutter.0,
+            shutter: Some(shutter),
         })
     }
 }
 
+/// `--shutter OPEN,CLOSE` (checked by the loader, whose message names the flag).
+fn parse_shutter(s: &str) -> Result<(f32, f32), String> {
+    parse_two(s, "OPEN,CLOSE")
+}
+
 fn parse_pair(s: &str) -> Result<(f32, f32), String> {
-    let (a, b) = s.split_once(',').ok_or_else(|| format!("expected LO,HI, got '{s}'"))?;
+    parse_two(s, "LO,HI")
+}
+
+fn parse_two(s: &str, form: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("expected {form}, got '{s}'"))?;
     let parse = |x: &str| x.trim().parse::<f32>().map_err(|e| format!("'{x}': {e}"));
     Ok((parse(a)?, parse(b)?))
 }
@@ -151,6 +168,21 @@ pub struct MltArgs {
     /// every proposal); bounds the memory per chain.
     #[arg(long, default_value_t = settings::DEFAULT_STATE_DEPTH, allow_negative_numbers = true)]
     pub state_depth: u32,
+    /// Small-step sizes LO,HI of a moving scene's time, as fractions of the shutter interval
+    /// (the seed lecture's exponential time mutation), or `off`: small steps keep the time.
+    #[arg(long, value_parser = parse_time_mutation_size, default_value = "0.0009765625,0.0625", allow_hyphen_values = true)]
+    pub time_mutation_size: TimeMutationSize,
+}
+
+/// `--time-mutation-size`: sizes, or off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeMutationSize(Option<(f32, f32)>);
+
+fn parse_time_mutation_size(s: &str) -> Result<TimeMutationSize, String> {
+    if s.trim() == "off" {
+        return Ok(TimeMutationSize(None));
+    }
+    parse_pair(s).map(|p| TimeMutationSize(Some(p)))
 }
 
 impl MltArgs {
@@ -177,6 +209,7 @@ impl MltArgs {
             large_weighting: !self.no_large_step_weighting,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
             state_depth: self.state_depth,
+            time_mutation_size: self.time_mutation_size.0,
             ..Default::default()
         };
         s.validate().map_err(anyhow::Error::msg)?;
@@ -228,7 +261,11 @@ impl Session {
             seed: args.seed,
         };
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
-        let features = if args.all_features { Features::all() } else { buffers.features };
+        let features = if args.all_features {
+            Features { motion: buffers.features.motion, ..Features::all() }
+        } else {
+            buffers.features
+        };
         Ok(Session { scene, ctx, buffers, frame, width, height, features })
     }
 
@@ -270,10 +307,17 @@ impl Session {
     pub fn pose(&self) -> Vec<(String, String)> {
         match self.scene.posed_by {
             None => Vec::new(),
-            Some((index, time)) => vec![
-                ("animation".into(), format!("{index} '{}'", self.scene.animations[index].name)),
-                ("time_point".into(), format!("{time}")),
-            ],
+            Some((index, time)) => {
+                let mut m = vec![
+                    ("animation".into(), format!("{index} '{}'", self.scene.animations[index].name)),
+                    ("time_point".into(), format!("{time}")),
+                ];
+                if let Some(motion) = &self.scene.motion {
+                    m.push(("shutter".into(), format!("{},{}", motion.shutter.0, motion.shutter.1)));
+                    m.push(("motion_keys".into(), motion.keys.len().to_string()));
+                }
+                m
+            }
         }
     }
 

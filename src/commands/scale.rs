@@ -95,7 +95,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
     }
     let total = args.mutations_per_pixel as u64 * session.pixels();
-    let state_dims = args.mlt.settings(1, session.pixels())?.state_dims(args.scene.max_depth);
+    let state_dims = args.mlt.settings(1, session.pixels())?.state_dims(args.scene.max_depth, session.features.motion);
     let fits = mlt::max_chains(&session.ctx, state_dims);
 
     println!(

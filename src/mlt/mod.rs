@@ -174,7 +174,7 @@ impl MltStart {
         let start = Instant::now();
         settings.validate().map_err(GpuError::Limit)?;
         crate::pt::check_image_size(ctx, frame)?;
-        let state_dims = settings.state_dims(frame.max_depth);
+        let state_dims = settings.state_dims(frame.max_depth, features.motion);
         let fits = max_chains(ctx, state_dims);
         if settings.chains as u64 > fits {
             return Err(GpuError::Limit(format!(
@@ -191,6 +191,8 @@ impl MltStart {
         let film = |px: f32, side: f32| (px / side).min(0.5);
         let (lo_x, hi_x) = (film(settings.film_step_pixels.0, w), film(settings.film_step_pixels.1, w));
         let (lo_y, hi_y) = (film(settings.film_step_pixels.0, h), film(settings.film_step_pixels.1, h));
+        // Off: a size of 0 (the kernel then keeps the time in small steps).
+        let (time_lo, time_hi) = settings.time_mutation_size.unwrap_or((1.0, 0.0));
         let params = GpuMltParams {
             chains: settings.chains,
             state_dims,
@@ -209,6 +211,8 @@ impl MltStart {
             lum_scale: 1.0,
             tally_scale: 1.0 / scene.splat_radiance,
             epoch: 0,
+            time_hi,
+            time_log_ratio: (time_hi / time_lo).ln(),
         };
         let frame_buf = constants_buffer(ctx, "frame", frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;

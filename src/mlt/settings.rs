@@ -44,6 +44,8 @@ pub fn default_restart(bootstrap: u32, chains: u32) -> u32 {
     (RESTART_MUTATIONS_PER_BOOTSTRAP_PATH * bootstrap as u64).div_ceil(chains.max(1) as u64).min(u32::MAX as u64) as u32
 }
 pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
+/// Small steps of the path's time, fractions of the shutter interval.
+pub const DEFAULT_TIME_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 16.0);
 /// Small steps of the film position, in pixels.
 pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
 /// Path segments whose primary samples a chain stores.
@@ -91,8 +93,13 @@ pub struct MltSettings {
     /// Restart every chain from a fresh bootstrap after this many iterations (0: never), so a
     /// chain stuck on a rare bright start leaves it; every restart's bootstrap joins b.
     pub restart_iterations: u32,
+    /// Smallest and largest small step of the path's time in moving scenes, as fractions of the
+    /// shutter interval (the seed lecture's exponential time mutation); None: small steps keep
+    /// the time, which only large steps change.
+    pub time_mutation_size: Option<(f32, f32)>,
     /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
-    /// set TARGET_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty for renders.
+    /// set TARGET_1D, TARGET_TIME_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty
+    /// for renders.
     pub kernel_constants: Vec<(&'static str, f64)>,
 }
 
@@ -110,6 +117,7 @@ impl Default for MltSettings {
             lens_step: DEFAULT_LENS_STEP,
             adaptive_acceptance: None,
             restart_iterations: 0,
+            time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
             kernel_constants: Vec::new(),
         }
     }
@@ -121,9 +129,15 @@ pub const CAMERA_DIMS: u32 = 2;
 /// Primary samples per surface vertex: shaders/shared/path.wgsl DIMS_PER_VERTEX.
 pub const DIMS_PER_VERTEX: u32 = 7;
 
+/// Primary samples of a path's time, in moving scenes only (shaders/shared/motion.wgsl
+/// time_dims): after the film position, in the camera stream of the bidirectional sampler.
+pub fn time_dims(motion: bool) -> u32 {
+    motion as u32
+}
+
 /// Primary-sample dimensions of a path of `segments` segments.
-pub fn dims_for_depth(segments: u32) -> u32 {
-    CAMERA_DIMS + DIMS_PER_VERTEX * segments.saturating_sub(1)
+pub fn dims_for_depth(segments: u32, motion: bool) -> u32 {
+    CAMERA_DIMS + time_dims(motion) + DIMS_PER_VERTEX * segments.saturating_sub(1)
 }
 
 impl MltSettings {
@@ -149,6 +163,11 @@ impl MltSettings {
         if self.state_depth == 0 {
             return Err("the state depth must be at least 1 segment".into());
         }
+        if let Some((lo, hi)) = self.time_mutation_size {
+            if !(lo > 0.0 && lo <= hi && hi < 1.0) {
+                return Err(format!("--time-mutation-size LO,HI needs 0 < LO <= HI < 1, not {lo},{hi}"));
+            }
+        }
         if !(0.0..=1.0).contains(&self.lens_step) {
             return Err(format!("--lens-step must lie in [0, 1], not {}", self.lens_step));
         }
@@ -160,18 +179,20 @@ impl MltSettings {
         Ok(())
     }
 
-    /// Dimensions each chain stores for paths of at most `max_depth` segments.
-    pub fn state_dims(&self, max_depth: u32) -> u32 {
+    /// Dimensions each chain stores for paths of at most `max_depth` segments (with a time
+    /// dimension in moving scenes).
+    pub fn state_dims(&self, max_depth: u32, motion: bool) -> u32 {
         let depth = self.state_depth.min(max_depth);
         match self.sampler {
-            MltSampler::Path => dims_for_depth(depth),
-            MltSampler::Bdpt => streams::dims_for_depth(depth),
+            MltSampler::Path => dims_for_depth(depth, motion),
+            MltSampler::Bdpt => streams::dims_for_depth(depth, motion),
         }
     }
 
-    /// Whether the chains sample the test target of the seed lecture's 1D example.
+    /// Whether the chains sample a 1D test target (the seed lecture's example in x, or the
+    /// pulse in time).
     pub fn target_1d(&self) -> bool {
-        self.kernel_constants.iter().any(|&(k, v)| k == "TARGET_1D" && v != 0.0)
+        self.kernel_constants.iter().any(|&(k, v)| (k == "TARGET_1D" || k == "TARGET_TIME_1D") && v != 0.0)
     }
 
     /// The override constants of the Metropolis kernels for these settings.
@@ -209,8 +230,8 @@ pub mod streams {
     /// stream as long as its longest use (the camera's with s = 0 scatters at its vertices
     /// 1..segments - 1, the light's with t = 1 at 1..segments - 2, and s = 1 connects at camera
     /// vertex segments - 1).
-    pub fn dims_for_depth(segments: u32) -> u32 {
-        let camera = FILM_DIMS + CAMERA_VERTEX_DIMS * segments.saturating_sub(1);
+    pub fn dims_for_depth(segments: u32, motion: bool) -> u32 {
+        let camera = FILM_DIMS + super::time_dims(motion) + CAMERA_VERTEX_DIMS * segments.saturating_sub(1);
         let light = LIGHT_START_DIMS + LIGHT_VERTEX_DIMS * segments.saturating_sub(2);
         let connect = STRATEGY_DIMS + CONNECT_DIMS * segments.saturating_sub(1);
         STREAMS * camera.max(light).max(connect)

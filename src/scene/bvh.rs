@@ -60,7 +60,15 @@ struct Builder {
     depth: u32,
 }
 
+/// A BVH over `triangles`.
 pub fn build(triangles: &[Triangle]) -> Bvh {
+    build_split(triangles, &[])
+}
+
+/// A BVH whose root separates the triangles `apart` marks from the others (empty: no split), each
+/// side its own SAH tree: a moving scene's moving triangles, so that refitting their boxes over
+/// time (`refit`) leaves the static ones' boxes as they are.
+pub fn build_split(triangles: &[Triangle], apart: &[bool]) -> Bvh {
     let start = Instant::now();
     let bounds: Vec<Aabb> = triangles
         .iter()
@@ -71,20 +79,60 @@ pub fn build(triangles: &[Triangle]) -> Bvh {
         })
         .collect();
     let centroids = bounds.iter().map(|b| 0.5 * (b.lo + b.hi)).collect();
+    let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+    order.sort_by_key(|&t| apart.get(t as usize).copied().unwrap_or(false));
+    let split = order.partition_point(|&t| !apart.get(t as usize).copied().unwrap_or(false));
     let mut builder = Builder {
         bounds,
         centroids,
-        order: (0..triangles.len() as u32).collect(),
-        nodes: Vec::with_capacity(2 * triangles.len().div_ceil(MAX_LEAF)),
+        order,
+        nodes: Vec::with_capacity(2 * triangles.len().div_ceil(MAX_LEAF) + 1),
         depth: 0,
     };
-    builder.node(0, triangles.len(), 1);
+    if split == 0 || split == triangles.len() {
+        builder.node(0, triangles.len(), 1);
+    } else {
+        // A root over the two sides, its boxes the union of theirs.
+        builder.nodes.push(BvhNode::default());
+        builder.node(0, split, 2);
+        let right = builder.node(split, triangles.len(), 2);
+        let (l, r) = (builder.nodes[1], builder.nodes[right as usize]);
+        let lo = Vec3::from(l.min).min(r.min.into());
+        let hi = Vec3::from(l.max).max(r.max.into());
+        builder.nodes[0] = BvhNode { min: lo.into(), max: hi.into(), offset: right, count_axis: 0 };
+    }
     Bvh {
         nodes: builder.nodes,
         order: builder.order,
         depth: builder.depth,
         build_seconds: start.elapsed().as_secs_f64(),
     }
+}
+
+/// `bvh`'s nodes with their boxes refitted to `bounds` (lower and upper corner of each triangle,
+/// in the order `bvh` was built from), keeping its topology and leaf order: the tree of one time
+/// segment of a moving scene.
+pub fn refit(bvh: &Bvh, bounds: &[(Vec3, Vec3)]) -> Vec<BvhNode> {
+    let mut nodes = bvh.nodes.clone();
+    // Children follow their parent in the depth-first layout: a backward sweep meets them first.
+    for i in (0..nodes.len()).rev() {
+        let n = nodes[i];
+        let count = n.count_axis >> 2;
+        let mut b = Aabb::EMPTY;
+        if count > 0 {
+            for &t in &bvh.order[n.offset as usize..(n.offset + count) as usize] {
+                let (lo, hi) = bounds[t as usize];
+                b.grow(&Aabb { lo, hi });
+            }
+        } else {
+            for child in [i + 1, n.offset as usize] {
+                b.grow(&Aabb { lo: nodes[child].min.into(), hi: nodes[child].max.into() });
+            }
+        }
+        nodes[i].min = b.lo.into();
+        nodes[i].max = b.hi.into();
+    }
+    nodes
 }
 
 impl Builder {

@@ -12,6 +12,8 @@ pub struct Features {
     pub punctual: bool,
     /// Some material reads a texture.
     pub textures: bool,
+    /// The scene moves while the shutter is open (motion blur: a time per path).
+    pub motion: bool,
 }
 
 impl Features {
@@ -26,12 +28,13 @@ impl Features {
         let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
         let punctual = scene.lights.iter().any(|l| l.intensity.max_element() > 0.0);
         let textures = used.iter().any(|&i| scene.materials[i as usize].textures().next().is_some());
-        Features { specular, transmission, punctual, textures }
+        Features { specular, transmission, punctual, textures, motion: scene.motion.is_some() }
     }
 
-    /// Every feature on: the kernel that renders any scene.
+    /// Every material and light feature on: the kernel that renders any static scene (a moving
+    /// one also needs `motion`, which changes the primary-sample layout).
     pub fn all() -> Self {
-        Features { specular: true, transmission: true, punctual: true, textures: true }
+        Features { specular: true, transmission: true, punctual: true, textures: true, motion: false }
     }
 
     /// The WGSL `override` values that specialize a kernel to these features.
@@ -42,6 +45,7 @@ impl Features {
             ("USE_TRANSMISSION", flag(self.transmission)),
             ("USE_PUNCTUAL", flag(self.punctual)),
             ("USE_TEXTURES", flag(self.textures)),
+            ("MOTION", flag(self.motion)),
         ]
     }
 
@@ -58,6 +62,9 @@ impl Features {
         }
         if self.textures {
             parts.push("textures");
+        }
+        if self.motion {
+            parts.push("motion-blur");
         }
         parts.join(", ")
     }

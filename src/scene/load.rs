@@ -1,6 +1,7 @@
 //! glTF 2.0 loading: every node of the default scene, flattened to world-space triangles.
 
 use super::files::{read_regular, SceneFiles, UriData};
+use super::motion::Snapshot;
 use super::textures::TextureLoader;
 use super::validate;
 use super::{Camera, Material, PunctualKind, PunctualLight, Scene, Triangle};
@@ -31,6 +32,9 @@ pub struct LoadOptions {
     pub animation: Option<String>,
     /// The time of the pose, seconds of the animation [default: 0].
     pub time: f32,
+    /// Shutter open and close, seconds of the animation: the scene moves between them (motion
+    /// blur). None: the instant `time`.
+    pub shutter: Option<(f32, f32)>,
 }
 
 /// Largest scene file (.gltf or .glb), in bytes.
@@ -162,11 +166,22 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     if !options.time.is_finite() {
         bail!("--time-point must be a finite number of seconds, not {}", options.time);
     }
-    let poses = chosen.map(|a| a.pose(options.time)).unwrap_or_default();
-    let mut out = Collected { textured, poses, ..Default::default() };
-    for node in scene.nodes() {
-        visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, &mut warnings, 0)?;
+    let shutter = options.shutter.unwrap_or((options.time, options.time));
+    let (open, close) = shutter;
+    if !(open.is_finite() && close.is_finite() && close >= open) {
+        bail!("--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN, not {open},{close}");
     }
+    // The scene at one moment; with `keep_degenerate` every triangle, in one order at any time.
+    let collect = |t: f32, keep_degenerate: bool, warnings: &mut Vec<String>| -> Result<Collected> {
+        let poses = chosen.map(|a| a.pose(t)).unwrap_or_default();
+        let mut out = Collected { textured: textured.clone(), poses, keep_degenerate, ..Default::default() };
+        for node in scene.nodes() {
+            visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, warnings, 0)?;
+        }
+        Ok(out)
+    };
+    let may_move = chosen.is_some() && close > open;
+    let mut out = collect(open, may_move, &mut warnings)?;
     let mut materials = materials;
     materials.push(Material::gltf_default());
     if out.triangles.is_empty() {
@@ -175,7 +190,40 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         }
         bail!("the scene has no triangles (meshes with triangle primitives in the default scene)");
     }
-    let camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
+    let mut motion = None;
+    if may_move {
+        let framing = out.triangles.clone();
+        let (lo, hi) = super::bounds_of(&framing);
+        let size = lo.distance(hi);
+        let pose = |t: f32| -> Result<Snapshot> {
+            let c = collect(t, true, &mut Vec::new())?;
+            let camera = choose_camera(&c.cameras, options, &framing, &mut Vec::new())?;
+            Ok(Snapshot { triangles: c.triangles, camera, lights: c.lights })
+        };
+        let keys = super::motion::keys(chosen.unwrap(), shutter, size, pose)?;
+        // A triangle stays if it has an area at some key.
+        let keep: Vec<bool> = match &keys {
+            Some(keys) => {
+                (0..out.triangles.len()).map(|i| keys.iter().any(|(_, k)| has_area(&k.triangles[i]))).collect()
+            }
+            None => out.triangles.iter().map(has_area).collect(),
+        };
+        out.degenerate = keep.iter().filter(|&&k| !k).count();
+        out.triangles = kept(std::mem::take(&mut out.triangles), &keep);
+        if !out.uvs.is_empty() {
+            out.uvs = kept(std::mem::take(&mut out.uvs), &keep);
+        }
+        if out.triangles.is_empty() {
+            bail!("the scene has no triangles with an area: all {} of its triangles are degenerate", out.degenerate);
+        }
+        motion = keys.map(|keys| super::motion::Motion::new(shutter, keys, &keep));
+    }
+    let mut camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
+    if let Some(m) = &motion {
+        // The same camera, unless it frames the scene: then the keys' one (framed before the
+        // degenerate triangles went).
+        camera = m.keys[0].camera.clone();
+    }
     let punctual_lit = out.lights.iter().any(|l| l.intensity.max_element() > 0.0);
     if !punctual_lit && !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
         warnings.push("the scene has no light (no emissive triangle): it renders black".into());
@@ -199,8 +247,9 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         warnings,
         degenerate_triangles: out.degenerate,
         content_hash: hash.0,
-        posed_by: chosen.map(|a| (a.index, options.time)),
+        posed_by: chosen.map(|a| (a.index, open)),
         animations,
+        motion,
     })
 }
 
@@ -299,6 +348,19 @@ struct Collected {
     degenerate: usize,
     /// The chosen animation's pose of each animated node.
     poses: std::collections::HashMap<usize, super::animation::Pose>,
+    /// Keep triangles without an area (and their texture coordinates), so that poses at other
+    /// times have the same triangles in the same order.
+    keep_degenerate: bool,
+}
+
+/// The items `keep` marks.
+pub(super) fn kept<T>(items: Vec<T>, keep: &[bool]) -> Vec<T> {
+    items.into_iter().zip(keep).filter(|(_, &k)| k).map(|(x, _)| x).collect()
+}
+
+/// Whether a triangle has an area: the loader's test for degenerate triangles.
+fn has_area(t: &Triangle) -> bool {
+    t.cross() != Vec3::ZERO
 }
 
 const MAX_NODE_DEPTH: usize = 256;
@@ -527,11 +589,11 @@ fn add_primitive(
                  which hold triangles with edges up to about 2.5e9 m; scale the scene down"
             );
         }
-        if twice_area_sq <= 0.0 {
+        if twice_area_sq <= 0.0 && !out.keep_degenerate {
             out.degenerate += 1;
             continue;
         }
-        let face = geometric.normalize();
+        let face = if twice_area_sq > 0.0 { geometric.normalize() } else { Vec3::Z };
         let n = match &normals {
             Some(ns) => c.map(|i| {
                 let n = (normal_matrix * ns[i as usize]).normalize_or_zero();
@@ -581,13 +643,7 @@ fn choose_camera(
 
 /// A camera on the +z side of the scene's bounding sphere, looking at its center.
 fn framing_camera(triangles: &[Triangle]) -> Camera {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for t in triangles {
-        for p in t.p {
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
-    }
+    let (lo, hi) = super::bounds_of(triangles);
     let center = 0.5 * (lo + hi);
     let radius = (0.5 * (hi - lo).length()).max(f32::MIN_POSITIVE);
     let yfov = 40f32.to_radians();

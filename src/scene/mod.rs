@@ -5,6 +5,7 @@ pub mod bvh;
 pub mod features;
 mod files;
 mod load;
+pub mod motion;
 mod textures;
 mod validate;
 
@@ -189,6 +190,8 @@ pub struct Scene {
     /// A hash of what the scene was loaded from (the glTF, its buffers, its decoded images):
     /// shards of one render must agree on it (`shard.rs`).
     pub content_hash: u64,
+    /// How the scene moves while the shutter is open; None for a static scene.
+    pub motion: Option<motion::Motion>,
 }
 
 /// FNV-1a over 64-bit words (the tail zero-padded): a stable hash of a scene's bytes, the same
@@ -220,16 +223,24 @@ impl ContentHash {
     }
 }
 
+/// Axis-aligned bounds of triangles (empty: +inf, -inf).
+pub fn bounds_of(triangles: &[Triangle]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for p in triangles.iter().flat_map(|t| t.p) {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (lo, hi)
+}
+
 impl Scene {
-    /// Axis-aligned bounds of all triangles.
+    /// Axis-aligned bounds of all triangles, at every motion key.
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for t in &self.triangles {
-            for p in t.p {
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
+        let (mut lo, mut hi) = bounds_of(&self.triangles);
+        for key in self.motion.iter().flat_map(|m| &m.keys) {
+            let (a, b) = bounds_of(&key.triangles);
+            (lo, hi) = (lo.min(a), hi.max(b));
         }
         (lo, hi)
     }

@@ -98,6 +98,7 @@ pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
         content_hash: 0,
         animations: Vec::new(),
         posed_by: None,
+        motion: None,
     }
 }
 

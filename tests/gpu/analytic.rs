@@ -15,7 +15,7 @@ const SIGMAS: f64 = 5.0;
 /// Each closed form is checked with the path tracer, with bdpt, and (where `light_tracing`: the
 /// camera sees no emitter and no smooth surface, so every path has a light-tracing strategy)
 /// with bdpt's light tracing alone (t = 1, without MIS weights).
-fn samplers(r: PtRender, light_tracing: bool) -> Vec<(&'static str, PtRender)> {
+pub fn samplers(r: PtRender, light_tracing: bool) -> Vec<(&'static str, PtRender)> {
     use vkmlt::pt::{PixelSampler, StrategyFilter};
     let bdpt = PtRender { sampler: PixelSampler::Bidirectional, ..r };
     let mut out = vec![("pt", r), ("bdpt", bdpt)];
@@ -288,6 +288,17 @@ fn floor_with_punctual_light(
     node: serde_json::Value,
     yfov: f32,
 ) -> (vkmlt::scene::Scene, Vec<(f64, f64)>) {
+    floor_with_moving_light(light, node, yfov, None)
+}
+
+/// As `floor_with_punctual_light`, the light's node sliding linearly from `slide`'s first
+/// translation to its second over 0 to 1 s, rendered with that shutter (motion blur).
+pub fn floor_with_moving_light(
+    light: serde_json::Value,
+    node: serde_json::Value,
+    yfov: f32,
+    slide: Option<[f32; 6]>,
+) -> (vkmlt::scene::Scene, Vec<(f64, f64)>) {
     let mut g = GltfWriter::default();
     let floor = g.material(&MaterialDesc::diffuse("floor", [0.5; 3]));
     let big = 50.0;
@@ -297,13 +308,17 @@ fn floor_with_punctual_light(
     g.camera("down", [0.0, cam_height, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], yfov, Some(1.0));
     let mut node = node;
     node["extensions"] = json!({"KHR_lights_punctual": {"light": 0}});
-    g.node(node);
+    let light_node = g.node(node);
+    if let Some(slide) = slide {
+        g.animation("slide", &[(light_node, "translation", "LINEAR", &[0.0, 1.0], &slide)]);
+    }
     g.use_extension("KHR_lights_punctual");
     let mut j = g.embedded_json();
     j["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
     let path = common::temp_dir("punctual").join("scene.gltf");
     std::fs::write(&path, serde_json::to_string(&j).unwrap()).unwrap();
-    let scene = common::load(&path);
+    let shutter = slide.map(|_| (0.0, 1.0));
+    let scene = vkmlt::scene::load(&path, &vkmlt::scene::LoadOptions { shutter, ..Default::default() }).unwrap();
     assert!(!scene.warnings.iter().any(|w| w.contains("no light")), "{:?}", scene.warnings);
     // Pixel centers on the floor: image x runs along world -x, image up along +z.
     let half = (cam_height * (yfov / 2.0).tan()) as f64;
@@ -322,7 +337,7 @@ fn floor_with_punctual_light(
 /// Pixel-wise residuals against `expected` (radiance per pixel) have mean 0 within 5 standard
 /// errors; the pixel footprints are small enough that the value at the center is their mean to
 /// better than 1e-4, which the relative slack covers.
-fn assert_matches(img: &vkmlt::film::Image, expected: &[f64], what: &str) {
+pub fn assert_matches(img: &vkmlt::film::Image, expected: &[f64], what: &str) {
     let (mean, err) = common::mean_and_error(img.pixels.iter().zip(expected).map(|(p, e)| p[1] as f64 - e));
     let level = expected.iter().sum::<f64>() / expected.len() as f64;
     assert!(mean.abs() <= SIGMAS * err + 1e-4 * level, "{what}: residual {mean} (+- {err}) against radiance {level}");

@@ -6,14 +6,17 @@ use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
 use vkmlt::scene::features::Features;
-use vkmlt::scene::Triangle;
-use vkmlt::scene_gpu::{self, SceneBuffers};
+use vkmlt::scene::motion::{Motion, MotionKey};
+use vkmlt::scene::{Scene, Triangle};
+use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Ray {
     origin: [f32; 4],
     dir: [f32; 4],
+    /// x: the ray's time (moving scenes).
+    time: [f32; 4],
 }
 
 #[repr(C)]
@@ -169,18 +172,33 @@ struct Query {
 
 /// Traces `rays` on the GPU; returns hits with triangle indices of the input order.
 fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], query: Query) -> Vec<Option<(f32, usize)>> {
+    trace_at(&common::scene_of(tris.to_vec()), rays, &vec![0.0; rays.len()], query)
+}
+
+/// As `trace`, in a scene that may move, each ray at its time (a fraction of the shutter).
+fn trace_at(scene: &Scene, rays: &[(Vec3, Vec3, f32)], times: &[f32], query: Query) -> Vec<Option<(f32, usize)>> {
     let ctx = common::ctx();
-    let scene = common::scene_of(tris.to_vec());
     let page_bytes = query.page_bytes.unwrap_or_else(|| scene_gpu::max_page_bytes(&ctx));
-    let buffers = SceneBuffers::upload_paged(&ctx, &scene, page_bytes).unwrap();
-    let kernel = ctx.kernel("trace_rays", &buffers.constants(&Features::all())).unwrap();
+    let buffers = SceneBuffers::upload_paged(&ctx, scene, page_bytes).unwrap();
+    let features = Features { motion: buffers.features.motion, ..Features::all() };
+    let kernel = ctx.kernel("trace_rays", &buffers.constants(&features)).unwrap();
+    let settings = FrameSettings { width: 1, height: 1, max_depth: 1, rr_depth: 0, seed: 0 };
+    let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
+    let frame_buf = Buffer::with_data(&ctx, "frame", bytemuck::bytes_of(&frame)).unwrap();
     let flag = if query.any_hit { 1.0 } else { 0.0 };
-    let gpu_rays: Vec<Ray> =
-        rays.iter().map(|(o, d, t)| Ray { origin: [o.x, o.y, o.z, flag], dir: [d.x, d.y, d.z, *t] }).collect();
+    let gpu_rays: Vec<Ray> = rays
+        .iter()
+        .zip(times)
+        .map(|((o, d, t), &time)| Ray {
+            origin: [o.x, o.y, o.z, flag],
+            dir: [d.x, d.y, d.z, *t],
+            time: [time, 0.0, 0.0, 0.0],
+        })
+        .collect();
     let ray_buf = Buffer::with_data(&ctx, "rays", bytemuck::cast_slice(&gpu_rays)).unwrap();
     let hit_buf = Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
     let mut named = buffers.bindings();
-    named.extend([("rays", &ray_buf), ("hits", &hit_buf)]);
+    named.extend([("frame", &frame_buf), ("rays", &ray_buf), ("hits", &hit_buf)]);
     let bindings = Bindings::from_available(&ctx, &kernel, &named).unwrap();
     let groups = vkmlt::gpu::groups_for(rays.len() as u32, 64, ctx.info.max_workgroup_count[0]);
     ctx.run("trace test rays", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
@@ -205,8 +223,21 @@ const EDGE_TOLERANCE: f32 = 1e-5;
 fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
     let gpu = trace(tris, rays, Query::default());
     check_any_hit(name, tris, rays, &gpu);
+    agree(name, rays, &gpu, |_| tris.to_vec())
+}
+
+/// Checks GPU hits against brute force over `tris_of(i)`, the triangles ray i sees; returns the
+/// number of disagreements explained by a tie in t or a ray grazing an edge.
+fn agree(
+    name: &str,
+    rays: &[(Vec3, Vec3, f32)],
+    gpu: &[Option<(f32, usize)>],
+    tris_of: impl Fn(usize) -> Vec<Triangle>,
+) -> usize {
     let mut explained = 0;
-    for (i, ((o, d, t_max), g)) in rays.iter().zip(&gpu).enumerate() {
+    for (i, ((o, d, t_max), g)) in rays.iter().zip(gpu).enumerate() {
+        let tris = tris_of(i);
+        let tris = &tris[..];
         let c = brute_force(*o, *d, *t_max, tris);
         let close = |a: f32, b: f32| (a - b).abs() <= T_TOLERANCE * a.abs().max(b.abs()).max(1e-3);
         match (c, *g) {
@@ -306,4 +337,49 @@ fn traversal_matches_brute_force_on_a_grid_and_the_cornell_box() {
     let (lo, hi) = cornell.bounds();
     let rays: Vec<_> = (0..2000).map(|_| (rng.in_box(lo, hi), rng.direction(), 3.0e38)).collect();
     compare("cornell", &cornell.triangles, &rays);
+}
+
+#[test]
+fn moving_triangles_trace_like_brute_force_at_random_times() {
+    // 1500 triangles, two in three moved and turned at four keys, the middle two at one time
+    // (the pose jumps there, as a STEP channel makes it), the others still (the BVH keeps them
+    // apart); rays at random times.
+    let mut rng = Rng(5);
+    let rest = random_soup(&mut rng, 1500);
+    let times = [0.0, 0.3, 0.3, 1.0];
+    let keys: Vec<Vec<Triangle>> = (0..times.len())
+        .map(|_| {
+            rest.iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    if i % 3 == 0 {
+                        return *t;
+                    }
+                    let turn = glam::Quat::from_axis_angle(rng.direction(), 0.5 * rng.next());
+                    let shift = rng.in_box(Vec3::splat(-0.3), Vec3::splat(0.3));
+                    tri(t.p.map(|p| turn * p + shift))
+                })
+                .collect()
+        })
+        .collect();
+    let mut scene = common::scene_of(keys[0].clone());
+    let camera = scene.camera.clone();
+    scene.motion = Some(Motion {
+        shutter: (0.0, 1.0),
+        keys: keys
+            .iter()
+            .zip(times)
+            .map(|(k, time)| MotionKey { time, triangles: k.clone(), camera: camera.clone(), lights: vec![] })
+            .collect(),
+    });
+    let rays = soup_rays(&mut rng, 3000);
+    let ray_times: Vec<f32> = (0..rays.len()).map(|_| rng.next()).collect();
+    // The host's blend (Motion::vertices_at), written as the kernel's.
+    let motion = scene.motion.as_ref().unwrap();
+    let at = |i: usize| (0..rest.len()).map(|t| tri(motion.vertices_at(t, ray_times[i]))).collect();
+    let gpu = trace_at(&scene, &rays, &ray_times, Query::default());
+    agree("moving soup", &rays, &gpu, at);
+    // Not vacuous: many rays meet the moving triangles.
+    let hits = gpu.iter().filter(|h| h.is_some()).count();
+    assert!(hits * 4 > rays.len(), "only {hits} of {} rays hit the moving soup", rays.len());
 }

@@ -36,7 +36,8 @@ fn every_kernel_builds_a_pipeline_with_all_features() {
 
 /// The override constants of the kernel that renders any scene, paged as far as it goes.
 fn all_features_all_pages() -> Vec<(&'static str, f64)> {
-    let mut constants = vkmlt::scene::features::Features::all().constants();
+    let features = vkmlt::scene::features::Features { motion: true, ..vkmlt::scene::features::Features::all() };
+    let mut constants = features.constants();
     constants.extend(vkmlt::scene_gpu::all_page_constants(16));
     constants
 }
@@ -93,6 +94,11 @@ fn layout_matches_wgsl() {
             ("rr_depth", offset_of!(GpuFrame, rr_depth)),
             ("seed", offset_of!(GpuFrame, seed)),
             ("light_count", offset_of!(GpuFrame, light_count)),
+            ("motion_keys", offset_of!(GpuFrame, motion_keys)),
+            ("triangle_count", offset_of!(GpuFrame, triangle_count)),
+            ("motion", offset_of!(GpuFrame, motion)),
+            ("bvh_time_segments", offset_of!(GpuFrame, bvh_time_segments)),
+            ("tree_nodes", offset_of!(GpuFrame, tree_nodes)),
             ("scene_extent", offset_of!(GpuFrame, scene_extent)),
             ("scene_center_x", offset_of!(GpuFrame, scene_center)),
             ("scene_center_y", offset_of!(GpuFrame, scene_center) + 4),
@@ -236,6 +242,8 @@ fn layout_matches_wgsl() {
             ("lum_scale", offset_of!(GpuMltParams, lum_scale)),
             ("tally_scale", offset_of!(GpuMltParams, tally_scale)),
             ("epoch", offset_of!(GpuMltParams, epoch)),
+            ("time_hi", offset_of!(GpuMltParams, time_hi)),
+            ("time_log_ratio", offset_of!(GpuMltParams, time_log_ratio)),
         ],
     );
     check(

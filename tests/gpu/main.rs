@@ -10,6 +10,7 @@ mod bvh_traversal;
 mod cornell;
 mod layout;
 mod metropolis;
+mod motion;
 mod paging;
 mod shard;
 mod textures;

@@ -220,6 +220,13 @@ fn renders_record_their_moment_and_refuse_bad_times() {
     // Half a frame of shutter from --frame, as keys of the motion.
     assert_eq!(get("shutter").as_deref(), Some("0.125,0.14583333"));
     assert_eq!(get("motion_keys").as_deref(), Some("2"));
+    // `info` shows the motion of the default shutter.
+    let o = common::vkmlt(&["info", path.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("motion over the default shutter 0 s to 0.020833334 s: 2 keys, 1 moving triangles"),
+        "{text}"
+    );
     let o = run(&["--shutter", "0.5,1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let meta = vkmlt::film::Image::read_exr_metadata(&out).unwrap();
@@ -233,13 +240,16 @@ fn renders_record_their_moment_and_refuse_bad_times() {
         (&["--shutter", "1,0.5"][..], "--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN, not 1,0.5"),
         (&["--shutter", "1"][..], "expected OPEN,CLOSE"),
         (&["--shutter", "0,1", "--time-point", "1"][..], "cannot be used with"),
-        (
-            &["--integrator", "mlt", "--time-mutation-size", "0.5,0.1"][..],
-            "--time-mutation-size LO,HI needs 0 < LO <= HI < 1, not 0.5,0.1",
-        ),
     ] {
         let o = run(extra);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && err.contains(expected) && !err.contains("panicked"), "{extra:?}: {err}");
     }
+    let (p, o) = (path.to_str().unwrap(), out.to_str().unwrap());
+    let mlt =
+        ["render", p, "-o", o, "--integrator", "mlt", "--mutations-per-pixel", "1", "--time-mutation-size", "0.5,0.1"];
+    common::assert_fails_with(
+        &common::vkmlt(&mlt),
+        &["--time-mutation-size LO,HI needs 0 < LO <= HI < 1, not 0.5,0.1"],
+    );
 }

@@ -44,8 +44,14 @@ pub fn run(args: InfoArgs) -> Result<()> {
     let Some(path) = args.scene else {
         return Ok(());
     };
-    let options =
-        LoadOptions { camera: args.camera, allow_outside_files: args.allow_outside_files, ..Default::default() };
+    // As `render` loads it by default: the first animation's default shutter at time 0.
+    let shutter = Some((0.0, scene::motion::DEFAULT_SHUTTER_SECONDS));
+    let options = LoadOptions {
+        camera: args.camera,
+        allow_outside_files: args.allow_outside_files,
+        shutter,
+        ..Default::default()
+    };
     let scene = scene::load(&path, &options)?;
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
@@ -70,6 +76,15 @@ pub fn run(args: InfoArgs) -> Result<()> {
         let posing = if scene.posed_by.is_some_and(|(i, _)| i == a.index) { " (poses the scene at 0 s)" } else { "" };
         println!("  animation {}{posing}", a.describe());
     }
+    if let Some(m) = &scene.motion {
+        let moving = (0..scene.triangles.len()).filter(|&i| m.moves(i)).count();
+        println!(
+            "  motion over the default shutter {} s to {} s: {} keys, {moving} moving triangles",
+            m.shutter.0,
+            m.shutter.1,
+            m.keys.len()
+        );
+    }
     let b = bvh::build(&scene.triangles);
     let n = scene.triangles.len() as f64;
     println!(
@@ -81,8 +96,10 @@ pub fn run(args: InfoArgs) -> Result<()> {
         b.bytes() as f64 / (1 << 20) as f64,
         b.bytes() as f64 / n
     );
-    let gpu_bytes = b.nodes.len() * size_of::<BvhNode>()
-        + scene.triangles.len() * (size_of::<GpuTriangle>() + size_of::<GpuShading>());
+    // A moving scene has a tree per time segment and its triangles once per key.
+    let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (scene::motion::BVH_TIME_SEGMENTS, m.keys.len()));
+    let gpu_bytes = trees * b.nodes.len() * size_of::<BvhNode>()
+        + keys * scene.triangles.len() * (size_of::<GpuTriangle>() + size_of::<GpuShading>());
     println!(
         "  GPU scene: {:.1} MiB ({:.1} bytes/triangle: BVH nodes, positions, shading)",
         gpu_bytes as f64 / (1 << 20) as f64,

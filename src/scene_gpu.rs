@@ -7,7 +7,7 @@ use crate::layout::{
     GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
-use crate::scene::motion::{Motion, BVH_TIME_SEGMENTS, MAX_MOTION_KEYS};
+use crate::scene::motion::{Motion, MAX_MOTION_KEYS};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
 use std::sync::Arc;
 
@@ -191,8 +191,8 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
 
 /// A moving scene's BVH: the topology of the scene at mid-shutter, with the triangles that move
 /// (`moves`) apart from the others, and its nodes once per time segment, refitted to bound the
-/// triangles over that segment; with the number of segments (fewer than BVH_TIME_SEGMENTS where
-/// the nodes would not fit their pages).
+/// triangles over that segment; with the number of segments (`Motion::bvh_time_segments`, fewer
+/// where the nodes would not fit their pages).
 fn moving_bvh(scene: &Scene, motion: &Motion, moves: &[bool], page_bytes: u64) -> (Bvh, Vec<BvhNode>, u32) {
     let middle: Vec<_> = scene
         .triangles
@@ -202,7 +202,7 @@ fn moving_bvh(scene: &Scene, motion: &Motion, moves: &[bool], page_bytes: u64) -
         .collect();
     let bvh = bvh::build_split(&middle, moves);
     let fit = NODES.capacity(std::mem::size_of::<BvhNode>(), page_bytes) / bvh.nodes.len() as u64;
-    let segments = (BVH_TIME_SEGMENTS as u64).min(fit).max(1) as u32;
+    let segments = (motion.bvh_time_segments() as u64).min(fit).max(1) as u32;
     let span = |s: u32| s as f32 / segments as f32;
     let nodes = (0..segments).flat_map(|s| bvh::refit(&bvh, &motion.bounds_over(span(s), span(s + 1)))).collect();
     (bvh, nodes, segments)

@@ -224,7 +224,9 @@ fn renders_record_their_moment_and_refuse_bad_times() {
     let o = common::vkmlt(&["info", path.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
-        text.contains("motion over the default shutter 0 s to 0.020833334 s: 2 keys, 1 moving triangles"),
+        text.contains(
+            "motion over the default shutter 0 s to 0.020833334 s: 2 keys, 1 moving triangles, 1 BVH time segments"
+        ),
         "{text}"
     );
     let o = run(&["--shutter", "0.5,1"]);

@@ -79,10 +79,11 @@ pub fn run(args: InfoArgs) -> Result<()> {
     if let Some(m) = &scene.motion {
         let moving = (0..scene.triangles.len()).filter(|&i| m.moves(i)).count();
         println!(
-            "  motion over the default shutter {} s to {} s: {} keys, {moving} moving triangles",
+            "  motion over the default shutter {} s to {} s: {} keys, {moving} moving triangles, {} BVH time segments",
             m.shutter.0,
             m.shutter.1,
-            m.keys.len()
+            m.keys.len(),
+            m.bvh_time_segments()
         );
     }
     let b = bvh::build(&scene.triangles);
@@ -97,7 +98,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
         b.bytes() as f64 / n
     );
     // A moving scene has a tree per time segment and its triangles once per key.
-    let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (scene::motion::BVH_TIME_SEGMENTS, m.keys.len()));
+    let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (m.bvh_time_segments(), m.keys.len()));
     let gpu_bytes = trees * b.nodes.len() * size_of::<BvhNode>()
         + keys * scene.triangles.len() * (size_of::<GpuTriangle>() + size_of::<GpuShading>());
     println!(

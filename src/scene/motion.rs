@@ -143,10 +143,12 @@ pub fn keys(
     Ok(Some(keys))
 }
 
-/// Time segments of a moving scene's BVH: each has its own node boxes, bounding the triangles
-/// over its share of the shutter only, so that a fast object's boxes do not span its whole path
-/// (as Embree's and Cycles' motion BVHs split time). Fewer where the nodes would not fit.
-pub const BVH_TIME_SEGMENTS: usize = 32;
+/// Most time segments of a moving scene's BVH: each has its own node boxes, bounding the
+/// triangles over its share of the shutter only, so that a fast object's boxes do not span its
+/// whole path (as Embree's and Cycles' motion BVHs split time). On motion-blur.gltf, 8, 32 and
+/// 64 segments gave 34k, 74-85k and 90-114k path-traced samples/s (one tree: 16k); each costs
+/// the nodes once more (32 bytes per node).
+pub const MAX_BVH_TIME_SEGMENTS: usize = 32;
 
 impl Motion {
     /// The key interval holding time u (a fraction of the shutter) and how far into it u is,
@@ -156,6 +158,37 @@ impl Motion {
         let k = (1..n - 1).rev().find(|&i| self.keys[i].time <= u).unwrap_or(0);
         let span = self.keys[k + 1].time - self.keys[k].time;
         (k, if span > 0.0 { ((u - self.keys[k].time) / span).clamp(0.0, 1.0) } else { 0.0 })
+    }
+
+    /// The time segments a BVH over this motion wants (`MAX_BVH_TIME_SEGMENTS` at most): within
+    /// a segment a moving triangle should travel about its own size, so as many as the distance
+    /// its vertices travel over the shutter is times its size (the 90th percentile over the
+    /// moving triangles).
+    pub fn bvh_time_segments(&self) -> usize {
+        let first = &self.keys[0].triangles;
+        let mut ratios: Vec<f32> = (0..first.len())
+            .filter(|&i| self.moves(i))
+            .map(|i| {
+                let travel = (0..3)
+                    .map(|j| {
+                        self.keys.windows(2).map(|w| w[0].triangles[i].p[j].distance(w[1].triangles[i].p[j])).sum()
+                    })
+                    .fold(0.0, f32::max);
+                let (lo, hi) = super::bounds_of(&first[i..=i]);
+                travel / lo.distance(hi)
+            })
+            .collect();
+        if ratios.is_empty() {
+            return 1;
+        }
+        ratios.sort_by(f32::total_cmp);
+        let r = ratios[(ratios.len() - 1) * 9 / 10];
+        // A point-sized triangle gives inf or NaN: as many as allowed.
+        if r.is_finite() {
+            (r.ceil() as usize).clamp(1, MAX_BVH_TIME_SEGMENTS)
+        } else {
+            MAX_BVH_TIME_SEGMENTS
+        }
     }
 
     /// Whether triangle i moves: its vertices or normals differ between keys.

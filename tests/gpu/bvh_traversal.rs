@@ -376,6 +376,8 @@ fn moving_triangles_trace_like_brute_force_at_random_times() {
     let ray_times: Vec<f32> = (0..rays.len()).map(|_| rng.next()).collect();
     // The host's blend (Motion::vertices_at), written as the kernel's.
     let motion = scene.motion.as_ref().unwrap();
+    // Several time segments, each its own tree.
+    assert!(motion.bvh_time_segments() > 4, "{} time segments", motion.bvh_time_segments());
     let at = |i: usize| (0..rest.len()).map(|t| tri(motion.vertices_at(t, ray_times[i]))).collect();
     let gpu = trace_at(&scene, &rays, &ray_times, Query::default());
     agree("moving soup", &rays, &gpu, at);

@@ -80,9 +80,12 @@ fn blend_error(a: &Snapshot, b: &Snapshot, mid: &Snapshot, size: f32) -> f32 {
         .fold(0.0, f32::max)
 }
 
+/// Whether two poses place everything that moves at the same points.
 fn same(a: &Snapshot, b: &Snapshot) -> bool {
-    // Debug text tells -0 from 0 and NaN from NaN: equal text is equal bits.
-    format!("{:?}{:?}{:?}", a.triangles, a.camera, a.lights) == format!("{:?}{:?}{:?}", b.triangles, b.camera, b.lights)
+    let (c, d) = (&a.camera, &b.camera);
+    a.triangles.iter().zip(&b.triangles).all(|(s, t)| s.p == t.p && s.n == t.n)
+        && (c.position, c.forward, c.up, c.right) == (d.position, d.forward, d.up, d.right)
+        && a.lights.iter().zip(&b.lights).all(|(l, m)| (l.position, l.direction) == (m.position, m.direction))
 }
 
 /// The keys of `animation` over `shutter` (seconds, open <= close), posing the scene with

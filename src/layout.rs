@@ -146,28 +146,27 @@ pub struct GpuPunctual {
     pub _pad: u32,
 }
 
-/// The camera at one motion key (shaders/shared/scene.wgsl MotionKey, 64 bytes): as GpuFrame's.
+/// A pinhole camera (shaders/shared/scene.wgsl CameraKey, 64 bytes): the frame's own, or the
+/// camera at one motion key.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct GpuMotionKey {
-    /// Camera position, meters; w: the key's time, a fraction of the shutter interval.
-    pub cam_position: [f32; 4],
-    pub cam_right: [f32; 4],
-    pub cam_up: [f32; 4],
-    pub cam_forward: [f32; 4],
+pub struct GpuCameraKey {
+    /// Meters; w: at a motion key, its time (a fraction of the shutter interval).
+    pub position: [f32; 4],
+    /// Scaled so that the image's right edge is at forward + right.
+    pub right: [f32; 4],
+    /// Scaled so that the image's top edge is at forward + up.
+    pub up: [f32; 4],
+    /// Unit.
+    pub forward: [f32; 4],
 }
 
 /// Camera and settings of a render (read-only storage, 1152 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuFrame {
-    /// Camera position, meters; w unused.
-    pub cam_position: [f32; 4],
-    /// Camera right, scaled so that the image's right edge is at forward + right.
-    pub cam_right: [f32; 4],
-    /// Camera up, scaled so that the image's top edge is at forward + up.
-    pub cam_up: [f32; 4],
-    pub cam_forward: [f32; 4],
+    /// The camera of a static scene (at shutter open in a moving one); position.w 0.
+    pub camera: GpuCameraKey,
     /// Image size in pixels.
     pub width: u32,
     pub height: u32,
@@ -190,7 +189,7 @@ pub struct GpuFrame {
     pub tree_nodes: u32,
     pub _pad: [u32; 2],
     /// The camera at each motion key (scene::motion), read by kernels of moving scenes only.
-    pub motion: [GpuMotionKey; crate::scene::motion::MAX_MOTION_KEYS],
+    pub motion: [GpuCameraKey; crate::scene::motion::MAX_MOTION_KEYS],
 }
 
 /// Metropolis settings on the GPU (read-only storage, 76 bytes); see `mlt::MltSettings`.

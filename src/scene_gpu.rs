@@ -3,7 +3,7 @@
 
 use crate::gpu::{Buffer, Context, GpuError, GpuResult};
 use crate::layout::{
-    pack_normal, BvhNode, GpuFrame, GpuLight, GpuMaterial, GpuMotionKey, GpuPunctual, GpuShading, GpuTextureRef,
+    pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef,
     GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
@@ -454,23 +454,19 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
     let half_w = half_h * s.width as f32 / s.height as f32;
     let v4 = |v: glam::Vec3, w: f32| [v.x, v.y, v.z, w];
     // The camera's vectors, scaled to the image's edges; the position's w is `time`.
-    let camera = |c: &crate::scene::Camera, time: f32| GpuMotionKey {
-        cam_position: v4(c.position, time),
-        cam_right: v4(c.right * half_w, 0.0),
-        cam_up: v4(c.up * half_h, 0.0),
-        cam_forward: v4(c.forward, 0.0),
+    let camera = |c: &crate::scene::Camera, time: f32| GpuCameraKey {
+        position: v4(c.position, time),
+        right: v4(c.right * half_w, 0.0),
+        up: v4(c.up * half_h, 0.0),
+        forward: v4(c.forward, 0.0),
     };
-    let still = camera(&scene.camera, 0.0);
-    let mut motion = [GpuMotionKey::default(); MAX_MOTION_KEYS];
+    let mut motion = [GpuCameraKey::default(); MAX_MOTION_KEYS];
     let keys = scene.motion.as_ref().map_or(&[][..], |m| &m.keys[..]);
     for (slot, key) in motion.iter_mut().zip(keys) {
         *slot = camera(&key.camera, key.time);
     }
     GpuFrame {
-        cam_position: still.cam_position,
-        cam_right: still.cam_right,
-        cam_up: still.cam_up,
-        cam_forward: still.cam_forward,
+        camera: camera(&scene.camera, 0.0),
         width: s.width,
         height: s.height,
         max_depth: s.max_depth,

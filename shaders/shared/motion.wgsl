@@ -21,7 +21,7 @@ fn moving() -> bool {
     return MOTION && frame.motion_keys >= 2u;
 }
 
-fn key_time(k: u32) -> f32 { return frame.motion[k].cam_position.w; }
+fn key_time(k: u32) -> f32 { return frame.motion[k].position.w; }
 
 // Sets the path's time from its primary sample u in [0, 1), a fraction of the shutter interval.
 fn set_path_time(u: f32) {
@@ -92,15 +92,14 @@ fn punctual_now(i: u32) -> PunctualLight {
 
 // The camera at the path's time: position blended, its frame blended and made orthogonal again
 // (forward, then right, then up = right x forward), with the image's size kept.
-fn camera_now() -> MotionKey {
-    if !moving() { return MotionKey(frame.cam_position, frame.cam_right, frame.cam_up, frame.cam_forward); }
+fn camera_now() -> CameraKey {
+    if !moving() { return frame.camera; }
     let a = frame.motion[motion_key];
     let b = frame.motion[motion_key + 1u];
-    let f = normalize(blend(a.cam_forward.xyz, b.cam_forward.xyz));
-    let r = blend(a.cam_right.xyz, b.cam_right.xyz);
+    let f = normalize(blend(a.forward.xyz, b.forward.xyz));
+    let r = blend(a.right.xyz, b.right.xyz);
     let right = normalize(r - dot(r, f) * f);
     let up = cross(right, f);
-    return MotionKey(vec4<f32>(blend(a.cam_position.xyz, b.cam_position.xyz), 0.0),
-                     vec4<f32>(right * length(a.cam_right.xyz), 0.0), vec4<f32>(up * length(a.cam_up.xyz), 0.0),
-                     vec4<f32>(f, 0.0));
+    return CameraKey(vec4<f32>(blend(a.position.xyz, b.position.xyz), 0.0), vec4<f32>(right * length(a.right.xyz), 0.0),
+                     vec4<f32>(up * length(a.up.xyz), 0.0), vec4<f32>(f, 0.0));
 }

@@ -2,10 +2,7 @@
 // 41-53 (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
 
 struct Frame {
-    cam_position: vec4<f32>,
-    cam_right: vec4<f32>,      // scaled: the image's right edge is at forward + right
-    cam_up: vec4<f32>,         // scaled: the image's top edge is at forward + up
-    cam_forward: vec4<f32>,
+    camera: CameraKey,         // the camera of a static scene (at shutter open in a moving one)
     width: u32,                // pixels
     height: u32,               // pixels
     max_depth: u32,            // path segments, the camera segment included
@@ -22,16 +19,16 @@ struct Frame {
     tree_nodes: u32,           // nodes per tree
     _pad0: u32,
     _pad1: u32,
-    motion: array<MotionKey, 16>,   // src/scene/motion.rs MAX_MOTION_KEYS; read by motion.wgsl
+    motion: array<CameraKey, 16>,   // the camera at each motion key (src/scene/motion.rs
+                                    // MAX_MOTION_KEYS); read by motion.wgsl
 }
 
-// The camera at a motion key, as Frame's own camera; cam_position.w: the key's time, a fraction
-// of the shutter interval.
-struct MotionKey {
-    cam_position: vec4<f32>,
-    cam_right: vec4<f32>,
-    cam_up: vec4<f32>,
-    cam_forward: vec4<f32>,
+// A pinhole camera: its image is the rectangle forward +- right +- up.
+struct CameraKey {
+    position: vec4<f32>,       // meters; w: at a motion key, its time (a fraction of the shutter)
+    right: vec4<f32>,          // scaled: the image's right edge is at forward + right
+    up: vec4<f32>,             // scaled: the image's top edge is at forward + up
+    forward: vec4<f32>,        // unit
 }
 
 struct BvhNode {

@@ -84,10 +84,7 @@ fn layout_matches_wgsl() {
         "Frame",
         size_of::<GpuFrame>(),
         &[
-            ("cam_position", offset_of!(GpuFrame, cam_position)),
-            ("cam_right", offset_of!(GpuFrame, cam_right)),
-            ("cam_up", offset_of!(GpuFrame, cam_up)),
-            ("cam_forward", offset_of!(GpuFrame, cam_forward)),
+            ("camera", offset_of!(GpuFrame, camera)),
             ("width", offset_of!(GpuFrame, width)),
             ("height", offset_of!(GpuFrame, height)),
             ("max_depth", offset_of!(GpuFrame, max_depth)),
@@ -103,6 +100,17 @@ fn layout_matches_wgsl() {
             ("scene_center_x", offset_of!(GpuFrame, scene_center)),
             ("scene_center_y", offset_of!(GpuFrame, scene_center) + 4),
             ("scene_center_z", offset_of!(GpuFrame, scene_center) + 8),
+        ],
+    );
+    check(
+        &module,
+        "CameraKey",
+        size_of::<GpuCameraKey>(),
+        &[
+            ("position", offset_of!(GpuCameraKey, position)),
+            ("right", offset_of!(GpuCameraKey, right)),
+            ("up", offset_of!(GpuCameraKey, up)),
+            ("forward", offset_of!(GpuCameraKey, forward)),
         ],
     );
     let min = offset_of!(BvhNode, min);

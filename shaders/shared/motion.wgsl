@@ -58,23 +58,29 @@ fn triangle_now(i: u32) -> Triangle {
                     vec4<f32>(blend(a.p2.xyz, b.p2.xyz), 0.0));
 }
 
-// The shading normals of triangle i's vertices at the path's time (not unit while blended);
-// `tri` is the triangle at that time (triangle_now).
-fn vertex_normals_now(i: u32, tri: Triangle) -> array<vec3<f32>, 3> {
-    let a = shading_at(i + select(0u, motion_key * frame.triangle_count, moving()));
-    var n = array<vec3<f32>, 3>(unpack_normal(a.n0), unpack_normal(a.n1), unpack_normal(a.n2));
-    if moving() && tri.p1.w != 0.0 {
-        let b = shading_at(i + (motion_key + 1u) * frame.triangle_count);
-        n = array<vec3<f32>, 3>(blend(n[0], unpack_normal(b.n0)), blend(n[1], unpack_normal(b.n1)),
-                                blend(n[2], unpack_normal(b.n2)));
+// The shading normals of triangle i's vertices at the path's time (not unit while blended):
+// `sh` is its shading record (shading_at(i), the same at every key for a triangle that does not
+// move), `tri` the triangle at that time (triangle_now).
+fn vertex_normals_now(i: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3> {
+    if !moving() || tri.p1.w == 0.0 {
+        return array<vec3<f32>, 3>(unpack_normal(sh.n0), unpack_normal(sh.n1), unpack_normal(sh.n2));
     }
-    return n;
+    let a = shading_at(i + motion_key * frame.triangle_count);
+    let b = shading_at(i + (motion_key + 1u) * frame.triangle_count);
+    return array<vec3<f32>, 3>(blend(unpack_normal(a.n0), unpack_normal(b.n0)),
+                               blend(unpack_normal(a.n1), unpack_normal(b.n1)),
+                               blend(unpack_normal(a.n2), unpack_normal(b.n2)));
 }
 
 // Light-sampling density per m² on triangle i at the path's time; 0: not a light.
 fn light_area_pdf(i: u32) -> f32 {
     if !moving() { return shading_at(i).light_area_pdf; }
-    let tri = triangle_now(i);
+    return moving_light_area_pdf(triangle_now(i));
+}
+
+// In a moving scene, the density per m² on `tri` (a triangle at the path's time, triangle_now):
+// its pick probability over its area then.
+fn moving_light_area_pdf(tri: Triangle) -> f32 {
     let area = 0.5 * length(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     return select(0.0, tri.p0.w / area, tri.p0.w > 0.0 && area > 0.0);
 }

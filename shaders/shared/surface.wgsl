@@ -29,7 +29,7 @@ fn point_on_triangle(tri: Triangle, b1: f32, b2: f32) -> array<vec3<f32>, 2> {
 fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
     let tri = triangle_now(hit.triangle);
     let sh = shading_at(hit.triangle);
-    let n = vertex_normals_now(hit.triangle, tri);
+    let n = vertex_normals_now(hit.triangle, sh, tri);
     let pe = point_on_triangle(tri, hit.b1, hit.b2);
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));
     let front = dot(ng, ray_dir) < 0.0;
@@ -42,7 +42,9 @@ fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
     // below the shading hemisphere, the geometric normal is used instead.
     if dot(ns, ng_facing) < 0.0 { ns = -ns; }
     if dot(ns, -ray_dir) <= 0.0 { ns = ng_facing; }
-    return Surface(pe[0], pe[1], ng, ns, ng_facing, front, sh.material, light_area_pdf(hit.triangle));
+    // The shading record and the triangle in hand, not fetched again.
+    let light_pdf = select(sh.light_area_pdf, moving_light_area_pdf(tri), moving());
+    return Surface(pe[0], pe[1], ng, ns, ng_facing, front, sh.material, light_pdf);
 }
 
 // The float next to x away from zero in the direction of `toward`'s sign.

@@ -192,15 +192,18 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     }
     let mut motion = None;
     if may_move {
-        let framing = out.triangles.clone();
-        let (lo, hi) = super::bounds_of(&framing);
+        // A camera that frames the scene frames it as it is at shutter open, at every key.
+        let framing = &out.triangles;
+        let (lo, hi) = super::bounds_of(framing);
         let size = lo.distance(hi);
+        let camera = choose_camera(&out.cameras, options, framing, &mut Vec::new())?;
+        let at_open = Snapshot { triangles: framing.clone(), camera, lights: out.lights.clone() };
         let pose = |t: f32| -> Result<Snapshot> {
             let c = collect(t, true, &mut Vec::new())?;
-            let camera = choose_camera(&c.cameras, options, &framing, &mut Vec::new())?;
+            let camera = choose_camera(&c.cameras, options, framing, &mut Vec::new())?;
             Ok(Snapshot { triangles: c.triangles, camera, lights: c.lights })
         };
-        let keys = super::motion::keys(chosen.unwrap(), shutter, size, pose)?;
+        let keys = super::motion::keys(chosen.unwrap(), shutter, size, at_open, pose)?;
         // A triangle stays if it has an area at some key.
         let keep: Vec<bool> = match &keys {
             Some(keys) => {

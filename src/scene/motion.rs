@@ -88,13 +88,14 @@ fn same(a: &Snapshot, b: &Snapshot) -> bool {
         && a.lights.iter().zip(&b.lights).all(|(l, m)| (l.position, l.direction) == (m.position, m.direction))
 }
 
-/// The keys of `animation` over `shutter` (seconds, open <= close), posing the scene with
-/// `pose`; `size` is the scene's bounding-box diagonal. None when nothing moves: the scene is
-/// static, posed at shutter open.
+/// The keys of `animation` over `shutter` (seconds, open <= close), from the scene as it is at
+/// shutter open (`at_open`, already loaded) and posed at other times by `pose`; `size` is the
+/// scene's bounding-box diagonal. None when nothing moves: the scene is static, as at open.
 pub fn keys(
     animation: &Animation,
     shutter: (f32, f32),
     size: f32,
+    at_open: Snapshot,
     mut pose: impl FnMut(f32) -> Result<Snapshot>,
 ) -> Result<Option<Vec<(f32, Snapshot)>>> {
     let (open, close) = shutter;
@@ -105,7 +106,7 @@ pub fn keys(
         animation.channels.iter().flat_map(|c| c.times.iter().copied()).filter(|&t| t > open && t < close).collect();
     inside.sort_by(f32::total_cmp);
     inside.dedup();
-    let mut keys = vec![(open, pose(open)?)];
+    let mut keys = vec![(open, at_open)];
     for t in inside {
         let before = pose(just_before(t))?;
         let at = pose(t)?;

@@ -14,7 +14,7 @@ use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 const BINS: u32 = 16;
 
 /// A one-triangle scene: the 1D kernels bind a scene they never trace.
-fn dummy_scene() -> Scene {
+pub fn dummy_scene() -> Scene {
     common::scene_of(vec![Triangle { p: [Vec3::ZERO, Vec3::X, Vec3::Y], n: [Vec3::Z; 3], material: 0 }])
 }
 

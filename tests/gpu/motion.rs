@@ -185,11 +185,7 @@ const CHI2_63_P001: f64 = 103.4;
 
 fn time_chains(time_mutation_size: Option<(f32, f32)>, seed: u32) -> Mlt {
     let ctx = common::ctx();
-    let scene = common::scene_of(vec![vkmlt::scene::Triangle {
-        p: [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y],
-        n: [glam::Vec3::Z; 3],
-        material: 0,
-    }]);
+    let scene = crate::metropolis::dummy_scene();
     let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
     let settings = FrameSettings { width: TIME_BINS, height: 1, max_depth: 1, rr_depth: 0, seed };
     let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);

@@ -241,10 +241,61 @@ fn motion_blur(path: &Path) {
     g.write_gltf(path);
 }
 
+/// One sphere mesh drawn by 100 nodes, turned and scaled, on a glossy floor under a ceiling
+/// light: the scene that instancing stores once (each sphere 4096 triangles). The front row
+/// rolls toward the camera during the default shutter (1/48 s), so the scene measures instances
+/// that move too (`--shutter 0,0` renders it still).
+fn sphere_field(path: &Path) {
+    let mut g = GltfWriter::default();
+    let walls = g.material(&MaterialDesc::diffuse("walls", [0.7, 0.7, 0.7]));
+    let mut floor = MaterialDesc::diffuse("floor", [0.25, 0.25, 0.3]);
+    floor.roughness = 0.3;
+    floor.specular = Some(1.0);
+    let floor = g.material(&floor);
+    let lamp = g.material(&MaterialDesc::diffuse("lamp", [0.0; 3]).emitting([12.0, 11.0, 10.0]));
+    let mut ball = MaterialDesc::diffuse("ball", [0.8, 0.35, 0.2]);
+    ball.roughness = 0.4;
+    ball.specular = Some(0.5);
+    let ball = g.material(&ball);
+    let (w, h, d) = (2.0f32, 2.0f32, 2.0f32);
+    let mut shell = gltf_writer::box_quads([-w, 0.0, -d], [w, h, d]);
+    shell.remove(2);
+    let room = g.quads(&shell, Some(walls));
+    let ground = g.quads(&[[[-w, 0.0, -d], [-w, 0.0, d], [w, 0.0, d], [w, 0.0, -d]]], Some(floor));
+    let light = g.quads(&[ceiling_light(0.0, h - 0.01, 0.0, 0.5)], Some(lamp));
+    for m in [room, ground, light] {
+        g.mesh_node(m);
+    }
+    let (positions, indices) = gltf_writer::uv_sphere(32, 64, [0.0; 3], 1.0);
+    let sphere = g.mesh(&positions, &indices, Some(&positions), Some(ball));
+    let mut rolling = Vec::new();
+    for i in 0..10 {
+        for j in 0..10 {
+            let s = 0.08 + 0.04 * ((i * 7 + j * 3) % 5) as f32 / 4.0;
+            let (x, z) = (-1.6 + 0.35 * i as f32, -1.6 + 0.35 * j as f32);
+            let angle = 0.3 * (i + j) as f32;
+            let rotation = [0.0, (0.5 * angle).sin(), 0.0, (0.5 * angle).cos()];
+            let node = g.node(
+                serde_json::json!({"mesh": sphere, "translation": [x, s, z], "rotation": rotation, "scale": [s, s, s]}),
+            );
+            if j == 9 {
+                rolling.push((node, [x, s, z]));
+            }
+        }
+    }
+    let times = [0.0, 1.0 / 48.0];
+    let keys: Vec<[f32; 6]> = rolling.iter().map(|&(_, [x, y, z])| [x, y, z, x, y, z + 0.25]).collect();
+    let channels: Vec<_> =
+        rolling.iter().zip(&keys).map(|(&(node, _), k)| (node, "translation", "LINEAR", &times[..], &k[..])).collect();
+    g.animation("roll", &channels);
+    g.camera("camera", [0.0, 1.5, 1.95], [0.0, 0.1, -0.3], [0.0, 1.0, 0.0], 1.1, Some(1.0));
+    g.write_gltf(path);
+}
+
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     type Make = fn(&Path);
-    let scenes: [(&str, Make); 7] = [
+    let scenes: [(&str, Make); 8] = [
         ("cornell-box.gltf", cornell_box),
         ("caustic-sphere.gltf", caustic_sphere),
         ("spot-caustic.gltf", spot_caustic),
@@ -252,6 +303,7 @@ fn main() {
         ("torus-glass-cube.gltf", torus_glass_cube),
         ("door-ajar.gltf", door_ajar),
         ("motion-blur.gltf", motion_blur),
+        ("sphere-field.gltf", sphere_field),
     ];
     for (name, make) in scenes {
         make(&dir.join(name));

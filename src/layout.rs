@@ -161,7 +161,7 @@ pub struct GpuCameraKey {
     pub forward: [f32; 4],
 }
 
-/// Camera and settings of a render (read-only storage, 1152 bytes).
+/// Camera and settings of a render (read-only storage, 1168 bytes, followed by the instances).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuFrame {
@@ -187,9 +187,36 @@ pub struct GpuFrame {
     /// BVH trees, one per time segment of a moving scene, each of `tree_nodes` nodes.
     pub bvh_time_segments: u32,
     pub tree_nodes: u32,
+    /// Instances (0: none), and where their records are: the frame buffer's tail holds
+    /// `GpuInstance`s after this struct, every key's in turn in a moving scene.
+    pub instance_count: u32,
+    /// The node where the top-level BVH over the instances starts.
+    pub tlas_root: u32,
+    /// Where the instanced meshes' triangles start in the triangle and shading arrays, and in
+    /// the texture-coordinate array.
+    pub mesh_triangles: u32,
+    pub mesh_uvs: u32,
     pub _pad: [u32; 2],
     /// The camera at each motion key (scene::motion), read by kernels of moving scenes only.
     pub motion: [GpuCameraKey; crate::scene::motion::MAX_MOTION_KEYS],
+}
+
+/// An instance of a mesh (shaders/shared/instances.wgsl Instance, 112 bytes), in the frame
+/// buffer after `GpuFrame`; an affine map's rows: x' = dot(row.xyz, p) + row.w.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuInstance {
+    pub world_from_mesh: [[f32; 4]; 3],
+    pub mesh_from_world: [[f32; 4]; 3],
+    /// The triangle id of its first triangle: ids below `GpuFrame::triangle_count` are the flat
+    /// triangles', then each instance's follow in turn.
+    pub first_triangle: u32,
+    /// Its mesh's first triangle, from `GpuFrame::mesh_triangles` (and `mesh_uvs`) on.
+    pub mesh_first: u32,
+    /// The root node of its mesh's BVH.
+    pub mesh_root: u32,
+    /// 1 if its transform changes during the shutter.
+    pub moves: u32,
 }
 
 /// Metropolis settings on the GPU (read-only storage, 76 bytes); see `mlt::MltSettings`.

@@ -12,4 +12,5 @@ pub mod scene;
 pub mod scene_gpu;
 pub mod shard;
 pub mod sweep;
+pub mod two_level;
 pub mod view;

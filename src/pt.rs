@@ -148,8 +148,7 @@ impl PathTracer {
                 })
             }
         };
-        let mut frame_buf = Buffer::new(ctx, BufferDesc::constants("frame", std::mem::size_of::<GpuFrame>() as u64))?;
-        frame_buf.write_mapped(bytemuck::bytes_of(frame))?;
+        let frame_buf = scene.frame_buffer(ctx, frame)?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
         if let Some(sp) = &splats {

@@ -3,12 +3,13 @@
 
 use crate::gpu::{Buffer, Context, GpuError, GpuResult};
 use crate::layout::{
-    pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuLight, GpuMaterial, GpuPunctual, GpuShading, GpuTextureRef,
-    GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
+    pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuInstance, GpuLight, GpuMaterial, GpuPunctual, GpuShading,
+    GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
 use crate::scene::motion::{Motion, MAX_MOTION_KEYS};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
+use crate::two_level::{self, DrawnTriangle, TwoLevel};
 use std::sync::Arc;
 
 /// The smallest GGX alpha used: below it the distribution's peak overflows what f32 sampling
@@ -106,7 +107,10 @@ pub struct SceneBuffers {
     pub texture_refs: Buffer,
     pub texels: Buffer,
     pub light_count: u32,
+    /// The BVH of the flat (not instanced) triangles.
     pub bvh: Bvh,
+    /// The instances' meshes, BVHs and records; None without instances.
+    pub two_level: Option<TwoLevel>,
     /// Trees of the BVH, one per time segment of a moving scene (scene::motion); 1 if static.
     pub bvh_time_segments: u32,
     pub features: Features,
@@ -192,8 +196,14 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
 /// A moving scene's BVH: the topology of the scene at mid-shutter, with the triangles that move
 /// (`moves`) apart from the others, and its nodes once per time segment, refitted to bound the
 /// triangles over that segment; with the number of segments (`Motion::bvh_time_segments`, fewer
-/// where the nodes would not fit their pages).
-fn moving_bvh(scene: &Scene, motion: &Motion, moves: &[bool], page_bytes: u64) -> (Bvh, Vec<BvhNode>, u32) {
+/// where the nodes would not fit their pages beside `other_nodes`).
+fn moving_bvh(
+    scene: &Scene,
+    motion: &Motion,
+    moves: &[bool],
+    page_bytes: u64,
+    other_nodes: u64,
+) -> (Bvh, Vec<BvhNode>, u32) {
     let middle: Vec<_> = scene
         .triangles
         .iter()
@@ -201,7 +211,8 @@ fn moving_bvh(scene: &Scene, motion: &Motion, moves: &[bool], page_bytes: u64) -
         .map(|(i, t)| crate::scene::Triangle { p: motion.vertices_at(i, 0.5), ..*t })
         .collect();
     let bvh = bvh::build_split(&middle, moves);
-    let fit = NODES.capacity(std::mem::size_of::<BvhNode>(), page_bytes) / bvh.nodes.len() as u64;
+    let capacity = NODES.capacity(std::mem::size_of::<BvhNode>(), page_bytes).saturating_sub(other_nodes);
+    let fit = capacity / bvh.nodes.len() as u64;
     let segments = (motion.bvh_time_segments() as u64).min(fit).max(1) as u32;
     let span = |s: u32| s as f32 / segments as f32;
     let nodes = (0..segments).flat_map(|s| bvh::refit(&bvh, &motion.bounds_over(span(s), span(s + 1)))).collect();
@@ -226,13 +237,42 @@ impl SceneBuffers {
             Some(m) => (0..scene.triangles.len()).map(|t| m.moves(t)).collect(),
             None => Vec::new(),
         };
+        // The instances' trees follow the flat ones; their size does not depend on where.
+        let instanced = !scene.instancing.instances.is_empty();
+        let flat_ids = scene.triangles.len() as u64;
+        let drawn = flat_ids + scene.instancing.drawn_triangles() as u64;
+        if drawn >= 1 << 31 {
+            return Err(GpuError::Limit(format!(
+                "{} draws {drawn} triangles through its instances; triangle ids hold 2^31",
+                scene.path.display()
+            )));
+        }
+        let mut two_level = instanced.then(|| two_level::build(scene, flat_ids as u32));
+        if let Some(two) = &two_level {
+            // The frame buffer holds the records: one storage binding.
+            let bytes = std::mem::size_of::<GpuFrame>() + std::mem::size_of_val(&two.records[..]);
+            if bytes as u64 > ctx.info.max_storage_buffer_range {
+                return Err(GpuError::Limit(format!(
+                    "{} has {} instances, whose records take {bytes} bytes; one storage binding on {} holds {}",
+                    scene.path.display(),
+                    scene.instancing.instances.len(),
+                    ctx.info.name,
+                    ctx.info.max_storage_buffer_range
+                )));
+            }
+        }
+        let two_level_nodes = two_level.as_ref().map_or(0, |t| t.nodes.len() as u64);
         let (bvh, time_nodes, bvh_time_segments) = match &scene.motion {
             None => (bvh::build(&scene.triangles), None, 1),
             Some(m) => {
-                let (bvh, nodes, segments) = moving_bvh(scene, m, &moves, page_bytes);
+                let (bvh, nodes, segments) = moving_bvh(scene, m, &moves, page_bytes, two_level_nodes);
                 (bvh, Some(nodes), segments)
             }
         };
+        let mut nodes = time_nodes.unwrap_or_else(|| bvh.nodes.clone());
+        if let Some(two) = &mut two_level {
+            two.place_after(nodes.len() as u32);
+        }
         let (lo, hi) = scene.bounds();
         let (table, pick) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
         let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
@@ -261,11 +301,21 @@ impl SceneBuffers {
             }
         }
         let (texture_refs, material_textures, texels) = texture_tables(scene);
-        let uvs: Vec<GpuTriangleUv> = if scene.uvs.is_empty() {
-            vec![GpuTriangleUv::default()]
-        } else {
-            bvh.order.iter().map(|&t| GpuTriangleUv { uv: scene.uvs[t as usize] }).collect()
-        };
+        let mut uvs: Vec<GpuTriangleUv> = Vec::new();
+        if !scene.uvs.is_empty() {
+            uvs.extend(bvh.order.iter().map(|&t| GpuTriangleUv { uv: scene.uvs[t as usize] }));
+        }
+        if let Some(two) = &two_level {
+            // The instanced meshes' triangles, shading and texture coordinates after the flat
+            // ones (GpuFrame::mesh_triangles, mesh_uvs).
+            nodes.extend(&two.nodes);
+            tris.extend(&two.triangles);
+            shading.extend(&two.shading);
+            uvs.extend(&two.uvs);
+        }
+        if uvs.is_empty() {
+            uvs.push(GpuTriangleUv::default());
+        }
         let materials: Vec<GpuMaterial> = scene
             .materials
             .iter()
@@ -319,7 +369,7 @@ impl SceneBuffers {
         }
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(Arc::new(SceneBuffers {
-            nodes: Paged::upload(ctx, &NODES, time_nodes.as_deref().unwrap_or(&bvh.nodes), page_bytes)?,
+            nodes: Paged::upload(ctx, &NODES, &nodes, page_bytes)?,
             triangles: Paged::upload(ctx, &TRIANGLES, &tris, page_bytes)?,
             shading: Paged::upload(ctx, &SHADING, &shading, page_bytes)?,
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
@@ -330,6 +380,7 @@ impl SceneBuffers {
             texels: Buffer::with_data(ctx, "texels", bytemuck::cast_slice(&texels))?,
             light_count,
             bvh,
+            two_level,
             bvh_time_segments,
             features: Features::detect(scene),
             extent: (hi - lo).length(),
@@ -343,11 +394,43 @@ impl SceneBuffers {
         [&self.nodes, &self.triangles, &self.shading, &self.uvs]
     }
 
-    /// GPU memory of the scene's buffers, bytes.
+    /// GPU memory of the scene's buffers, bytes (the instance records, which each frame buffer
+    /// holds, counted once).
     pub fn bytes(&self) -> u64 {
         let pages: u64 = self.paged().iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
         let single = [&self.materials, &self.lights, &self.punctual, &self.texture_refs, &self.texels];
-        pages + single.iter().map(|b| b.size()).sum::<u64>()
+        pages + single.iter().map(|b| b.size()).sum::<u64>() + std::mem::size_of_val(self.instance_records()) as u64
+    }
+
+    /// The instance records the frame buffer's tail holds (one placeholder without instances:
+    /// the WGSL array may not be empty).
+    pub fn instance_records(&self) -> &[GpuInstance] {
+        const NONE: &[GpuInstance] = &[GpuInstance {
+            world_from_mesh: [[0.0; 4]; 3],
+            mesh_from_world: [[0.0; 4]; 3],
+            first_triangle: 0,
+            mesh_first: 0,
+            mesh_root: 0,
+            moves: 0,
+        }];
+        self.two_level.as_ref().map_or(NONE, |t| &t.records[..])
+    }
+
+    /// What triangle id `id` (a hit's, a light table entry's) names in the scene.
+    pub fn triangle_of(&self, scene: &Scene, id: u32) -> DrawnTriangle {
+        match &self.two_level {
+            Some(two) if id as usize >= self.bvh.order.len() => two.triangle_of(scene, id),
+            _ => DrawnTriangle::Flat(self.bvh.order[id as usize] as usize),
+        }
+    }
+
+    /// The frame buffer of a render: `frame`, then the instance records.
+    pub fn frame_buffer(&self, ctx: &Arc<Context>, frame: &GpuFrame) -> GpuResult<Buffer> {
+        let mut bytes = bytemuck::bytes_of(frame).to_vec();
+        bytes.extend_from_slice(bytemuck::cast_slice(self.instance_records()));
+        let mut b = Buffer::new(ctx, crate::gpu::BufferDesc::constants("frame", bytes.len() as u64))?;
+        b.write_mapped(&bytes)?;
+        Ok(b)
     }
 
     /// The scene's bindings, by the names kernels give them.
@@ -479,6 +562,10 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         scene_center: buffers.center,
         bvh_time_segments: buffers.bvh_time_segments,
         tree_nodes: buffers.bvh.nodes.len() as u32,
+        instance_count: buffers.two_level.as_ref().map_or(0, |t| t.instance_order.len() as u32),
+        tlas_root: buffers.bvh_time_segments * buffers.bvh.nodes.len() as u32,
+        mesh_triangles: keys.len().max(1) as u32 * buffers.bvh.order.len() as u32,
+        mesh_uvs: if scene.uvs.is_empty() { 0 } else { buffers.bvh.order.len() as u32 },
         _pad: [0; 2],
         motion,
     }

@@ -225,7 +225,7 @@ fn renders_record_their_moment_and_refuse_bad_times() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         text.contains(
-            "motion over the default shutter 0 s to 0.020833334 s: 2 keys, 1 moving triangles, 1 BVH time segments"
+            "motion over the default shutter 0 s to 0.020833334 s: 2 keys, 1 moving triangles, 0 moving instances, 1 BVH time segments"
         ),
         "{text}"
     );

@@ -129,6 +129,16 @@ fn info_describes_devices_and_the_scene() {
 }
 
 #[test]
+fn info_reports_what_instancing_saves() {
+    let o = vkmlt(&["info", &common::repo_path("scenes/sphere-field.gltf").display().to_string()]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let stored = "instancing: 1 meshes stored once (3968 triangles) drawn by 100 instances (396800 triangles)";
+    assert!(out.contains(stored) && out.contains("instancing saves"), "{out}");
+    assert!(out.contains("10 moving instances"), "{out}");
+}
+
+#[test]
 fn metropolis_render_reports_and_records_its_statistics() {
     let dir = common::temp_dir("cli-mlt");
     let exr = dir.join("mlt.exr");
@@ -234,6 +244,10 @@ fn small_reference(dir: &Path) -> std::path::PathBuf {
         "16",
         "--height",
         "16",
+        // Not the renders' seed 0: a reference made of their own first samples would make their
+        // error rise once they pass them.
+        "--seed",
+        "7",
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", text(&o).1);

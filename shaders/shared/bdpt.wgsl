@@ -89,7 +89,7 @@ fn to_area_density(pdf: f32, source: Vertex, to: Vertex) -> f32 {
 // tracks it), elsewhere there is none.
 fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
     if !USE_TRANSMISSION || !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
-    let m = materials[shading_at(v.triangle).material];
+    let m = materials[shading_of(v.triangle).material];
     if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
     return exp(-m.absorption.xyz * dist);
 }
@@ -266,7 +266,7 @@ fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
         if !USE_PUNCTUAL { return 0.0; }
         return punctual_emission_pdf(punctual_now(v.triangle & ~PUNCTUAL_BIT), toward);
     }
-    let double_sided = materials[shading_at(v.triangle).material].double_sided != 0u;
+    let double_sided = materials[shading_of(v.triangle).material].double_sided != 0u;
     return area_emission_pdf(double_sided, v.ng, toward);
 }
 
@@ -338,7 +338,7 @@ fn connect(s: u32, t: u32) -> Connection {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
         if pt.kind != VERTEX_SURFACE || light_area_pdf(pt.triangle) <= 0.0 { return c; }
-        let m = material_at(shading_at(pt.triangle).material, pt.triangle, pt.b1, pt.b2);
+        let m = material_at(shading_of(pt.triangle).material, pt.triangle, pt.b1, pt.b2);
         let le = emitted(m, pt.ng, pt.wo);
         if max3(le) <= 0.0 { return c; }
         c.value = pt.beta * le;

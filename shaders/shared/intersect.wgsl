@@ -1,12 +1,14 @@
-// Ray queries against the BVH: a stack traversal with a watertight ray-triangle test
-// (Woop, Benthin and Wald 2013).
+// Ray queries against the BVH (the flat triangles' tree, then the instances' two levels): stack
+// traversals with a watertight ray-triangle test (Woop, Benthin and Wald 2013).
 
-#import motion
+#import instances
 
 // Deeper than scene::bvh::MAX_DEPTH (a layout test checks). 32 entries, not 64: a smaller
 // per-lane stack measured 13% more path-traced samples/s on the Cornell box and 2-5% on a 1M-
 // triangle torus on lavapipe (alternating runs).
 const BVH_STACK: u32 = 32u;
+// The top level's depth and a mesh tree's, with the entry that marks the return between them.
+const INSTANCE_STACK: u32 = 64u;
 const NO_HIT: u32 = 0xffffffffu;
 
 struct Hit {
@@ -42,9 +44,8 @@ fn shear_ray(origin: vec3<f32>, dir: vec3<f32>) -> ShearedRay {
     return ShearedRay(permute(origin, kz, swap_xy), kz, swap_xy, vec3<f32>(ds.x * inv, ds.y * inv, inv));
 }
 
-// Writes a closer hit into `best` if the ray meets triangle `index` before best.t.
-fn hit_triangle(r: ShearedRay, index: u32, best: ptr<function, Hit>) {
-    let tri = triangle_now(index);
+// Writes a closer hit into `best` if the ray meets `tri`, triangle `index`, before best.t.
+fn hit_triangle(r: ShearedRay, tri: Triangle, index: u32, best: ptr<function, Hit>) {
     let a = permute(tri.p0.xyz, r.kz, r.swap_xy) - r.origin;
     let b = permute(tri.p1.xyz, r.kz, r.swap_xy) - r.origin;
     let c = permute(tri.p2.xyz, r.kz, r.swap_xy) - r.origin;
@@ -112,42 +113,124 @@ fn hit_box(n: BvhNode, origin: vec3<f32>, inv_dir: vec3<f32>, t_max: f32) -> f32
     return select(-1.0, near, near <= far);
 }
 
-// Closest hit with 0 < t < t_max; with any_hit, the first hit found.
-fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hit {
-    var best = Hit(t_max, NO_HIT, 0.0, 0.0);
-    let r = shear_ray(origin, dir);
-    let inv_dir = inverse_direction(dir);
-    let dir_negative = dir < vec3<f32>(0.0);
+// A ray as the traversal uses it.
+struct TreeRay {
+    origin: vec3<f32>,
+    sheared: ShearedRay,
+    inv_dir: vec3<f32>,
+    dir_negative: vec3<bool>,
+}
+
+fn tree_ray(origin: vec3<f32>, dir: vec3<f32>) -> TreeRay {
+    return TreeRay(origin, shear_ray(origin, dir), inverse_direction(dir), dir < vec3<f32>(0.0));
+}
+
+// Of interior node `node` (n), the child to visit first (x: the one on the near side of the
+// split) and the one to push (y); children are numbered within their tree.
+fn near_far(node: u32, n: BvhNode, ray: TreeRay) -> vec2<u32> {
+    let axis = n.count_axis & 3u;
+    let d = ray.dir_negative;
+    let negative = select(select(d.x, d.y, axis == 1u), d.z, axis == 2u);
+    return select(vec2<u32>(node + 1u, n.offset), vec2<u32>(n.offset, node + 1u), negative);
+}
+
+// Traverses the flat triangles' tree of the path's time.
+fn traverse_flat(ray: TreeRay, any_hit: bool, best: ptr<function, Hit>) {
     var stack: array<u32, BVH_STACK>;
     var sp = 0u;
     var node = 0u;
     loop {
         let n = bvh_node(tree_base() + node);
-        if hit_box(n, origin, inv_dir, best.t) >= 0.0 {
+        if hit_box(n, ray.origin, ray.inv_dir, (*best).t) >= 0.0 {
             let count = n.count_axis >> 2u;
             if count > 0u {
                 for (var i = 0u; i < count; i++) {
-                    hit_triangle(r, n.offset + i, &best);
+                    hit_triangle(ray.sheared, flat_triangle_now(n.offset + i), n.offset + i, best);
                 }
-                if any_hit && best.triangle != NO_HIT { break; }
+                if any_hit && (*best).triangle != NO_HIT { return; }
             } else {
-                // Visit the child on the near side of the split first.
-                let axis = n.count_axis & 3u;
-                let negative = select(select(dir_negative.x, dir_negative.y, axis == 1u), dir_negative.z, axis == 2u);
-                if negative {
-                    stack[sp] = node + 1u;
-                    node = n.offset;
-                } else {
-                    stack[sp] = n.offset;
-                    node = node + 1u;
-                }
+                let next = near_far(node, n, ray);
+                stack[sp] = next.y;
+                node = next.x;
                 sp++;
                 continue;
             }
         }
-        if sp == 0u { break; }
+        if sp == 0u { return; }
         sp--;
         node = stack[sp];
+    }
+}
+
+// A stack entry that marks the return from a mesh's tree to the top level.
+const LEAVE_MESH: u32 = 0xffffffffu;
+
+// Traverses the top-level BVH (one instance per leaf) and, in the same loop, the tree of each
+// instance it reaches with the ray taken to its mesh's space (an affine map keeps t: the
+// direction is not normalized). One loop, not a loop per level, so that lanes in different
+// levels still step together.
+fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<function, Hit>) {
+    var stack: array<u32, INSTANCE_STACK>;
+    var sp = 0u;
+    var node = 0u;
+    var root = frame.tlas_root;
+    var ray = world;
+    var in_mesh = false;
+    var storage = 0u;
+    var ids = 0u;
+    loop {
+        let n = bvh_node(root + node);
+        if hit_box(n, ray.origin, ray.inv_dir, (*best).t) >= 0.0 {
+            let count = n.count_axis >> 2u;
+            if count > 0u && !in_mesh {
+                let inst = instance_now(n.offset);
+                if has_inverse(inst) {
+                    let m = inst.mesh_from_world;
+                    ray = tree_ray(apply(m, world.origin), apply_linear(m, dir));
+                    root = inst.mesh_root;
+                    storage = frame.mesh_triangles + inst.mesh_first;
+                    ids = inst.first_triangle;
+                    in_mesh = true;
+                    stack[sp] = LEAVE_MESH;
+                    sp++;
+                    node = 0u;
+                    continue;
+                }
+            } else if count > 0u {
+                for (var i = 0u; i < count; i++) {
+                    hit_triangle(ray.sheared, triangle_at(storage + n.offset + i), ids + n.offset + i, best);
+                }
+                if any_hit && (*best).triangle != NO_HIT { return; }
+            } else {
+                let next = near_far(node, n, ray);
+                stack[sp] = next.y;
+                node = next.x;
+                sp++;
+                continue;
+            }
+        }
+        loop {
+            if sp == 0u { return; }
+            sp--;
+            node = stack[sp];
+            if node != LEAVE_MESH { break; }
+            in_mesh = false;
+            ray = world;
+            root = frame.tlas_root;
+        }
+    }
+}
+
+// Closest hit with 0 < t < t_max; with any_hit, the first hit found. The flat triangles' BVH
+// first, then the instances'.
+fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hit {
+    var best = Hit(t_max, NO_HIT, 0.0, 0.0);
+    let ray = tree_ray(origin, dir);
+    if !instanced() || frame.triangle_count > 0u {
+        traverse_flat(ray, any_hit, &best);
+    }
+    if instanced() && !(any_hit && best.triangle != NO_HIT) {
+        traverse_instances(ray, dir, any_hit, &best);
     }
     return best;
 }

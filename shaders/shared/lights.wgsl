@@ -131,7 +131,7 @@ fn sample_light(u_pick: f32, u: vec2<f32>, p: vec3<f32>) -> LightSample {
     if !(ls.dist2 > 0.0) { return ls; }
     ls.wi = d * inverseSqrt(ls.dist2);
     ls.cos_light = abs(dot(ls.ng, ls.wi));
-    ls.le = emitted(material_at(shading_at(ls.source).material, ls.source, ls.b1, ls.b2), ls.ng, -ls.wi);
+    ls.le = emitted(material_at(shading_of(ls.source).material, ls.source, ls.b1, ls.b2), ls.ng, -ls.wi);
     ls.pdf = light_area_pdf(ls.source);
     return ls;
 }
@@ -221,7 +221,7 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     es.ng = tp.ng;
     es.b1 = tp.b1;
     es.b2 = tp.b2;
-    let m = material_at(shading_at(es.source).material, es.source, tp.b1, tp.b2);
+    let m = material_at(shading_of(es.source).material, es.source, tp.b1, tp.b2);
     let local = sample_cosine(u_dir);
     let back = m.double_sided != 0u && u_side < 0.5;
     let n = select(tp.ng, -tp.ng, back);

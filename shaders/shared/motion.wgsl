@@ -47,9 +47,9 @@ fn blend(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
     return a + motion_blend * (b - a);
 }
 
-// Triangle i (a BVH leaf index) at the path's time. In moving scenes p0.w is its light-pick
+// Flat triangle i (a leaf index of the flat BVH) at the path's time. In moving scenes p0.w is its light-pick
 // probability (0: not a light) and p1.w is 1 if it moves (0: the same at every key).
-fn triangle_now(i: u32) -> Triangle {
+fn flat_triangle_now(i: u32) -> Triangle {
     if !moving() { return triangle_at(i); }
     let a = triangle_at(i + motion_key * frame.triangle_count);
     if a.p1.w == 0.0 { return a; }
@@ -58,10 +58,10 @@ fn triangle_now(i: u32) -> Triangle {
                     vec4<f32>(blend(a.p2.xyz, b.p2.xyz), 0.0));
 }
 
-// The shading normals of triangle i's vertices at the path's time (not unit while blended):
+// The shading normals of flat triangle i's vertices at the path's time (not unit while blended):
 // `sh` is its shading record (shading_at(i), the same at every key for a triangle that does not
-// move), `tri` the triangle at that time (triangle_now).
-fn vertex_normals_now(i: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3> {
+// move), `tri` the triangle at that time (flat_triangle_now).
+fn flat_vertex_normals_now(i: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3> {
     if !moving() || tri.p1.w == 0.0 {
         return array<vec3<f32>, 3>(unpack_normal(sh.n0), unpack_normal(sh.n1), unpack_normal(sh.n2));
     }
@@ -72,10 +72,10 @@ fn vertex_normals_now(i: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3>
                                blend(unpack_normal(a.n2), unpack_normal(b.n2)));
 }
 
-// Light-sampling density per m² on triangle i at the path's time; 0: not a light.
-fn light_area_pdf(i: u32) -> f32 {
+// Light-sampling density per m² on flat triangle i at the path's time; 0: not a light.
+fn flat_light_area_pdf(i: u32) -> f32 {
     if !moving() { return shading_at(i).light_area_pdf; }
-    return moving_light_area_pdf(triangle_now(i));
+    return moving_light_area_pdf(flat_triangle_now(i));
 }
 
 // In a moving scene, the density per m² on `tri` (a triangle at the path's time, triangle_now):

@@ -10,17 +10,32 @@ struct Frame {
     seed: u32,
     light_count: u32,
     motion_keys: u32,          // keys in `motion`; 0: a static scene
-    triangle_count: u32,       // triangles per motion key
+    triangle_count: u32,       // flat (not instanced) triangles per motion key
     scene_extent: f32,         // bounding-box diagonal, meters
     scene_center_x: f32,       // center of the bounding box, meters
     scene_center_y: f32,
     scene_center_z: f32,
     bvh_time_segments: u32,    // BVH trees, one per time segment of a moving scene (motion.wgsl)
     tree_nodes: u32,           // nodes per tree
+    instance_count: u32,       // instances of meshes stored once (instances.wgsl); 0: none
+    tlas_root: u32,            // the first node of the top-level BVH over the instances
+    mesh_triangles: u32,       // where the instanced meshes' triangles start (and their shading)
+    mesh_uvs: u32,             // where their texture coordinates start
     _pad0: u32,
     _pad1: u32,
     motion: array<CameraKey, 16>,   // the camera at each motion key (src/scene/motion.rs
                                     // MAX_MOTION_KEYS); read by motion.wgsl
+    instances: array<Instance>,     // instance_count per motion key, every key's in turn
+}
+
+// An instance of a mesh: its affine maps as rows (x' = dot(row.xyz, p) + row.w).
+struct Instance {
+    world_from_mesh: array<vec4<f32>, 3>,
+    mesh_from_world: array<vec4<f32>, 3>,
+    first_triangle: u32,       // the id of its first triangle (ids below triangle_count: flat)
+    mesh_first: u32,           // its mesh's first triangle, from mesh_triangles (mesh_uvs) on
+    mesh_root: u32,            // the root node of its mesh's BVH
+    moves: u32,                // 1: its transform changes during the shutter
 }
 
 // A pinhole camera: its image is the rectangle forward +- right +- up.

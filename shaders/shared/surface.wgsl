@@ -28,7 +28,7 @@ fn point_on_triangle(tri: Triangle, b1: f32, b2: f32) -> array<vec3<f32>, 2> {
 
 fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
     let tri = triangle_now(hit.triangle);
-    let sh = shading_at(hit.triangle);
+    let sh = shading_of(hit.triangle);
     let n = vertex_normals_now(hit.triangle, sh, tri);
     let pe = point_on_triangle(tri, hit.b1, hit.b2);
     let ng = normalize(cross(tri.p1.xyz - tri.p0.xyz, tri.p2.xyz - tri.p0.xyz));

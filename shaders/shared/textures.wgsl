@@ -3,7 +3,7 @@
 // KHR_texture_transform. No mipmaps: a path samples the point it hit. `USE_TEXTURES` is false
 // when no material has a texture: then materials are read as they are.
 
-#import scene
+#import instances
 
 // A scene feature (scene::features): no default, so a kernel compiled without its value is an
 // error rather than one with every feature on.
@@ -81,7 +81,7 @@ fn material_at(id: u32, triangle: u32, b1: f32, b2: f32) -> Material {
     let any = m.base_color_texture != NO_TEXTURE || m.metallic_roughness_texture != NO_TEXTURE
         || m.emissive_texture != NO_TEXTURE;
     if !any { return m; }
-    let c = triangle_uv(triangle);
+    let c = triangle_uv(uv_index(triangle));
     let uv = (1.0 - b1 - b2) * c.uv0 + b1 * c.uv1 + b2 * c.uv2;
     if m.base_color_texture != NO_TEXTURE {
         m.base_color = vec4<f32>(m.base_color.xyz * sample_texture(m.base_color_texture, uv, true), 0.0);

@@ -80,6 +80,10 @@ pub struct SceneArgs {
     #[arg(long, value_name = "OPEN,CLOSE", value_parser = parse_shutter, allow_hyphen_values = true,
           conflicts_with_all = ["time_point", "frame"])]
     pub shutter: Option<(f32, f32)>,
+    /// Store every node's mesh as its own world-space triangles under one BVH, instead of
+    /// storing a mesh that several nodes draw once, with a top-level BVH over its instances.
+    #[arg(long)]
+    pub no_instancing: bool,
 }
 
 impl SceneArgs {
@@ -97,6 +101,7 @@ impl SceneArgs {
             animation: self.animation.clone(),
             time: shutter.0,
             shutter: Some(shutter),
+            flatten: self.no_instancing,
         })
     }
 }
@@ -261,11 +266,7 @@ impl Session {
             seed: args.seed,
         };
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
-        let features = if args.all_features {
-            Features { motion: buffers.features.motion, ..Features::all() }
-        } else {
-            buffers.features
-        };
+        let features = if args.all_features { Features::all_for(&buffers.features) } else { buffers.features };
         Ok(Session { scene, ctx, buffers, frame, width, height, features })
     }
 

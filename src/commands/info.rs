@@ -4,8 +4,8 @@ use anyhow::Result;
 use clap::Args;
 use std::mem::size_of;
 use std::path::PathBuf;
-use vkmlt::layout::{BvhNode, GpuShading, GpuTriangle};
-use vkmlt::scene::{self, bvh, features::Features, LoadOptions};
+use vkmlt::layout::{BvhNode, GpuInstance, GpuShading, GpuTriangle};
+use vkmlt::scene::{self, bvh, features::Features, LoadOptions, Scene};
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
@@ -53,12 +53,23 @@ pub fn run(args: InfoArgs) -> Result<()> {
         ..Default::default()
     };
     let scene = scene::load(&path, &options)?;
+    let options = LoadOptions { flatten: true, ..options };
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
     }
     let (lo, hi) = scene.bounds();
     println!("scene {}:", path.display());
     println!("  triangles: {} ({} degenerate dropped)", scene.triangles.len(), scene.degenerate_triangles);
+    let inst = &scene.instancing;
+    if !inst.instances.is_empty() {
+        println!(
+            "  instancing: {} meshes stored once ({} triangles) drawn by {} instances ({} triangles)",
+            inst.meshes.len(),
+            inst.stored_triangles(),
+            inst.instances.len(),
+            inst.drawn_triangles()
+        );
+    }
     println!("  materials: {}", scene.materials.len() - 1);
     println!("  emissive triangles: {}", scene.emissive_triangle_count());
     println!("  punctual lights: {}", scene.lights.len());
@@ -78,8 +89,10 @@ pub fn run(args: InfoArgs) -> Result<()> {
     }
     if let Some(m) = &scene.motion {
         let moving = (0..scene.triangles.len()).filter(|&i| m.moves(i)).count();
+        let instances = (0..scene.instancing.instances.len()).filter(|&j| m.instance_moves(j)).count();
         println!(
-            "  motion over the default shutter {} s to {} s: {} keys, {moving} moving triangles, {} BVH time segments",
+            "  motion over the default shutter {} s to {} s: {} keys, {moving} moving triangles, {instances} moving \
+             instances, {} BVH time segments",
             m.shutter.0,
             m.shutter.1,
             m.keys.len(),
@@ -97,14 +110,38 @@ pub fn run(args: InfoArgs) -> Result<()> {
         b.bytes() as f64 / (1 << 20) as f64,
         b.bytes() as f64 / n
     );
-    // A moving scene has a tree per time segment and its triangles once per key.
-    let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (m.bvh_time_segments(), m.keys.len()));
-    let gpu_bytes = trees * b.nodes.len() * size_of::<BvhNode>()
-        + keys * scene.triangles.len() * (size_of::<GpuTriangle>() + size_of::<GpuShading>());
+    let bytes = gpu_bytes(&scene);
+    let drawn = (scene.triangles.len() + inst.drawn_triangles()) as f64;
     println!(
-        "  GPU scene: {:.1} MiB ({:.1} bytes/triangle: BVH nodes, positions, shading)",
-        gpu_bytes as f64 / (1 << 20) as f64,
-        gpu_bytes as f64 / n
+        "  GPU scene: {:.1} MiB ({:.1} bytes/drawn triangle: BVH nodes, positions, shading, instance records)",
+        bytes as f64 / (1 << 20) as f64,
+        bytes as f64 / drawn
     );
+    if !inst.instances.is_empty() {
+        let flat = gpu_bytes(&scene::load(&path, &options)?);
+        println!(
+            "  GPU scene flattened (--no-instancing): {:.1} MiB; instancing saves {:.1} MiB ({:.1}x less)",
+            flat as f64 / (1 << 20) as f64,
+            (flat as f64 - bytes as f64) / (1 << 20) as f64,
+            flat as f64 / bytes as f64
+        );
+    }
     Ok(())
+}
+
+/// What the GPU holds of a scene's geometry, bytes: BVH nodes, triangles and their shading (a
+/// moving scene has a tree per time segment and its flat triangles once per key), and the
+/// instances' meshes, trees and records.
+fn gpu_bytes(scene: &Scene) -> usize {
+    let b = bvh::build(&scene.triangles);
+    let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (m.bvh_time_segments(), m.keys.len()));
+    let per_triangle = size_of::<GpuTriangle>() + size_of::<GpuShading>();
+    let mut bytes = trees * b.nodes.len() * size_of::<BvhNode>() + keys * scene.triangles.len() * per_triangle;
+    if !scene.instancing.instances.is_empty() {
+        let two = vkmlt::two_level::build(scene, scene.triangles.len() as u32);
+        bytes += two.nodes.len() * size_of::<BvhNode>()
+            + two.triangles.len() * per_triangle
+            + two.records.len() * size_of::<GpuInstance>();
+    }
+    bytes
 }

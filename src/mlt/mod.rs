@@ -214,7 +214,7 @@ impl MltStart {
             time_hi,
             time_log_ratio: (time_hi / time_lo).ln(),
         };
-        let frame_buf = constants_buffer(ctx, "frame", frame)?;
+        let frame_buf = scene.frame_buffer(ctx, frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;
         let pixels = frame.width as u64 * frame.height as u64;
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;

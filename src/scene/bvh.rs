@@ -58,6 +58,8 @@ struct Builder {
     order: Vec<u32>,
     nodes: Vec<BvhNode>,
     depth: u32,
+    /// Largest leaf that SAH may choose.
+    max_leaf: usize,
 }
 
 /// A BVH over `triangles`.
@@ -69,7 +71,6 @@ pub fn build(triangles: &[Triangle]) -> Bvh {
 /// side its own SAH tree: a moving scene's moving triangles, so that refitting their boxes over
 /// time (`refit`) leaves the static ones' boxes as they are.
 pub fn build_split(triangles: &[Triangle], apart: &[bool]) -> Bvh {
-    let start = Instant::now();
     let bounds: Vec<Aabb> = triangles
         .iter()
         .map(|t| {
@@ -78,24 +79,50 @@ pub fn build_split(triangles: &[Triangle], apart: &[bool]) -> Bvh {
             b
         })
         .collect();
+    build_over(bounds, apart, MAX_LEAF)
+}
+
+/// A BVH over boxes (lower and upper corners) with one box per leaf: the top level over
+/// instances, where a leaf entry costs a whole traversal of its mesh's tree, not one triangle
+/// test. Where SAH would reach MAX_DEPTH with more than one box left, the tree is built by
+/// median splits instead, whose depth is log2 of the count (`TOP_LEVEL_DEPTH` at most).
+pub fn build_boxes(boxes: &[(Vec3, Vec3)]) -> Bvh {
+    let bounds: Vec<Aabb> = boxes.iter().map(|&(lo, hi)| Aabb { lo, hi }).collect();
+    let sah = build_over(bounds.clone(), &[], 1);
+    if sah.nodes.iter().all(|n| n.count() <= 1) {
+        return sah;
+    }
+    let mut median = build_over(bounds, &[], 0);
+    median.build_seconds += sah.build_seconds;
+    median
+}
+
+/// Deepest top level over instances: median splits of at most 2^31 (the triangle ids).
+pub const TOP_LEVEL_DEPTH: u32 = 32;
+
+/// `max_leaf` 0: one box per leaf by median splits, however deep.
+fn build_over(bounds: Vec<Aabb>, apart: &[bool], max_leaf: usize) -> Bvh {
+    let start = Instant::now();
+    let count = bounds.len();
     let centroids = bounds.iter().map(|b| 0.5 * (b.lo + b.hi)).collect();
-    let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+    let mut order: Vec<u32> = (0..count as u32).collect();
     order.sort_by_key(|&t| apart.get(t as usize).copied().unwrap_or(false));
     let split = order.partition_point(|&t| !apart.get(t as usize).copied().unwrap_or(false));
     let mut builder = Builder {
         bounds,
         centroids,
         order,
-        nodes: Vec::with_capacity(2 * triangles.len().div_ceil(MAX_LEAF) + 1),
+        nodes: Vec::with_capacity(2 * count.div_ceil(max_leaf.max(1)) + 1),
         depth: 0,
+        max_leaf,
     };
-    if split == 0 || split == triangles.len() {
-        builder.node(0, triangles.len(), 1);
+    if split == 0 || split == count {
+        builder.node(0, count, 1);
     } else {
         // A root over the two sides, its boxes the union of theirs.
         builder.nodes.push(BvhNode::default());
         builder.node(0, split, 2);
-        let right = builder.node(split, triangles.len(), 2);
+        let right = builder.node(split, count, 2);
         let (l, r) = (builder.nodes[1], builder.nodes[right as usize]);
         let lo = Vec3::from(l.min).min(r.min.into());
         let hi = Vec3::from(l.max).max(r.max.into());
@@ -148,9 +175,15 @@ impl Builder {
         }
         self.nodes.push(BvhNode { min: bounds.lo.into(), max: bounds.hi.into(), ..Default::default() });
         let n = end - start;
-        let split = if n > 1 && depth < MAX_DEPTH { self.find_split(start, end, &bounds, &cbounds) } else { None };
+        let split = if self.max_leaf == 0 && n > 1 {
+            Some(self.median_split(start, end, &cbounds))
+        } else if n > 1 && depth < MAX_DEPTH {
+            self.find_split(start, end, &bounds, &cbounds)
+        } else {
+            None
+        };
         let (axis, mid) = match split {
-            Some((axis, mid, cost)) if n > MAX_LEAF || cost < n as f32 => (axis, mid),
+            Some((axis, mid, cost)) if n > self.max_leaf || cost < n as f32 => (axis, mid),
             _ => {
                 self.nodes[index as usize].offset = start as u32;
                 self.nodes[index as usize].count_axis = (n as u32) << 2;
@@ -163,6 +196,23 @@ impl Builder {
         node.offset = right;
         node.count_axis = axis as u32;
         index
+    }
+
+    /// The split at the median centroid along the widest axis of the centroids' bounds.
+    fn median_split(&mut self, start: usize, end: usize, cbounds: &Aabb) -> (usize, usize, f32) {
+        let extent = cbounds.hi - cbounds.lo;
+        let axis = if extent.x >= extent.y && extent.x >= extent.z {
+            0
+        } else if extent.y >= extent.z {
+            1
+        } else {
+            2
+        };
+        let mid = (end - start) / 2;
+        let centroids = &self.centroids;
+        self.order[start..end]
+            .select_nth_unstable_by(mid, |&a, &b| centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis]));
+        (axis, start + mid, f32::INFINITY)
     }
 
     /// The best binned-SAH split: (axis, partition point, cost in triangle tests). Falls back to
@@ -223,5 +273,35 @@ impl Builder {
             }
         }
         Some((axis, start + left, cost))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every box in exactly one leaf of its own, leaves in `order`.
+    fn assert_one_box_per_leaf(bvh: &Bvh, count: usize) {
+        let leaves: Vec<&BvhNode> = bvh.nodes.iter().filter(|n| n.count() > 0).collect();
+        assert!(leaves.iter().all(|n| n.count() == 1), "a leaf holds more than one box");
+        let mut seen: Vec<u32> = leaves.iter().map(|n| bvh.order[n.offset as usize]).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..count as u32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn the_top_level_has_one_box_per_leaf_even_where_sah_would_go_too_deep() {
+        let unit = |x: f32| (Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 1.0, 1.0));
+        let spread: Vec<_> = (0..200).map(|i| unit(2.0 * i as f32)).collect();
+        let top = build_boxes(&spread);
+        assert_one_box_per_leaf(&top, spread.len());
+        // Boxes at 2^i: SAH goes deep (27 levels); the median build, its fallback, is balanced.
+        let skewed: Vec<_> = (0..100).map(|i| unit(2f32.powi(i))).collect();
+        let top = build_boxes(&skewed);
+        assert_one_box_per_leaf(&top, skewed.len());
+        assert!(top.depth <= MAX_DEPTH, "depth {}", top.depth);
+        let median = build_over(skewed.iter().map(|&(lo, hi)| Aabb { lo, hi }).collect(), &[], 0);
+        assert_one_box_per_leaf(&median, skewed.len());
+        assert_eq!(median.depth, 1 + 100f32.log2().ceil() as u32, "a balanced tree");
     }
 }

@@ -14,11 +14,13 @@ pub struct Features {
     pub textures: bool,
     /// The scene moves while the shutter is open (motion blur: a time per path).
     pub motion: bool,
+    /// The scene has instances of meshes stored once (a two-level BVH).
+    pub instancing: bool,
 }
 
 impl Features {
     pub fn detect(scene: &Scene) -> Self {
-        let used: std::collections::HashSet<u32> = scene.triangles.iter().map(|t| t.material).collect();
+        let used = scene.used_materials();
         // A specular layer matters where the material is not all smooth glass.
         let specular = used.iter().any(|&i| {
             let m = &scene.materials[i as usize];
@@ -28,13 +30,28 @@ impl Features {
         let transmission = used.iter().any(|&i| scene.materials[i as usize].transmission > 0.0);
         let punctual = scene.lights.iter().any(|l| l.intensity.max_element() > 0.0);
         let textures = used.iter().any(|&i| scene.materials[i as usize].textures().next().is_some());
-        Features { specular, transmission, punctual, textures, motion: scene.motion.is_some() }
+        let instancing = !scene.instancing.instances.is_empty();
+        Features { specular, transmission, punctual, textures, motion: scene.motion.is_some(), instancing }
     }
 
-    /// Every material and light feature on: the kernel that renders any static scene (a moving
-    /// one also needs `motion`, which changes the primary-sample layout).
+    /// Every material and light feature on: the kernel that renders any static scene without
+    /// instances (a moving one also needs `motion`, which changes the primary-sample layout; one
+    /// with instances `instancing`, which its traversal needs).
     pub fn all() -> Self {
-        Features { specular: true, transmission: true, punctual: true, textures: true, motion: false }
+        Features {
+            specular: true,
+            transmission: true,
+            punctual: true,
+            textures: true,
+            motion: false,
+            instancing: false,
+        }
+    }
+
+    /// `all()` with the scene's own motion and instancing (kernels that must not change how a
+    /// scene is sampled or traced).
+    pub fn all_for(scene: &Self) -> Self {
+        Features { motion: scene.motion, instancing: scene.instancing, ..Self::all() }
     }
 
     /// The WGSL `override` values that specialize a kernel to these features.
@@ -46,6 +63,7 @@ impl Features {
             ("USE_PUNCTUAL", flag(self.punctual)),
             ("USE_TEXTURES", flag(self.textures)),
             ("MOTION", flag(self.motion)),
+            ("INSTANCING", flag(self.instancing)),
         ]
     }
 
@@ -65,6 +83,9 @@ impl Features {
         }
         if self.motion {
             parts.push("motion-blur");
+        }
+        if self.instancing {
+            parts.push("instancing");
         }
         parts.join(", ")
     }

@@ -1,6 +1,8 @@
-//! glTF 2.0 loading: every node of the default scene, flattened to world-space triangles.
+//! glTF 2.0 loading: every node of the default scene, as world-space triangles or, for meshes
+//! that repeat, as instances of meshes stored once (instances.rs).
 
 use super::files::{read_regular, SceneFiles, UriData};
+use super::instances::{Instance, Instancing};
 use super::motion::Snapshot;
 use super::textures::TextureLoader;
 use super::validate;
@@ -8,6 +10,7 @@ use super::{Camera, Material, PunctualKind, PunctualLight, Scene, Triangle};
 use anyhow::{bail, Context as _, Result};
 use glam::{Mat3, Mat4, Vec3};
 use gltf::mesh::Mode;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 /// Extensions this loader understands; any other listed in `extensionsRequired` is an error.
@@ -35,6 +38,9 @@ pub struct LoadOptions {
     /// Shutter open and close, seconds of the animation: the scene moves between them (motion
     /// blur). None: the instant `time`.
     pub shutter: Option<(f32, f32)>,
+    /// Store every node's mesh as world-space triangles of its own, even where meshes repeat
+    /// (no instancing: one BVH over everything).
+    pub flatten: bool,
 }
 
 /// Largest scene file (.gltf or .glb), in bytes.
@@ -171,64 +177,87 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     if !(open.is_finite() && close.is_finite() && close >= open) {
         bail!("--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN, not {open},{close}");
     }
-    // The scene at one moment; with `keep_degenerate` every triangle, in one order at any time.
-    let collect = |t: f32, keep_degenerate: bool, warnings: &mut Vec<String>| -> Result<Collected> {
+    let mesh_slots = if options.flatten { HashMap::new() } else { instanced_meshes(&document, &scene, &materials) };
+    // The scene at one moment; with `keep_degenerate` every triangle, in one order at any time;
+    // `decided`: the instance nodes of the first pose (None: this is the first).
+    let collect = |t: f32, keep_degenerate: bool, decided: Option<&HashSet<usize>>, warnings: &mut Vec<String>| {
         let poses = chosen.map(|a| a.pose(t)).unwrap_or_default();
-        let mut out = Collected { textured: textured.clone(), poses, keep_degenerate, ..Default::default() };
+        let mut out = Collected {
+            textured: textured.clone(),
+            poses,
+            keep_degenerate,
+            mesh_slots: mesh_slots.clone(),
+            instance_nodes: decided.cloned().unwrap_or_default(),
+            decided: decided.is_some(),
+            meshes: vec![None; if decided.is_some() { 0 } else { mesh_slots.len() }],
+            ..Default::default()
+        };
         for node in scene.nodes() {
             visit(&node, Mat4::IDENTITY, &buffers, default_material, &mut out, warnings, 0)?;
         }
-        Ok(out)
+        Result::<Collected>::Ok(out)
     };
     let may_move = chosen.is_some() && close > open;
-    let mut out = collect(open, may_move, &mut warnings)?;
+    let mut out = collect(open, may_move, None, &mut warnings)?;
+    let instancing = out.instancing();
     let mut materials = materials;
     materials.push(Material::gltf_default());
-    if out.triangles.is_empty() {
-        if out.degenerate > 0 {
-            bail!("the scene has no triangles with an area: all {} of its triangles are degenerate", out.degenerate);
+    if out.flat.triangles.is_empty() && instancing.instances.is_empty() {
+        if out.flat.degenerate > 0 {
+            let n = out.flat.degenerate;
+            bail!("the scene has no triangles with an area: all {n} of its triangles are degenerate");
         }
         bail!("the scene has no triangles (meshes with triangle primitives in the default scene)");
     }
     let mut motion = None;
     if may_move {
         // A camera that frames the scene frames it as it is at shutter open, at every key.
-        let framing = &out.triangles;
-        let (lo, hi) = super::bounds_of(framing);
-        let size = lo.distance(hi);
+        let framing = drawn_bounds(&out.flat.triangles, &instancing, &instancing.instances);
+        let size = framing.0.distance(framing.1);
         let camera = choose_camera(&out.cameras, options, framing, &mut Vec::new())?;
-        let at_open = Snapshot { triangles: framing.clone(), camera, lights: out.lights.clone() };
-        let pose = |t: f32| -> Result<Snapshot> {
-            let c = collect(t, true, &mut Vec::new())?;
-            let camera = choose_camera(&c.cameras, options, framing, &mut Vec::new())?;
-            Ok(Snapshot { triangles: c.triangles, camera, lights: c.lights })
+        let at_open = Snapshot {
+            triangles: out.flat.triangles.clone(),
+            camera,
+            lights: out.lights.clone(),
+            instances: instancing.instances.clone(),
         };
-        let keys = super::motion::keys(chosen.unwrap(), shutter, size, at_open, pose)?;
+        let decided = std::mem::take(&mut out.instance_nodes);
+        let remap = out.mesh_remap();
+        let pose = |t: f32| -> Result<Snapshot> {
+            let c = collect(t, true, Some(&decided), &mut Vec::new())?;
+            let camera = choose_camera(&c.cameras, options, framing, &mut Vec::new())?;
+            let instances = c.instances.iter().map(|i| Instance { mesh: remap[i.mesh as usize], ..*i }).collect();
+            Ok(Snapshot { triangles: c.flat.triangles, camera, lights: c.lights, instances })
+        };
+        let keys = super::motion::keys(chosen.unwrap(), shutter, size, &instancing, at_open, pose)?;
         // A triangle stays if it has an area at some key.
+        let flat = &mut out.flat;
         let keep: Vec<bool> = match &keys {
             Some(keys) => {
-                (0..out.triangles.len()).map(|i| keys.iter().any(|(_, k)| has_area(&k.triangles[i]))).collect()
+                (0..flat.triangles.len()).map(|i| keys.iter().any(|(_, k)| has_area(&k.triangles[i]))).collect()
             }
-            None => out.triangles.iter().map(has_area).collect(),
+            None => flat.triangles.iter().map(has_area).collect(),
         };
-        out.degenerate = keep.iter().filter(|&&k| !k).count();
-        out.triangles = kept(std::mem::take(&mut out.triangles), &keep);
-        if !out.uvs.is_empty() {
-            out.uvs = kept(std::mem::take(&mut out.uvs), &keep);
+        flat.degenerate += keep.iter().filter(|&&k| !k).count();
+        flat.triangles = kept(std::mem::take(&mut flat.triangles), &keep);
+        if !flat.uvs.is_empty() {
+            flat.uvs = kept(std::mem::take(&mut flat.uvs), &keep);
         }
-        if out.triangles.is_empty() {
-            bail!("the scene has no triangles with an area: all {} of its triangles are degenerate", out.degenerate);
+        if flat.triangles.is_empty() && instancing.instances.is_empty() {
+            let n = flat.degenerate;
+            bail!("the scene has no triangles with an area: all {n} of its triangles are degenerate");
         }
         motion = keys.map(|keys| super::motion::Motion::new(shutter, keys, &keep));
     }
-    let mut camera = choose_camera(&out.cameras, options, &out.triangles, &mut warnings)?;
+    let bounds = drawn_bounds(&out.flat.triangles, &instancing, &instancing.instances);
+    let mut camera = choose_camera(&out.cameras, options, bounds, &mut warnings)?;
     if let Some(m) = &motion {
         // The same camera, unless it frames the scene: then the keys' one (framed before the
         // degenerate triangles went).
         camera = m.keys[0].camera.clone();
     }
     let punctual_lit = out.lights.iter().any(|l| l.intensity.max_element() > 0.0);
-    if !punctual_lit && !out.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
+    if !punctual_lit && !out.flat.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
         warnings.push("the scene has no light (no emissive triangle): it renders black".into());
     }
     let mut hash = super::ContentHash::default();
@@ -241,14 +270,15 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     }
     Ok(Scene {
         path: path.to_path_buf(),
-        triangles: out.triangles,
+        triangles: out.flat.triangles,
+        instancing,
         materials,
         camera,
         lights: out.lights,
         images: textures.images,
-        uvs: out.uvs,
+        uvs: out.flat.uvs,
         warnings,
-        degenerate_triangles: out.degenerate,
+        degenerate_triangles: out.flat.degenerate,
         content_hash: hash.0,
         posed_by: chosen.map(|a| (a.index, open)),
         animations,
@@ -339,21 +369,83 @@ fn load_materials(
         .collect()
 }
 
+/// Triangles with their texture coordinates.
+#[derive(Default)]
+struct Geometry {
+    triangles: Vec<Triangle>,
+    /// Per triangle (see `Scene::uvs`), kept while any material is textured.
+    uvs: Vec<[[f32; 4]; 3]>,
+    /// Triangles dropped for having no area.
+    degenerate: usize,
+}
+
 #[derive(Default)]
 struct Collected {
     /// Per material (the default one last, never textured): whether it uses a texture.
     textured: Vec<bool>,
-    triangles: Vec<Triangle>,
-    /// Per triangle (see `Scene::uvs`), kept while any material is textured.
-    uvs: Vec<[[f32; 4]; 3]>,
+    /// The world-space triangles of the nodes that are not instances.
+    flat: Geometry,
     cameras: Vec<Camera>,
     lights: Vec<PunctualLight>,
-    degenerate: usize,
     /// The chosen animation's pose of each animated node.
     poses: std::collections::HashMap<usize, super::animation::Pose>,
     /// Keep triangles without an area (and their texture coordinates), so that poses at other
     /// times have the same triangles in the same order.
     keep_degenerate: bool,
+    /// glTF mesh index to its slot in `Instancing::meshes`, for the meshes that may be instanced
+    /// (`instanced_meshes`).
+    mesh_slots: HashMap<usize, u32>,
+    /// The nodes drawn as instances. Decided at the first pose (shutter open) and kept at every
+    /// other (`decided`), so that all poses have the same triangles and instances in one order.
+    instance_nodes: HashSet<usize>,
+    decided: bool,
+    /// Filled at the first pose: the instanced meshes, in their own space, with the degenerate
+    /// triangles each dropped.
+    meshes: Vec<Option<(super::instances::Mesh, usize)>>,
+    instances: Vec<super::instances::Instance>,
+}
+
+impl Collected {
+    /// The meshes that have instances, and the instances (at the first pose).
+    fn instancing(&mut self) -> Instancing {
+        let remap = self.mesh_remap();
+        let meshes: Vec<_> = std::mem::take(&mut self.meshes)
+            .into_iter()
+            .zip(&remap)
+            .filter(|(_, &r)| r != u32::MAX)
+            .flat_map(|(m, _)| m)
+            .collect();
+        self.flat.degenerate += meshes.iter().map(|(_, degenerate)| degenerate).sum::<usize>();
+        Instancing {
+            meshes: meshes.into_iter().map(|(m, _)| m).collect(),
+            instances: self.instances.iter().map(|i| Instance { mesh: remap[i.mesh as usize], ..*i }).collect(),
+        }
+    }
+
+    /// Slot to index among the meshes that have instances (u32::MAX: none has), at the first
+    /// pose; later poses have the same instances.
+    fn mesh_remap(&self) -> Vec<u32> {
+        let mut used = vec![false; self.mesh_slots.len()];
+        self.instances.iter().for_each(|i| used[i.mesh as usize] = true);
+        let mut next = 0;
+        used.iter()
+            .map(|&u| {
+                next += u as u32;
+                if u {
+                    next - 1
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect()
+    }
+}
+
+/// Bounds of what the scene draws: its flat triangles and `instances`.
+fn drawn_bounds(flat: &[Triangle], instancing: &Instancing, instances: &[Instance]) -> (Vec3, Vec3) {
+    let (a, b) = super::bounds_of(flat);
+    let (c, d) = instancing.bounds_of(instances);
+    (a.min(c), b.max(d))
 }
 
 /// The items `keep` marks.
@@ -398,10 +490,26 @@ fn visit(
         bail!("node {} has a non-finite transform", node.index());
     }
     if let Some(mesh) = node.mesh() {
-        for prim in mesh.primitives() {
-            let what = format!("mesh {} ('{}') primitive {}", mesh.index(), mesh.name().unwrap_or(""), prim.index());
-            let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
-            add_primitive(&prim, &what, world, material, buffers, out, warnings)?;
+        match instance_of(node, &mesh, world, buffers, default_material, out, warnings)? {
+            Some(instance) => out.instances.push(instance),
+            None => {
+                for prim in mesh.primitives() {
+                    let what = primitive_name(&mesh, &prim);
+                    let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
+                    let keep = out.keep_degenerate;
+                    add_primitive(
+                        &prim,
+                        &what,
+                        world,
+                        material,
+                        buffers,
+                        &out.textured,
+                        keep,
+                        &mut out.flat,
+                        warnings,
+                    )?;
+                }
+            }
         }
     }
     if let Some(cam) = node.camera() {
@@ -501,13 +609,89 @@ fn check_position(p: Vec3, what: impl Fn() -> String) -> Result<()> {
     Ok(())
 }
 
+fn primitive_name(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> String {
+    format!("mesh {} ('{}') primitive {}", mesh.index(), mesh.name().unwrap_or(""), prim.index())
+}
+
+/// The glTF meshes that may be instanced, each with its slot in `Instancing::meshes`: those
+/// that nodes of `scene` draw more than once and that do not emit (instances.rs says why).
+fn instanced_meshes(document: &gltf::Document, scene: &gltf::Scene, materials: &[Material]) -> HashMap<usize, u32> {
+    fn count(node: &gltf::Node, uses: &mut [usize], depth: usize) {
+        // Deeper hierarchies are an error of `visit`.
+        if depth > MAX_NODE_DEPTH {
+            return;
+        }
+        if let Some(mesh) = node.mesh() {
+            uses[mesh.index()] += 1;
+        }
+        node.children().for_each(|c| count(&c, uses, depth + 1));
+    }
+    let mut uses = vec![0; document.meshes().len()];
+    scene.nodes().for_each(|n| count(&n, &mut uses, 0));
+    let emits =
+        |mesh: &gltf::Mesh| mesh.primitives().any(|p| p.material().index().is_some_and(|i| materials[i].is_emissive()));
+    document
+        .meshes()
+        .filter(|m| uses[m.index()] > 1 && !emits(m))
+        .enumerate()
+        .map(|(slot, m)| (m.index(), slot as u32))
+        .collect()
+}
+
+/// Node `node`'s mesh as an instance, or None where it is flattened: the mesh does not repeat
+/// or emits, or (decided at the first pose) the node's transform mirrors, is singular, or
+/// places the mesh where the flattened triangles' limits would not hold.
+fn instance_of(
+    node: &gltf::Node,
+    mesh: &gltf::Mesh,
+    world: Mat4,
+    buffers: &[Vec<u8>],
+    default_material: u32,
+    out: &mut Collected,
+    warnings: &mut Vec<String>,
+) -> Result<Option<super::instances::Instance>> {
+    let Some(&slot) = out.mesh_slots.get(&mesh.index()) else { return Ok(None) };
+    let instance = super::instances::Instance { mesh: slot, world_from_mesh: world };
+    if out.decided {
+        return Ok(out.instance_nodes.contains(&node.index()).then_some(instance));
+    }
+    if out.meshes[slot as usize].is_none() {
+        let mut g = Geometry::default();
+        for prim in mesh.primitives() {
+            let what = primitive_name(mesh, &prim);
+            let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
+            add_primitive(&prim, &what, Mat4::IDENTITY, material, buffers, &out.textured, false, &mut g, warnings)?;
+        }
+        let bounds = super::bounds_of(&g.triangles);
+        let name = mesh.name().unwrap_or("").to_string();
+        let m = super::instances::Mesh { name, triangles: g.triangles, uvs: g.uvs, bounds };
+        out.meshes[slot as usize] = Some((m, g.degenerate));
+    }
+    let (m, _) = out.meshes[slot as usize].as_ref().unwrap();
+    let det = Mat3::from_mat4(world).determinant();
+    let corners = super::instances::corners(m.bounds).map(|c| world.transform_point3(c));
+    let (lo, hi) = corners.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let placed = corners.iter().all(|c| c.abs().max_element() <= MAX_COORDINATE)
+        && (lo.distance(hi) as f64).powi(2) * 4.0 <= MAX_TWICE_AREA_SQUARED;
+    let drawn = !m.triangles.is_empty() && det > 0.0 && Mat3::from_mat4(world).inverse().is_finite() && placed;
+    if drawn {
+        out.instance_nodes.insert(node.index());
+    }
+    Ok(drawn.then_some(instance))
+}
+
+/// Adds a primitive's triangles, transformed by `world`, to `into` (`textured`: per material,
+/// whether it uses a texture; `keep_degenerate`: as `Collected`'s).
+#[allow(clippy::too_many_arguments)]
 fn add_primitive(
     prim: &gltf::Primitive,
     what: &str,
     world: Mat4,
     material: u32,
     buffers: &[Vec<u8>],
-    out: &mut Collected,
+    textured_materials: &[bool],
+    keep_degenerate: bool,
+    into: &mut Geometry,
     warnings: &mut Vec<String>,
 ) -> Result<()> {
     let mode = prim.mode();
@@ -527,7 +711,7 @@ fn add_primitive(
         bail!("{what}: POSITION {i} is not finite");
     }
     let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
-    let textured = out.textured.contains(&true);
+    let textured = textured_materials.contains(&true);
     let mut uv_sets: [Option<Vec<[f32; 2]>>; 2] = [None, None];
     if textured {
         for (set, slot) in uv_sets.iter_mut().enumerate() {
@@ -543,7 +727,9 @@ fn add_primitive(
                 *slot = Some(uv);
             }
         }
-        if out.textured.get(material as usize).copied().unwrap_or(false) && uv_sets[0].is_none() && uv_sets[1].is_none()
+        if textured_materials.get(material as usize).copied().unwrap_or(false)
+            && uv_sets[0].is_none()
+            && uv_sets[1].is_none()
         {
             warnings
                 .push(format!("{what}: its material has textures but it has no TEXCOORD_0; they read texel (0, 0)"));
@@ -592,8 +778,8 @@ fn add_primitive(
                  which hold triangles with edges up to about 2.5e9 m; scale the scene down"
             );
         }
-        if twice_area_sq <= 0.0 && !out.keep_degenerate {
-            out.degenerate += 1;
+        if twice_area_sq <= 0.0 && !keep_degenerate {
+            into.degenerate += 1;
             continue;
         }
         let face = if twice_area_sq > 0.0 { geometric.normalize() } else { Vec3::Z };
@@ -608,7 +794,7 @@ fn add_primitive(
             }),
             None => [face; 3],
         };
-        out.triangles.push(Triangle { p, n, material });
+        into.triangles.push(Triangle { p, n, material });
         if textured {
             let corner = |i: u32| {
                 let get = |set: &Option<Vec<[f32; 2]>>| set.as_ref().map_or([0.0; 2], |uv| uv[i as usize]);
@@ -616,7 +802,7 @@ fn add_primitive(
                 // A non-finite coordinate reads texel (0, 0) rather than garbage.
                 [a[0], a[1], b[0], b[1]].map(|v| if v.is_finite() { v } else { 0.0 })
             };
-            out.uvs.push(c.map(corner));
+            into.uvs.push(c.map(corner));
         }
     }
     Ok(())
@@ -625,7 +811,7 @@ fn add_primitive(
 fn choose_camera(
     cameras: &[Camera],
     options: &LoadOptions,
-    triangles: &[Triangle],
+    bounds: (Vec3, Vec3),
     warnings: &mut Vec<String>,
 ) -> Result<Camera> {
     if let Some(name) = &options.camera {
@@ -641,12 +827,12 @@ fn choose_camera(
         return Ok(c.clone());
     }
     warnings.push("the scene has no perspective camera: using one that frames the whole scene".into());
-    Ok(framing_camera(triangles))
+    Ok(framing_camera(bounds))
 }
 
-/// A camera on the +z side of the scene's bounding sphere, looking at its center.
-fn framing_camera(triangles: &[Triangle]) -> Camera {
-    let (lo, hi) = super::bounds_of(triangles);
+/// A camera on the +z side of the scene's bounding sphere (of bounds `lo`, `hi`), looking at
+/// its center.
+fn framing_camera((lo, hi): (Vec3, Vec3)) -> Camera {
     let center = 0.5 * (lo + hi);
     let radius = (0.5 * (hi - lo).length()).max(f32::MIN_POSITIVE);
     let yfov = 40f32.to_radians();

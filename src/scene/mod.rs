@@ -4,6 +4,7 @@ pub mod animation;
 pub mod bvh;
 pub mod features;
 mod files;
+pub mod instances;
 mod load;
 pub mod motion;
 mod textures;
@@ -172,7 +173,10 @@ pub struct Camera {
 
 pub struct Scene {
     pub path: PathBuf,
+    /// The world-space triangles of the nodes that are not instances.
     pub triangles: Vec<Triangle>,
+    /// The meshes that repeat, stored once, and their instances.
+    pub instancing: instances::Instancing,
     pub materials: Vec<Material>,
     pub camera: Camera,
     pub lights: Vec<PunctualLight>,
@@ -235,14 +239,23 @@ pub fn bounds_of(triangles: &[Triangle]) -> (Vec3, Vec3) {
 }
 
 impl Scene {
-    /// Axis-aligned bounds of all triangles, at every motion key.
+    /// Axis-aligned bounds of all triangles and instances, at every motion key.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         let (mut lo, mut hi) = bounds_of(&self.triangles);
+        let (a, b) = self.instancing.bounds_of(&self.instancing.instances);
+        (lo, hi) = (lo.min(a), hi.max(b));
         for key in self.motion.iter().flat_map(|m| &m.keys) {
             let (a, b) = bounds_of(&key.triangles);
-            (lo, hi) = (lo.min(a), hi.max(b));
+            let (c, d) = self.instancing.bounds_of(&key.instances);
+            (lo, hi) = (lo.min(a).min(c), hi.max(b).max(d));
         }
         (lo, hi)
+    }
+
+    /// Every material a triangle uses, flat or instanced.
+    pub fn used_materials(&self) -> std::collections::HashSet<u32> {
+        let meshes = self.instancing.meshes.iter().flat_map(|m| &m.triangles);
+        self.triangles.iter().chain(meshes).map(|t| t.material).collect()
     }
 
     /// Whether anything emits: an emissive triangle or a punctual light with intensity.

@@ -9,6 +9,7 @@
 //! without rotation is exact between its keys.
 
 use super::animation::Animation;
+use super::instances::{Instance, Instancing};
 use super::{Camera, PunctualLight, Triangle};
 use anyhow::Result;
 use glam::Vec3;
@@ -29,6 +30,8 @@ pub struct Snapshot {
     pub triangles: Vec<Triangle>,
     pub camera: Camera,
     pub lights: Vec<PunctualLight>,
+    /// Every instance, in the loader's order.
+    pub instances: Vec<Instance>,
 }
 
 #[derive(Clone, Debug)]
@@ -40,6 +43,9 @@ pub struct MotionKey {
     pub triangles: Vec<Triangle>,
     pub camera: Camera,
     pub lights: Vec<PunctualLight>,
+    /// The instances at this key, in the order of `Instancing::instances` (the kernels blend
+    /// their transforms, which moves their meshes' vertices as a blend of the vertices would).
+    pub instances: Vec<Instance>,
 }
 
 /// A scene that moves during the shutter: at least two keys, the first at 0 (the scene's own
@@ -63,19 +69,21 @@ fn just_before(x: f32) -> f32 {
 }
 
 /// The points whose paths measure a pose: vertices, the camera (its position and a point one
-/// scene size ahead of it), punctual lights (position and one scene size along their direction).
-fn points(s: &Snapshot, size: f32) -> impl Iterator<Item = Vec3> + '_ {
+/// scene size ahead of it), punctual lights (position and one scene size along their direction),
+/// the corners of each instance's mesh bounds (a blend's error on the mesh is largest at one).
+fn points<'a>(s: &'a Snapshot, size: f32, instancing: &'a Instancing) -> impl Iterator<Item = Vec3> + 'a {
     let camera =
         [s.camera.position, s.camera.position + size * s.camera.forward, s.camera.position + size * s.camera.up];
     let lights = s.lights.iter().flat_map(move |l| [l.position, l.position + size * l.direction]);
-    s.triangles.iter().flat_map(|t| t.p).chain(camera).chain(lights)
+    let instances = s.instances.iter().flat_map(|i| instancing.world_corners(i));
+    s.triangles.iter().flat_map(|t| t.p).chain(camera).chain(lights).chain(instances)
 }
 
 /// How far the pose `mid` lies from the blend halfway between `a` and `b`, meters.
-fn blend_error(a: &Snapshot, b: &Snapshot, mid: &Snapshot, size: f32) -> f32 {
-    points(a, size)
-        .zip(points(b, size))
-        .zip(points(mid, size))
+fn blend_error(a: &Snapshot, b: &Snapshot, mid: &Snapshot, size: f32, instancing: &Instancing) -> f32 {
+    points(a, size, instancing)
+        .zip(points(b, size, instancing))
+        .zip(points(mid, size, instancing))
         .map(|((p, q), m)| (0.5 * (p + q) - m).length())
         .fold(0.0, f32::max)
 }
@@ -86,15 +94,18 @@ fn same(a: &Snapshot, b: &Snapshot) -> bool {
     a.triangles.iter().zip(&b.triangles).all(|(s, t)| s.p == t.p && s.n == t.n)
         && (c.position, c.forward, c.up, c.right) == (d.position, d.forward, d.up, d.right)
         && a.lights.iter().zip(&b.lights).all(|(l, m)| (l.position, l.direction) == (m.position, m.direction))
+        && a.instances == b.instances
 }
 
 /// The keys of `animation` over `shutter` (seconds, open <= close), from the scene as it is at
 /// shutter open (`at_open`, already loaded) and posed at other times by `pose`; `size` is the
-/// scene's bounding-box diagonal. None when nothing moves: the scene is static, as at open.
+/// scene's bounding-box diagonal and `instancing` holds the meshes the instances draw. None when
+/// nothing moves: the scene is static, as at open.
 pub fn keys(
     animation: &Animation,
     shutter: (f32, f32),
     size: f32,
+    instancing: &Instancing,
     at_open: Snapshot,
     mut pose: impl FnMut(f32) -> Result<Snapshot>,
 ) -> Result<Option<Vec<(f32, Snapshot)>>> {
@@ -124,7 +135,7 @@ pub fn keys(
             let ((ta, a), (tb, b)) = (&keys[i], &keys[i + 1]);
             if slot.is_none() && tb > ta {
                 let mid = pose(0.5 * (ta + tb))?;
-                *slot = Some((blend_error(a, b, &mid, size), mid));
+                *slot = Some((blend_error(a, b, &mid, size, instancing), mid));
             }
         }
         let worst = checked
@@ -201,6 +212,18 @@ impl Motion {
         self.keys.iter().any(|k| k.triangles[i].p != first.p || k.triangles[i].n != first.n)
     }
 
+    /// Whether instance j moves: its transform differs between keys.
+    pub fn instance_moves(&self, j: usize) -> bool {
+        self.keys.iter().any(|k| k.instances[j] != self.keys[0].instances[j])
+    }
+
+    /// Instance j's transform at time u, blended as the kernels blend it.
+    pub fn instance_at(&self, j: usize, u: f32) -> Instance {
+        let (k, f) = self.segment(u);
+        let (a, b) = (&self.keys[k].instances[j], &self.keys[k + 1].instances[j]);
+        Instance { world_from_mesh: a.world_from_mesh + f * (b.world_from_mesh - a.world_from_mesh), ..*a }
+    }
+
     /// Triangle i's vertices at time u, blended as the kernels blend them.
     pub fn vertices_at(&self, i: usize, u: f32) -> [Vec3; 3] {
         let (k, f) = self.segment(u);
@@ -232,6 +255,7 @@ impl Motion {
                 triangles: super::load::kept(s.triangles, keep),
                 camera: s.camera,
                 lights: s.lights,
+                instances: s.instances,
             })
             .collect();
         Motion { shutter, keys }

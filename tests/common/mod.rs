@@ -80,6 +80,7 @@ pub fn scene_of(triangles: Vec<vkmlt::scene::Triangle>) -> Scene {
     Scene {
         path: "test".into(),
         triangles,
+        instancing: Default::default(),
         materials: (0..count).map(|_| vkmlt::scene::Material::gltf_default()).collect(),
         camera: vkmlt::scene::Camera {
             name: String::new(),

@@ -185,9 +185,7 @@ fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
     let fs = FrameSettings { width: 64, height: 64, max_depth, rr_depth: 3, seed: 9 };
     let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
     let kernel = ctx.kernel("mis_check", &buffers.constants(&buffers.features)).unwrap();
-    let mut frame_buf =
-        Buffer::new(&ctx, BufferDesc::constants("frame", std::mem::size_of_val(&frame) as u64)).unwrap();
-    frame_buf.write_mapped(bytemuck::bytes_of(&frame)).unwrap();
+    let frame_buf = buffers.frame_buffer(&ctx, &frame).unwrap();
     // Vertex records of 80 bytes, 2 (max_depth + 1) per invocation (shaders/shared/bdpt.wgsl).
     let vertex_bytes = invocations as u64 * 2 * (max_depth as u64 + 1) * 80;
     let vertices = Buffer::new(&ctx, BufferDesc::gpu_only("path_vertices", vertex_bytes)).unwrap();

@@ -6,9 +6,11 @@ use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
 use vkmlt::scene::features::Features;
+use vkmlt::scene::instances::{Instance, Instancing, Mesh};
 use vkmlt::scene::motion::{Motion, MotionKey};
 use vkmlt::scene::{Scene, Triangle};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+use vkmlt::two_level::DrawnTriangle;
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -180,11 +182,11 @@ fn trace_at(scene: &Scene, rays: &[(Vec3, Vec3, f32)], times: &[f32], query: Que
     let ctx = common::ctx();
     let page_bytes = query.page_bytes.unwrap_or_else(|| scene_gpu::max_page_bytes(&ctx));
     let buffers = SceneBuffers::upload_paged(&ctx, scene, page_bytes).unwrap();
-    let features = Features { motion: buffers.features.motion, ..Features::all() };
+    let features = Features::all_for(&buffers.features);
     let kernel = ctx.kernel("trace_rays", &buffers.constants(&features)).unwrap();
     let settings = FrameSettings { width: 1, height: 1, max_depth: 1, rr_depth: 0, seed: 0 };
     let frame = scene_gpu::gpu_frame(scene, &buffers, &settings);
-    let frame_buf = Buffer::with_data(&ctx, "frame", bytemuck::bytes_of(&frame)).unwrap();
+    let frame_buf = buffers.frame_buffer(&ctx, &frame).unwrap();
     let flag = if query.any_hit { 1.0 } else { 0.0 };
     let gpu_rays: Vec<Ray> = rays
         .iter()
@@ -207,13 +209,47 @@ fn trace_at(scene: &Scene, rays: &[(Vec3, Vec3, f32)], times: &[f32], query: Que
     let hits: &[RayHit] = bytemuck::cast_slice(&bytes);
     hits[..rays.len()]
         .iter()
-        .map(|h| (h.triangle != u32::MAX).then(|| (h.t, buffers.bvh.order[h.triangle as usize] as usize)))
+        .map(|h| (h.triangle != u32::MAX).then(|| (h.t, drawn_index(scene, buffers.triangle_of(scene, h.triangle)))))
         .collect()
+}
+
+/// A triangle's index in the list of what the scene draws: its flat triangles, then each
+/// instance's triangles in turn (as `drawn_at` lists them).
+fn drawn_index(scene: &Scene, t: DrawnTriangle) -> usize {
+    match t {
+        DrawnTriangle::Flat(i) => i,
+        DrawnTriangle::Instanced { instance, triangle } => {
+            let inst = &scene.instancing;
+            let before: usize =
+                inst.instances[..instance].iter().map(|i| inst.meshes[i.mesh as usize].triangles.len()).sum();
+            scene.triangles.len() + before + triangle
+        }
+    }
+}
+
+/// Every triangle the scene draws at time u, in world space: flat ones, then each instance's.
+fn drawn_at(scene: &Scene, u: f32) -> Vec<Triangle> {
+    let inst = &scene.instancing;
+    let mut out: Vec<Triangle> = match &scene.motion {
+        Some(m) => (0..scene.triangles.len()).map(|t| tri(m.vertices_at(t, u))).collect(),
+        None => scene.triangles.clone(),
+    };
+    for j in 0..inst.instances.len() {
+        let at = scene.motion.as_ref().map_or(inst.instances[j], |m| m.instance_at(j, u));
+        out.extend(inst.world_triangles(&at));
+    }
+    out
 }
 
 /// Relative precision of t that two correct watertight implementations in f32 agree to: a few
 /// ulps of rounding in the shear and edge functions (2^-24 each) with room for fused operations.
 const T_TOLERANCE: f32 = 1e-4;
+/// Where t is near 0, how far two implementations may differ, meters (T_TOLERANCE of it): a few
+/// ulps of the coordinates (1e-7 m in these scenes of a few meters) over the cosine of incidence.
+const FLAT_T_FLOOR: f32 = 1e-3;
+/// The same for an instance's hit, which the GPU computes in its mesh's space with the ray
+/// taken there: the map's rounding adds ulps of the mesh's coordinates times its scale.
+const INSTANCE_T_FLOOR: f32 = 1e-2;
 /// A ray within this barycentric distance of an edge may be classified either way by two
 /// implementations whose rounding differs (fused multiply-add on the GPU).
 const EDGE_TOLERANCE: f32 = 1e-5;
@@ -223,15 +259,17 @@ const EDGE_TOLERANCE: f32 = 1e-5;
 fn compare(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)]) -> usize {
     let gpu = trace(tris, rays, Query::default());
     check_any_hit(name, tris, rays, &gpu);
-    agree(name, rays, &gpu, |_| tris.to_vec())
+    agree(name, rays, &gpu, FLAT_T_FLOOR, |_| tris.to_vec())
 }
 
 /// Checks GPU hits against brute force over `tris_of(i)`, the triangles ray i sees; returns the
-/// number of disagreements explained by a tie in t or a ray grazing an edge.
+/// number of disagreements explained by a tie in t or a ray grazing an edge. t agrees to
+/// T_TOLERANCE of itself or of `t_floor` meters, whichever is more.
 fn agree(
     name: &str,
     rays: &[(Vec3, Vec3, f32)],
     gpu: &[Option<(f32, usize)>],
+    t_floor: f32,
     tris_of: impl Fn(usize) -> Vec<Triangle>,
 ) -> usize {
     let mut explained = 0;
@@ -239,7 +277,7 @@ fn agree(
         let tris = tris_of(i);
         let tris = &tris[..];
         let c = brute_force(*o, *d, *t_max, tris);
-        let close = |a: f32, b: f32| (a - b).abs() <= T_TOLERANCE * a.abs().max(b.abs()).max(1e-3);
+        let close = |a: f32, b: f32| (a - b).abs() <= T_TOLERANCE * a.abs().max(b.abs()).max(t_floor);
         match (c, *g) {
             (None, None) => {}
             (Some((tc, ic)), Some((tg, ig))) if ic == ig => {
@@ -369,7 +407,13 @@ fn moving_triangles_trace_like_brute_force_at_random_times() {
         keys: keys
             .iter()
             .zip(times)
-            .map(|(k, time)| MotionKey { time, triangles: k.clone(), camera: camera.clone(), lights: vec![] })
+            .map(|(k, time)| MotionKey {
+                time,
+                triangles: k.clone(),
+                camera: camera.clone(),
+                lights: vec![],
+                instances: vec![],
+            })
             .collect(),
     });
     let rays = soup_rays(&mut rng, 3000);
@@ -380,8 +424,89 @@ fn moving_triangles_trace_like_brute_force_at_random_times() {
     assert!(motion.bvh_time_segments() > 4, "{} time segments", motion.bvh_time_segments());
     let at = |i: usize| (0..rest.len()).map(|t| tri(motion.vertices_at(t, ray_times[i]))).collect();
     let gpu = trace_at(&scene, &rays, &ray_times, Query::default());
-    agree("moving soup", &rays, &gpu, at);
+    agree("moving soup", &rays, &gpu, FLAT_T_FLOOR, at);
     // Not vacuous: many rays meet the moving triangles.
     let hits = gpu.iter().filter(|h| h.is_some()).count();
     assert!(hits * 4 > rays.len(), "only {hits} of {} rays hit the moving soup", rays.len());
+}
+
+/// An affine map with a positive determinant: turned, scaled unevenly, moved.
+fn random_transform(rng: &mut Rng) -> glam::Mat4 {
+    let turn = glam::Quat::from_axis_angle(rng.direction(), 3.0 * rng.next());
+    let scale = rng.in_box(Vec3::splat(0.2), Vec3::splat(0.8));
+    glam::Mat4::from_scale_rotation_translation(scale, turn, rng.in_box(Vec3::splat(-1.3), Vec3::splat(1.3)))
+}
+
+/// Two meshes (a soup and a closed sphere) drawn by 24 instances, beside 300 flat triangles;
+/// with `times`, every instance but each third has its own transform at each key.
+fn instanced_scene(rng: &mut Rng, times: &[f32]) -> Scene {
+    let meshes: Vec<Mesh> = [random_soup(rng, 200), sphere(8, 16)]
+        .into_iter()
+        .map(|triangles| Mesh {
+            name: String::new(),
+            uvs: vec![],
+            bounds: vkmlt::scene::bounds_of(&triangles),
+            triangles,
+        })
+        .collect();
+    let instances: Vec<Instance> =
+        (0..24).map(|j| Instance { mesh: j % 2, world_from_mesh: random_transform(rng) }).collect();
+    let mut scene = common::scene_of(random_soup(rng, 300));
+    scene.instancing = Instancing { meshes, instances: instances.clone() };
+    if !times.is_empty() {
+        let camera = scene.camera.clone();
+        let keys = times
+            .iter()
+            .enumerate()
+            .map(|(k, &time)| MotionKey {
+                time,
+                triangles: scene.triangles.clone(),
+                camera: camera.clone(),
+                lights: vec![],
+                instances: instances
+                    .iter()
+                    .enumerate()
+                    .map(|(j, i)| {
+                        if j % 3 == 0 || k == 0 {
+                            *i
+                        } else {
+                            Instance { world_from_mesh: random_transform(rng), ..*i }
+                        }
+                    })
+                    .collect(),
+            })
+            .collect();
+        scene.motion = Some(Motion { shutter: (0.0, 1.0), keys });
+    }
+    scene
+}
+
+/// Closest-hit and any-hit queries through a top-level BVH over instances agree with brute force
+/// over the drawn triangles at each ray's time, the instances still or moving (a blend of
+/// their transforms at random times, the pose jumping at 0.3 as a STEP channel makes it).
+#[test]
+fn instances_trace_like_brute_force_still_and_moving_at_random_times() {
+    let mut rng = Rng(6);
+    for times in [&[][..], &[0.0, 0.3, 0.3, 1.0]] {
+        let scene = instanced_scene(&mut rng, times);
+        let name = if times.is_empty() { "still instances" } else { "moving instances" };
+        let rays = soup_rays(&mut rng, 3000);
+        let ray_times: Vec<f32> = (0..rays.len()).map(|_| if times.is_empty() { 0.0 } else { rng.next() }).collect();
+        let gpu = trace_at(&scene, &rays, &ray_times, Query::default());
+        agree(name, &rays, &gpu, INSTANCE_T_FLOOR, |i| drawn_at(&scene, ray_times[i]));
+        let flat = scene.triangles.len();
+        let on_instances = gpu.iter().flatten().filter(|(_, k)| *k >= flat).count();
+        assert!(on_instances * 4 > rays.len(), "{name}: only {on_instances} of {} rays hit an instance", rays.len());
+        // Any-hit queries find a hit where closest-hit ones do, and what they find is a crossing.
+        let any = trace_at(&scene, &rays, &ray_times, Query { any_hit: true, ..Default::default() });
+        for (i, (a, c)) in any.iter().zip(&gpu).enumerate() {
+            assert_eq!(a.is_some(), c.is_some(), "{name} ray {i}: any-hit {a:?}, closest {c:?}");
+            if let Some((t, k)) = *a {
+                let (o, d, _) = rays[i];
+                let (tt, _) = crossing(o, d, &drawn_at(&scene, ray_times[i])[k]).expect("not parallel");
+                let close = (t - tt).abs() <= T_TOLERANCE * t.abs().max(INSTANCE_T_FLOOR);
+                assert!(close, "{name} ray {i}: any-hit t {t}, host {tt}");
+            }
+        }
+    }
 }

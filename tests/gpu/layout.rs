@@ -36,7 +36,8 @@ fn every_kernel_builds_a_pipeline_with_all_features() {
 
 /// The override constants of the kernel that renders any scene, paged as far as it goes.
 fn all_features_all_pages() -> Vec<(&'static str, f64)> {
-    let features = vkmlt::scene::features::Features { motion: true, ..vkmlt::scene::features::Features::all() };
+    let features =
+        vkmlt::scene::features::Features { motion: true, instancing: true, ..vkmlt::scene::features::Features::all() };
     let mut constants = features.constants();
     constants.extend(vkmlt::scene_gpu::all_page_constants(16));
     constants
@@ -79,10 +80,11 @@ fn check(module: &naga::Module, wgsl: &str, rust_size: usize, fields: &[(&str, u
 #[test]
 fn layout_matches_wgsl() {
     let (_, module, _) = shader::parse_and_validate("shared/scene").unwrap();
+    // The frame's instances follow it: naga sizes a runtime-sized array as one element.
     check(
         &module,
         "Frame",
-        size_of::<GpuFrame>(),
+        size_of::<GpuFrame>() + size_of::<GpuInstance>(),
         &[
             ("camera", offset_of!(GpuFrame, camera)),
             ("width", offset_of!(GpuFrame, width)),
@@ -96,10 +98,28 @@ fn layout_matches_wgsl() {
             ("motion", offset_of!(GpuFrame, motion)),
             ("bvh_time_segments", offset_of!(GpuFrame, bvh_time_segments)),
             ("tree_nodes", offset_of!(GpuFrame, tree_nodes)),
+            ("instance_count", offset_of!(GpuFrame, instance_count)),
+            ("tlas_root", offset_of!(GpuFrame, tlas_root)),
+            ("mesh_triangles", offset_of!(GpuFrame, mesh_triangles)),
+            ("mesh_uvs", offset_of!(GpuFrame, mesh_uvs)),
+            ("instances", size_of::<GpuFrame>()),
             ("scene_extent", offset_of!(GpuFrame, scene_extent)),
             ("scene_center_x", offset_of!(GpuFrame, scene_center)),
             ("scene_center_y", offset_of!(GpuFrame, scene_center) + 4),
             ("scene_center_z", offset_of!(GpuFrame, scene_center) + 8),
+        ],
+    );
+    check(
+        &module,
+        "Instance",
+        size_of::<GpuInstance>(),
+        &[
+            ("world_from_mesh", offset_of!(GpuInstance, world_from_mesh)),
+            ("mesh_from_world", offset_of!(GpuInstance, mesh_from_world)),
+            ("first_triangle", offset_of!(GpuInstance, first_triangle)),
+            ("mesh_first", offset_of!(GpuInstance, mesh_first)),
+            ("mesh_root", offset_of!(GpuInstance, mesh_root)),
+            ("moves", offset_of!(GpuInstance, moves)),
         ],
     );
     check(
@@ -402,6 +422,9 @@ fn constants_shared_with_wgsl_agree() {
     }
     // The traversal stack holds a pending child per level: deeper than the deepest tree built.
     assert!(wgsl_constant(&bdpt, "BVH_STACK") > vkmlt::scene::bvh::MAX_DEPTH as f64, "BVH_STACK");
+    // The top level's pushes, the entry that marks a mesh, the mesh tree's pushes.
+    let instance_stack = (vkmlt::scene::bvh::TOP_LEVEL_DEPTH + 1 + vkmlt::scene::bvh::MAX_DEPTH) as f64;
+    assert!(wgsl_constant(&bdpt, "INSTANCE_STACK") >= instance_stack, "INSTANCE_STACK");
     let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
     assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");
 }

@@ -8,6 +8,7 @@ mod analytic;
 mod bdpt;
 mod bvh_traversal;
 mod cornell;
+mod instancing;
 mod layout;
 mod metropolis;
 mod motion;

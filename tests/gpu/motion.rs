@@ -48,14 +48,28 @@ impl Move {
 /// A strip of radiance 1, 2 m tall (beyond the view) at z = -1, and a camera at the origin
 /// looking along -z, moved as `m` says.
 fn strip_scene(m: Move) -> GltfWriter {
+    strip_scene_of(m, false)
+}
+
+/// As `strip_scene`; with `occluder`, the strip is black in front of a wall of radiance 1 at
+/// z = -2, and a second node far above the view draws its mesh too: an instanced mesh, moving.
+fn strip_scene_of(m: Move, occluder: bool) -> GltfWriter {
     let mut g = GltfWriter::default();
     let lamp = g.material(&MaterialDesc::diffuse("strip", [0.0; 3]).emitting([1.0; 3]));
     let h = HALF_STRIP;
-    let mesh = g.quads(&[[[-h, -1.0, -1.0], [h, -1.0, -1.0], [h, 1.0, -1.0], [-h, 1.0, -1.0]]], Some(lamp));
+    let strip_material = if occluder { g.material(&MaterialDesc::diffuse("black", [0.0; 3])) } else { lamp };
+    let mesh = g.quads(&[[[-h, -1.0, -1.0], [h, -1.0, -1.0], [h, 1.0, -1.0], [-h, 1.0, -1.0]]], Some(strip_material));
     let strip = g.node(json!({"mesh": mesh}));
     let camera = g.camera("cam", [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], YFOV, None);
     let rig = g.node(json!({"children": [camera]}));
     g.roots = Some(vec![strip, rig]);
+    if occluder {
+        let wall =
+            g.quads(&[[[-20.0, -5.0, -2.0], [20.0, -5.0, -2.0], [20.0, 5.0, -2.0], [-20.0, 5.0, -2.0]]], Some(lamp));
+        let wall = g.mesh_node(wall);
+        let spare = g.node(json!({"mesh": mesh, "translation": [0.0, 10.0, 0.0]}));
+        g.roots = Some(vec![strip, rig, wall, spare]);
+    }
     match m {
         Move::Slide => {
             g.animation("move", &[(strip, "translation", "LINEAR", &[0.0, 1.0], &[-1.0, 0.0, 0.0, 1.0, 0.0, 0.0])])
@@ -114,6 +128,33 @@ fn a_moving_strip_averages_its_footprint_over_the_shutter() {
                 assert!(
                     (column - p).abs() <= tolerance,
                     "{m:?} {sampler:?}: column {i} reads {column:.4}, the time average is {p:.4} (+- {tolerance:.4})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_moving_instance_hides_its_footprint_over_the_shutter() {
+    let spp = 128;
+    for m in [Move::Slide, Move::Jump] {
+        let scene = load(&strip_scene_of(m, true), "occluder", (0.0, 1.0));
+        let motion = scene.motion.as_ref().expect("the scene moves");
+        assert_eq!(scene.instancing.instances.len(), 2, "{m:?}: the strip's mesh is instanced");
+        assert!(motion.instance_moves(0) && !motion.instance_moves(1), "{m:?}: the first instance moves");
+        for sampler in [PixelSampler::Path, PixelSampler::Bidirectional] {
+            let r = PtRender { width: WIDTH, height: HEIGHT, spp, max_depth: 1, sampler, ..Default::default() };
+            let (img, _) = r.run(&scene);
+            for i in 0..WIDTH {
+                let p = 1.0 - expected_column(m, i);
+                let column: f64 =
+                    (0..HEIGHT).map(|j| img.pixels[(j * WIDTH + i) as usize][0] as f64).sum::<f64>() / HEIGHT as f64;
+                // As for the moving strip: samples of 1 or 0, 5 standard errors.
+                let n = (spp * HEIGHT) as f64;
+                let tolerance = 5.0 * (p * (1.0 - p) / n).sqrt() + 1e-5;
+                assert!(
+                    (column - p).abs() <= tolerance,
+                    "{m:?} {sampler:?}: column {i} reads {column:.4}, the wall's unhidden share is {p:.4} (+- {tolerance:.4})"
                 );
             }
         }

@@ -80,10 +80,11 @@ pub struct SceneArgs {
     #[arg(long, value_name = "OPEN,CLOSE", value_parser = parse_shutter, allow_hyphen_values = true,
           conflicts_with_all = ["time_point", "frame"])]
     pub shutter: Option<(f32, f32)>,
-    /// Store every node's mesh as its own world-space triangles under one BVH, instead of
-    /// storing a mesh that several nodes draw once, with a top-level BVH over its instances.
-    #[arg(long)]
-    pub no_instancing: bool,
+    /// How to store a mesh that several nodes draw: on, once, with a top-level BVH over the
+    /// nodes (instances); off, each node's own triangles under one BVH (faster, more memory);
+    /// auto, on unless the mesh stands still and such meshes draw at most 2^20 triangles in all.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub instancing: vkmlt::scene::instances::Mode,
 }
 
 impl SceneArgs {
@@ -101,7 +102,7 @@ impl SceneArgs {
             animation: self.animation.clone(),
             time: shutter.0,
             shutter: Some(shutter),
-            flatten: self.no_instancing,
+            instancing: self.instancing,
         })
     }
 }

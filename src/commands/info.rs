@@ -53,7 +53,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
         ..Default::default()
     };
     let scene = scene::load(&path, &options)?;
-    let options = LoadOptions { flatten: true, ..options };
+    let options = LoadOptions { instancing: scene::instances::Mode::Off, ..options };
     for w in &scene.warnings {
         eprintln!("warning: {}: {w}", path.display());
     }
@@ -120,7 +120,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
     if !inst.instances.is_empty() {
         let flat = gpu_bytes(&scene::load(&path, &options)?);
         println!(
-            "  GPU scene flattened (--no-instancing): {:.1} MiB; instancing saves {:.1} MiB ({:.1}x less)",
+            "  GPU scene flattened (--instancing off): {:.1} MiB; instancing saves {:.1} MiB ({:.1}x less)",
             flat as f64 / (1 << 20) as f64,
             (flat as f64 - bytes as f64) / (1 << 20) as f64,
             flat as f64 / bytes as f64

@@ -6,10 +6,32 @@
 //! space triangles, whose single BVH traces faster. Meshes that emit stay flat too, so that the
 //! light table keeps one entry per emissive triangle in world space (pbrt-v4 refuses area lights
 //! in instances for the same reason), and so do the instances of a mirroring or singular
-//! transform, whose front faces the flattening fixes (load.rs).
+//! transform, whose front faces the flattening fixes (load.rs). By default (`Mode::Auto`) the
+//! instances of meshes that do not move are flattened too while they draw few triangles in all
+//! (`AUTO_FLATTEN_TRIANGLES`): memory is cheap there and one BVH is faster.
 
+use super::motion::Motion;
 use super::Triangle;
 use glam::{Mat4, Vec3};
+
+/// How the loader stores the meshes that several nodes draw (`--instancing`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// Once, as instances, unless they stand still and draw at most AUTO_FLATTEN_TRIANGLES
+    /// triangles in all: then flat.
+    #[default]
+    Auto,
+    /// Once, as instances, however few.
+    On,
+    /// Flat: every node's own world-space triangles under one BVH.
+    Off,
+}
+
+/// Most triangles that `Mode::Auto` flattens, counting every instance's (about 100 MiB of GPU
+/// memory flat). Two levels traced 0.68x the path-traced samples/s of one flat BVH on
+/// scenes/sphere-field.gltf standing still (0.62x bdpt, 0.84x mlt), but 2.6x where its spheres
+/// move, whose flat form needs its triangles once per motion key.
+pub const AUTO_FLATTEN_TRIANGLES: usize = 1 << 20;
 
 /// A mesh stored once: its triangles in its own space (the glTF mesh's), their texture
 /// coordinates (as `Scene::uvs`; empty when no material uses a texture) and their bounds.
@@ -81,4 +103,62 @@ impl Instancing {
             })
             .collect()
     }
+}
+
+/// For `Mode::Auto`: flattens the instances of meshes none of whose instances move, smallest
+/// total first, while their triangles add up to at most AUTO_FLATTEN_TRIANGLES. Their world-space
+/// triangles join `triangles` (and every motion key's, the same at each) with their texture
+/// coordinates (`uvs`, when the scene has them).
+pub fn flatten_still(
+    instancing: &mut Instancing,
+    triangles: &mut Vec<Triangle>,
+    uvs: &mut Vec<[[f32; 4]; 3]>,
+    motion: Option<&mut Motion>,
+) {
+    let meshes = instancing.meshes.len();
+    let (mut still, mut drawn) = (vec![true; meshes], vec![0usize; meshes]);
+    for (j, i) in instancing.instances.iter().enumerate() {
+        still[i.mesh as usize] &= !motion.as_ref().is_some_and(|m| m.instance_moves(j));
+        drawn[i.mesh as usize] += instancing.meshes[i.mesh as usize].triangles.len();
+    }
+    let mut order: Vec<usize> = (0..meshes).filter(|&m| still[m]).collect();
+    order.sort_by_key(|&m| drawn[m]);
+    let (mut total, mut flat) = (0, vec![false; meshes]);
+    for m in order {
+        if total + drawn[m] > AUTO_FLATTEN_TRIANGLES {
+            break;
+        }
+        total += drawn[m];
+        flat[m] = true;
+    }
+    if !flat.contains(&true) {
+        return;
+    }
+    let textured = !uvs.is_empty() || instancing.meshes.iter().any(|m| !m.uvs.is_empty());
+    let mut added = Vec::new();
+    for i in instancing.instances.iter().filter(|i| flat[i.mesh as usize]) {
+        added.extend(instancing.world_triangles(i));
+        if textured {
+            uvs.extend(&instancing.meshes[i.mesh as usize].uvs);
+        }
+    }
+    triangles.extend(&added);
+    // The meshes left, renumbered, and their instances.
+    let mut index = vec![u32::MAX; meshes];
+    for (next, m) in (0..meshes).filter(|&m| !flat[m]).enumerate() {
+        index[m] = next as u32;
+    }
+    let keep = |instances: &mut Vec<Instance>| {
+        instances.retain(|i| !flat[i.mesh as usize]);
+        instances.iter_mut().for_each(|i| i.mesh = index[i.mesh as usize]);
+    };
+    keep(&mut instancing.instances);
+    if let Some(m) = motion {
+        for key in &mut m.keys {
+            key.triangles.extend(&added);
+            keep(&mut key.instances);
+        }
+    }
+    let all = std::mem::take(&mut instancing.meshes);
+    instancing.meshes = all.into_iter().zip(&flat).filter(|(_, &f)| !f).map(|(m, _)| m).collect();
 }

@@ -38,9 +38,8 @@ pub struct LoadOptions {
     /// Shutter open and close, seconds of the animation: the scene moves between them (motion
     /// blur). None: the instant `time`.
     pub shutter: Option<(f32, f32)>,
-    /// Store every node's mesh as world-space triangles of its own, even where meshes repeat
-    /// (no instancing: one BVH over everything).
-    pub flatten: bool,
+    /// How meshes that several nodes draw are stored (instances.rs).
+    pub instancing: super::instances::Mode,
 }
 
 /// Largest scene file (.gltf or .glb), in bytes.
@@ -177,7 +176,10 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     if !(open.is_finite() && close.is_finite() && close >= open) {
         bail!("--shutter OPEN,CLOSE needs finite seconds with CLOSE >= OPEN, not {open},{close}");
     }
-    let mesh_slots = if options.flatten { HashMap::new() } else { instanced_meshes(&document, &scene, &materials) };
+    let mesh_slots = match options.instancing {
+        super::instances::Mode::Off => HashMap::new(),
+        _ => instanced_meshes(&document, &scene, &materials),
+    };
     // The scene at one moment; with `keep_degenerate` every triangle, in one order at any time;
     // `decided`: the instance nodes of the first pose (None: this is the first).
     let collect = |t: f32, keep_degenerate: bool, decided: Option<&HashSet<usize>>, warnings: &mut Vec<String>| {
@@ -199,7 +201,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     };
     let may_move = chosen.is_some() && close > open;
     let mut out = collect(open, may_move, None, &mut warnings)?;
-    let instancing = out.instancing();
+    let mut instancing = out.instancing();
     let mut materials = materials;
     materials.push(Material::gltf_default());
     if out.flat.triangles.is_empty() && instancing.instances.is_empty() {
@@ -248,6 +250,9 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
             bail!("the scene has no triangles with an area: all {n} of its triangles are degenerate");
         }
         motion = keys.map(|keys| super::motion::Motion::new(shutter, keys, &keep));
+    }
+    if options.instancing == super::instances::Mode::Auto {
+        super::instances::flatten_still(&mut instancing, &mut out.flat.triangles, &mut out.flat.uvs, motion.as_mut());
     }
     let bounds = drawn_bounds(&out.flat.triangles, &instancing, &instancing.instances);
     let mut camera = choose_camera(&out.cameras, options, bounds, &mut warnings)?;

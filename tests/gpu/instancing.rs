@@ -1,5 +1,5 @@
 //! Instancing: a mesh that several nodes draw is stored once, meshes that emit or nodes that
-//! mirror are flattened, and an instanced scene renders as its flattened twin (`--no-instancing`)
+//! mirror are flattened, and an instanced scene renders as its flattened twin (`--instancing off`)
 //! does, with its textures, shading normals and light paths.
 
 use crate::common::{
@@ -9,6 +9,7 @@ use crate::common::{
 };
 use serde_json::json;
 use vkmlt::pt::PixelSampler;
+use vkmlt::scene::instances::Mode;
 use vkmlt::scene::{self, LoadOptions, Scene};
 use vkmlt::scene_gpu::SceneBuffers;
 
@@ -54,17 +55,17 @@ fn spheres() -> GltfWriter {
     g
 }
 
-fn load(g: &GltfWriter, tag: &str, flatten: bool) -> Scene {
+fn load_mode(g: &GltfWriter, tag: &str, instancing: Mode) -> Scene {
     let path = common::temp_dir(tag).join("scene.gltf");
     g.write_gltf(&path);
-    scene::load(&path, &LoadOptions { flatten, ..Default::default() }).unwrap()
+    scene::load(&path, &LoadOptions { instancing, ..Default::default() }).unwrap()
 }
 
 #[test]
 fn a_repeated_mesh_is_stored_once_unless_it_emits_or_mirrors() {
     let g = spheres();
-    let scene = load(&g, "instanced", false);
-    let flat = load(&g, "flattened", true);
+    let scene = load_mode(&g, "instanced", Mode::On);
+    let flat = load_mode(&g, "flattened", Mode::Off);
     let inst = &scene.instancing;
     assert_eq!((inst.meshes.len(), inst.instances.len()), (1, 6), "one sphere mesh, six instances");
     let sphere = inst.meshes[0].triangles.len();
@@ -87,8 +88,8 @@ fn a_repeated_mesh_is_stored_once_unless_it_emits_or_mirrors() {
 #[test]
 fn an_instanced_scene_renders_as_its_flattened_twin() {
     let g = spheres();
-    let scene = load(&g, "instanced-render", false);
-    let flat = load(&g, "flattened-render", true);
+    let scene = load_mode(&g, "instanced-render", Mode::On);
+    let flat = load_mode(&g, "flattened-render", Mode::Off);
     for sampler in [PixelSampler::Path, PixelSampler::Bidirectional] {
         let r = PtRender { width: 24, height: 24, spp: 16, max_depth: 6, sampler, ..Default::default() };
         let (a, sa) = r.run(&scene);
@@ -114,7 +115,7 @@ fn the_shutter_open_pose_decides_what_is_instanced() {
     g.animation("unmirror", &[(mirrored, "scale", "LINEAR", &[0.0, 1.0], &flip)]);
     let path = common::temp_dir("instancing-keys").join("scene.gltf");
     g.write_gltf(&path);
-    let options = LoadOptions { shutter: Some((0.0, 1.0)), ..Default::default() };
+    let options = LoadOptions { shutter: Some((0.0, 1.0)), instancing: Mode::On, ..Default::default() };
     let scene = scene::load(&path, &options).unwrap();
     let motion = scene.motion.as_ref().expect("the mirrored node moves");
     assert_eq!(scene.instancing.instances.len(), 6);
@@ -122,6 +123,25 @@ fn the_shutter_open_pose_decides_what_is_instanced() {
         assert_eq!((key.instances.len(), key.triangles.len()), (6, scene.triangles.len()), "key at {}", key.time);
     }
     assert!((0..6).all(|j| !motion.instance_moves(j)), "only the flat, mirrored sphere moves");
+}
+
+/// `--instancing auto` flattens repeated meshes that stand still and draw few triangles, and
+/// keeps as instances a mesh whose instances move.
+#[test]
+fn auto_instancing_flattens_small_still_meshes_and_keeps_moving_ones() {
+    let path = common::repo_path("scenes/sphere-field.gltf");
+    let load = |shutter: (f32, f32)| {
+        scene::load(&path, &LoadOptions { shutter: Some(shutter), ..Default::default() }).unwrap()
+    };
+    let moving = load((0.0, 1.0 / 48.0));
+    assert_eq!((moving.instancing.meshes.len(), moving.instancing.instances.len()), (1, 100));
+    let still = load((0.0, 0.0));
+    assert!(still.instancing.instances.is_empty() && still.instancing.meshes.is_empty());
+    assert_eq!(still.triangles.len(), moving.triangles.len() + moving.instancing.drawn_triangles());
+    // Small and still, but `on`: instances.
+    let g = spheres();
+    assert_eq!(load_mode(&g, "auto-small", Mode::Auto).instancing.instances.len(), 0);
+    assert_eq!(load_mode(&g, "on-small", Mode::On).instancing.instances.len(), 6);
 }
 
 #[test]

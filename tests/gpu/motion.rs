@@ -1,6 +1,7 @@
 //! Motion blur: a moving emitter seen directly averages its footprint over the shutter (LINEAR,
-//! STEP, and a moving camera), a constant animation changes no bit of a render, and chains over
-//! a pulse in time sample it (the seed lecture's 1D view of time).
+//! STEP, and a moving camera), so does a moving instance that hides one, a constant animation
+//! changes no bit of a render, and chains over a pulse in time sample it (the seed lecture's 1D
+//! view of time).
 
 use crate::common::{
     self,
@@ -108,56 +109,47 @@ fn expected_column(m: Move, i: u32) -> f64 {
     covered / steps as f64 / (b - a)
 }
 
-#[test]
-fn a_moving_strip_averages_its_footprint_over_the_shutter() {
-    let spp = 256;
-    for m in [Move::Slide, Move::Jump, Move::CameraSlide] {
-        let scene = load(&strip_scene(m), "strip", (0.0, 1.0));
-        assert!(scene.motion.is_some(), "{m:?}: the scene moves");
-        for sampler in [PixelSampler::Path, PixelSampler::Bidirectional] {
-            let r = PtRender { width: WIDTH, height: HEIGHT, spp, max_depth: 1, sampler, ..Default::default() };
-            let (img, _) = r.run(&scene);
-            for i in 0..WIDTH {
-                let p = expected_column(m, i);
-                let column: f64 =
-                    (0..HEIGHT).map(|j| img.pixels[(j * WIDTH + i) as usize][0] as f64).sum::<f64>() / HEIGHT as f64;
-                // Each sample sees radiance 1 or 0: the column's mean of n samples has standard
-                // error sqrt(p (1 - p) / n); 5 of them, plus f32 sums' rounding.
-                let n = (spp * HEIGHT) as f64;
-                let tolerance = 5.0 * (p * (1.0 - p) / n).sqrt() + 1e-5;
-                assert!(
-                    (column - p).abs() <= tolerance,
-                    "{m:?} {sampler:?}: column {i} reads {column:.4}, the time average is {p:.4} (+- {tolerance:.4})"
-                );
-            }
+/// Renders `scene` with each per-pixel sampler at max depth 1 and checks every pixel column's
+/// mean against `expected(i)`, the share of column i's samples that see radiance 1 (the others
+/// see 0).
+fn assert_columns(scene: &Scene, spp: u32, expected: impl Fn(u32) -> f64, what: &str) {
+    for sampler in [PixelSampler::Path, PixelSampler::Bidirectional] {
+        let r = PtRender { width: WIDTH, height: HEIGHT, spp, max_depth: 1, sampler, ..Default::default() };
+        let (img, _) = r.run(scene);
+        for i in 0..WIDTH {
+            let p = expected(i);
+            let column: f64 =
+                (0..HEIGHT).map(|j| img.pixels[(j * WIDTH + i) as usize][0] as f64).sum::<f64>() / HEIGHT as f64;
+            // Each sample sees radiance 1 or 0: the column's mean of n samples has standard
+            // error sqrt(p (1 - p) / n); 5 of them, plus f32 sums' rounding.
+            let n = (spp * HEIGHT) as f64;
+            let tolerance = 5.0 * (p * (1.0 - p) / n).sqrt() + 1e-5;
+            assert!(
+                (column - p).abs() <= tolerance,
+                "{what} {sampler:?}: column {i} reads {column:.4}, expected {p:.4} (+- {tolerance:.4})"
+            );
         }
     }
 }
 
 #[test]
+fn a_moving_strip_averages_its_footprint_over_the_shutter() {
+    for m in [Move::Slide, Move::Jump, Move::CameraSlide] {
+        let scene = load(&strip_scene(m), "strip", (0.0, 1.0));
+        assert!(scene.motion.is_some(), "{m:?}: the scene moves");
+        assert_columns(&scene, 256, |i| expected_column(m, i), &format!("{m:?}, the strip's time average"));
+    }
+}
+
+#[test]
 fn a_moving_instance_hides_its_footprint_over_the_shutter() {
-    let spp = 128;
     for m in [Move::Slide, Move::Jump] {
         let scene = load(&strip_scene_of(m, true), "occluder", (0.0, 1.0));
         let motion = scene.motion.as_ref().expect("the scene moves");
         assert_eq!(scene.instancing.instances.len(), 2, "{m:?}: the strip's mesh is instanced");
         assert!(motion.instance_moves(0) && !motion.instance_moves(1), "{m:?}: the first instance moves");
-        for sampler in [PixelSampler::Path, PixelSampler::Bidirectional] {
-            let r = PtRender { width: WIDTH, height: HEIGHT, spp, max_depth: 1, sampler, ..Default::default() };
-            let (img, _) = r.run(&scene);
-            for i in 0..WIDTH {
-                let p = 1.0 - expected_column(m, i);
-                let column: f64 =
-                    (0..HEIGHT).map(|j| img.pixels[(j * WIDTH + i) as usize][0] as f64).sum::<f64>() / HEIGHT as f64;
-                // As for the moving strip: samples of 1 or 0, 5 standard errors.
-                let n = (spp * HEIGHT) as f64;
-                let tolerance = 5.0 * (p * (1.0 - p) / n).sqrt() + 1e-5;
-                assert!(
-                    (column - p).abs() <= tolerance,
-                    "{m:?} {sampler:?}: column {i} reads {column:.4}, the wall's unhidden share is {p:.4} (+- {tolerance:.4})"
-                );
-            }
-        }
+        let what = format!("{m:?}, the wall's unhidden share");
+        assert_columns(&scene, 128, |i| 1.0 - expected_column(m, i), &what);
     }
 }
 

@@ -1,6 +1,6 @@
 //! Instancing: a glTF mesh that several nodes draw is stored once, in its own space, and each
 //! node that draws it is an instance with a transform. On the GPU each mesh has its own BVH and
-//! a top-level BVH holds the instances (src/scene_gpu.rs, shaders/shared/instances.wgsl).
+//! a top-level BVH holds the instances (src/two_level.rs, shaders/shared/instances.wgsl).
 //!
 //! Only meshes that repeat are instanced; a mesh drawn once is flattened into the scene's world-
 //! space triangles, whose single BVH traces faster. Meshes that emit stay flat too, so that the
@@ -64,7 +64,7 @@ pub fn corners((lo, hi): (Vec3, Vec3)) -> [Vec3; 8] {
 }
 
 impl Instancing {
-    /// The corners of instance `i`'s mesh bounds in world space: their hull holds every point of
+    /// The corners of `instance`'s mesh bounds in world space: their hull holds every point of
     /// the instance, and a blend of two poses moves them as it moves the mesh's vertices.
     pub fn world_corners(&self, instance: &Instance) -> [Vec3; 8] {
         corners(self.meshes[instance.mesh as usize].bounds).map(|c| instance.world_from_mesh.transform_point3(c))
@@ -88,8 +88,8 @@ impl Instancing {
         self.meshes.iter().map(|m| m.triangles.len()).sum()
     }
 
-    /// Instance `i`'s triangles in world space, in its mesh's order (tests, and the host's view
-    /// of the drawn scene).
+    /// `instance`'s triangles in world space, in its mesh's order (what `Mode::Auto` flattens,
+    /// and the tests' view of the drawn scene).
     pub fn world_triangles(&self, instance: &Instance) -> Vec<Triangle> {
         let m = instance.world_from_mesh;
         let normal = glam::Mat3::from_mat4(m).inverse().transpose();

@@ -110,7 +110,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
         b.bytes() as f64 / (1 << 20) as f64,
         b.bytes() as f64 / n
     );
-    let bytes = gpu_bytes(&scene);
+    let bytes = gpu_bytes(&scene, &b);
     let drawn = (scene.triangles.len() + inst.drawn_triangles()) as f64;
     println!(
         "  GPU scene: {:.1} MiB ({:.1} bytes/drawn triangle: BVH nodes, positions, shading, instance records)",
@@ -118,7 +118,8 @@ pub fn run(args: InfoArgs) -> Result<()> {
         bytes as f64 / drawn
     );
     if !inst.instances.is_empty() {
-        let flat = gpu_bytes(&scene::load(&path, &options)?);
+        let flattened = scene::load(&path, &options)?;
+        let flat = gpu_bytes(&flattened, &bvh::build(&flattened.triangles));
         println!(
             "  GPU scene flattened (--instancing off): {:.1} MiB; instancing saves {:.1} MiB ({:.1}x less)",
             flat as f64 / (1 << 20) as f64,
@@ -131,9 +132,8 @@ pub fn run(args: InfoArgs) -> Result<()> {
 
 /// What the GPU holds of a scene's geometry, bytes: BVH nodes, triangles and their shading (a
 /// moving scene has a tree per time segment and its flat triangles once per key), and the
-/// instances' meshes, trees and records.
-fn gpu_bytes(scene: &Scene) -> usize {
-    let b = bvh::build(&scene.triangles);
+/// instances' meshes, trees and records; `b` is the BVH of its flat triangles.
+fn gpu_bytes(scene: &Scene, b: &bvh::Bvh) -> usize {
     let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (m.bvh_time_segments(), m.keys.len()));
     let per_triangle = size_of::<GpuTriangle>() + size_of::<GpuShading>();
     let mut bytes = trees * b.nodes.len() * size_of::<BvhNode>() + keys * scene.triangles.len() * per_triangle;

@@ -58,6 +58,15 @@ pub struct Instancing {
     pub instances: Vec<Instance>,
 }
 
+/// The index each kept item has among the kept ones (`keep`), u32::MAX for the others.
+pub(super) fn renumbered(keep: &[bool]) -> Vec<u32> {
+    let mut index = vec![u32::MAX; keep.len()];
+    for (next, i) in (0..keep.len()).filter(|&i| keep[i]).enumerate() {
+        index[i] = next as u32;
+    }
+    index
+}
+
 /// The eight corners of a box.
 pub fn corners((lo, hi): (Vec3, Vec3)) -> [Vec3; 8] {
     std::array::from_fn(|i| Vec3::select(glam::BVec3::new(i & 1 != 0, i & 2 != 0, i & 4 != 0), hi, lo))
@@ -144,10 +153,7 @@ pub fn flatten_still(
     }
     triangles.extend(&added);
     // The meshes left, renumbered, and their instances.
-    let mut index = vec![u32::MAX; meshes];
-    for (next, m) in (0..meshes).filter(|&m| !flat[m]).enumerate() {
-        index[m] = next as u32;
-    }
+    let index = renumbered(&flat.iter().map(|&f| !f).collect::<Vec<_>>());
     let keep = |instances: &mut Vec<Instance>| {
         instances.retain(|i| !flat[i.mesh as usize]);
         instances.iter_mut().for_each(|i| i.mesh = index[i.mesh as usize]);

@@ -432,17 +432,7 @@ impl Collected {
     fn mesh_remap(&self) -> Vec<u32> {
         let mut used = vec![false; self.mesh_slots.len()];
         self.instances.iter().for_each(|i| used[i.mesh as usize] = true);
-        let mut next = 0;
-        used.iter()
-            .map(|&u| {
-                next += u as u32;
-                if u {
-                    next - 1
-                } else {
-                    u32::MAX
-                }
-            })
-            .collect()
+        super::instances::renumbered(&used)
     }
 }
 
@@ -498,22 +488,8 @@ fn visit(
         match instance_of(node, &mesh, world, buffers, default_material, out, warnings)? {
             Some(instance) => out.instances.push(instance),
             None => {
-                for prim in mesh.primitives() {
-                    let what = primitive_name(&mesh, &prim);
-                    let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
-                    let keep = out.keep_degenerate;
-                    add_primitive(
-                        &prim,
-                        &what,
-                        world,
-                        material,
-                        buffers,
-                        &out.textured,
-                        keep,
-                        &mut out.flat,
-                        warnings,
-                    )?;
-                }
+                let keep = out.keep_degenerate;
+                add_mesh(&mesh, world, default_material, buffers, &out.textured, keep, &mut out.flat, warnings)?;
             }
         }
     }
@@ -614,8 +590,24 @@ fn check_position(p: Vec3, what: impl Fn() -> String) -> Result<()> {
     Ok(())
 }
 
-fn primitive_name(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> String {
-    format!("mesh {} ('{}') primitive {}", mesh.index(), mesh.name().unwrap_or(""), prim.index())
+/// Adds every primitive of `mesh`, transformed by `world`, to `into` (as `add_primitive`).
+#[allow(clippy::too_many_arguments)]
+fn add_mesh(
+    mesh: &gltf::Mesh,
+    world: Mat4,
+    default_material: u32,
+    buffers: &[Vec<u8>],
+    textured_materials: &[bool],
+    keep_degenerate: bool,
+    into: &mut Geometry,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    for prim in mesh.primitives() {
+        let what = format!("mesh {} ('{}') primitive {}", mesh.index(), mesh.name().unwrap_or(""), prim.index());
+        let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
+        add_primitive(&prim, &what, world, material, buffers, textured_materials, keep_degenerate, into, warnings)?;
+    }
+    Ok(())
 }
 
 /// The glTF meshes that may be instanced, each with its slot in `Instancing::meshes`: those
@@ -662,11 +654,7 @@ fn instance_of(
     }
     if out.meshes[slot as usize].is_none() {
         let mut g = Geometry::default();
-        for prim in mesh.primitives() {
-            let what = primitive_name(mesh, &prim);
-            let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
-            add_primitive(&prim, &what, Mat4::IDENTITY, material, buffers, &out.textured, false, &mut g, warnings)?;
-        }
+        add_mesh(mesh, Mat4::IDENTITY, default_material, buffers, &out.textured, false, &mut g, warnings)?;
         let bounds = super::bounds_of(&g.triangles);
         let name = mesh.name().unwrap_or("").to_string();
         let m = super::instances::Mesh { name, triangles: g.triangles, uvs: g.uvs, bounds };

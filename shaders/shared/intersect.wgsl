@@ -72,9 +72,17 @@ fn hit_triangle(r: ShearedRay, tri: Triangle, index: u32, best: ptr<function, Hi
     if ts <= 0.0 || ts >= (*best).t * dets { return; }
     let inv_det = 1.0 / det;
     let t = t_scaled * inv_det;
+    let max_zt = max3f(abs(vec3<f32>(az, bz, cz)));
+    // A triangle whose every vertex is in front of the origin by more than its rounding (gamma(3),
+    // doubled as below) has every crossing at t > 0: t is a convex combination of az, bz, cz.
+    // Only the others need pbrt's bound, which grows like distance^2 / size and would reject the
+    // hits of tiny triangles far away.
+    if min(az, min(bz, cz)) > 2.0 * gamma(3.0) * max_zt {
+        *best = Hit(t, index, v * inv_det, w * inv_det);
+        return;
+    }
     // Reject t within its own rounding error of 0 (pbrt-v4, Triangle::Intersect): a ray leaving a
     // surface must not find that surface again, whatever the scene's scale.
-    let max_zt = max3f(abs(vec3<f32>(az, bz, cz)));
     let max_xt = max3f(abs(vec3<f32>(ax, bx, cx)));
     let max_yt = max3f(abs(vec3<f32>(ay, by, cy)));
     let delta_z = gamma(3.0) * max_zt;

@@ -377,6 +377,63 @@ fn traversal_matches_brute_force_on_a_grid_and_the_cornell_box() {
     compare("cornell", &cornell.triangles, &rays);
 }
 
+/// Where ray (o, d), in f64, crosses triangle `p`: (t, the smallest barycentric coordinate).
+fn crossing_f64(o: Vec3, d: Vec3, p: [Vec3; 3]) -> (f64, f64) {
+    let f = |v: Vec3| glam::DVec3::new(v.x as f64, v.y as f64, v.z as f64);
+    let (o, d, [a, b, c]) = (f(o), f(d), p.map(f));
+    let (e1, e2) = (b - a, c - a);
+    let q = d.cross(e2);
+    let det = e1.dot(q);
+    let s = o - a;
+    let (u, v) = (s.dot(q) / det, d.dot(s.cross(e1)) / det);
+    (e2.dot(s.cross(e1)) / det, u.min(v).min(1.0 - u - v))
+}
+
+#[test]
+fn tiny_triangles_far_from_the_ray_origin_are_hit() {
+    // Triangles 2e-6 to 1e-4 m wide, seen from 1 and 10 m along an axis and obliquely. The
+    // rounding bound of t (pbrt-v4's) grows like distance^2 / size, and rejected these hits once it
+    // exceeded t; a triangle wholly in front of the origin needs no bound.
+    let sizes = [2e-6, 5e-6, 2e-5, 1e-4];
+    let distances = [1.0, 10.0];
+    let directions = [Vec3::Z, Vec3::new(0.3, -0.5, 1.0).normalize(), Vec3::new(-1.0, 1.0, -1.0).normalize()];
+    let mut tris = Vec::new();
+    let mut rays = Vec::new();
+    let mut expected = Vec::new();
+    for (k, &size) in sizes.iter().enumerate() {
+        // Tilted out of z = 0 so that no ray meets it edge on; 0.01 m apart.
+        let c = Vec3::new(0.25 + 0.01 * k as f32, 0.3, 0.2);
+        let p = [c, c + Vec3::new(size, 0.0, 0.3 * size), c + Vec3::new(0.2 * size, size, -0.2 * size)];
+        tris.push(tri(p));
+        let aim = (p[0] + p[1] + p[2]) / 3.0;
+        for &distance in &distances {
+            for &dir in &directions {
+                for side in [1.0, -1.0] {
+                    let d = dir * side;
+                    let o = aim - d * distance;
+                    let (t, inside) = crossing_f64(o, d, p);
+                    // Only rays that, after rounding o and d to f32, still pass well inside.
+                    if inside > 0.05 {
+                        rays.push((o, d, 3.0e38));
+                        expected.push((k, t));
+                    }
+                }
+            }
+        }
+    }
+    assert!(rays.len() * 4 >= sizes.len() * distances.len() * directions.len() * 2 * 3, "{} rays usable", rays.len());
+    let gpu = trace(&tris, &rays, Query::default());
+    let any = trace(&tris, &rays, Query { any_hit: true, ..Default::default() });
+    for (i, ((&(k, t), g), a)) in expected.iter().zip(&gpu).zip(&any).enumerate() {
+        let (o, d, _) = rays[i];
+        let g = g.unwrap_or_else(|| panic!("ray {i} from {o} along {d} misses triangle {k} at t {t}"));
+        assert_eq!(g.1, k, "ray {i} hits triangle {} instead of {k}", g.1);
+        // t to T_TOLERANCE of itself: the triangle is wholly in front, t is a convex combination.
+        assert!((g.0 as f64 - t).abs() <= T_TOLERANCE as f64 * t, "ray {i}: t {} (GPU) vs {t} (f64)", g.0);
+        assert!(a.is_some(), "ray {i}: the any-hit query misses triangle {k}");
+    }
+}
+
 #[test]
 fn moving_triangles_trace_like_brute_force_at_random_times() {
     // 1500 triangles, two in three moved and turned at four keys, the middle two at one time

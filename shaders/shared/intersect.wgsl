@@ -4,8 +4,8 @@
 #import instances
 
 // Deeper than scene::bvh::MAX_DEPTH (a layout test checks). 32 entries, not 64: a smaller
-// per-lane stack measured 13% more path-traced samples/s on the Cornell box and 2-5% on a 1M-
-// triangle torus on lavapipe (alternating runs).
+// stack was 13% faster when it lived in the traversal function, where it was zeroed at every
+// call (see flat_stack); at module scope 32 and 64 measure the same.
 const BVH_STACK: u32 = 32u;
 // The top level's depth and a mesh tree's, with the entry that marks the return between them.
 const INSTANCE_STACK: u32 = 64u;
@@ -142,31 +142,47 @@ fn near_far(node: u32, n: BvhNode, ray: TreeRay) -> vec2<u32> {
     return select(vec2<u32>(node + 1u, n.offset), vec2<u32>(n.offset, node + 1u), negative);
 }
 
+// The traversal stacks live at module scope, not in the functions: WGSL zero-initializes a
+// function's variables at every call (naga writes OpConstantNull), which for these arrays cost
+// more than the traversal of a small scene (+27% path-traced samples/s on the Cornell box on
+// lavapipe). Only entries below the stack pointer are read, and those were written by this call.
+var<private> flat_stack: array<u32, BVH_STACK>;
+var<private> instance_stack: array<u32, INSTANCE_STACK>;
+
 // Traverses the flat triangles' tree of the path's time.
 fn traverse_flat(ray: TreeRay, any_hit: bool, best: ptr<function, Hit>) {
-    var stack: array<u32, BVH_STACK>;
     var sp = 0u;
     var node = 0u;
+    var pop = false;   // whether the next node comes from the stack
     loop {
-        let n = bvh_node(tree_base() + node);
-        if hit_box(n, ray.origin, ray.inv_dir, (*best).t) >= 0.0 {
-            let count = n.count_axis >> 2u;
-            if count > 0u {
-                for (var i = 0u; i < count; i++) {
-                    hit_triangle(ray.sheared, flat_triangle_now(n.offset + i), n.offset + i, best);
-                }
-                if any_hit && (*best).triangle != NO_HIT { return; }
-            } else {
-                let next = near_far(node, n, ray);
-                stack[sp] = next.y;
-                node = next.x;
-                sp++;
-                continue;
+        // Down to the next leaf the ray meets, before any lane tests triangles ("while-while",
+        // Aila and Laine 2009): lanes at leaves wait for the others, then all test together.
+        var first = 0u;
+        var count = 0u;
+        loop {
+            if pop {
+                if sp == 0u { return; }
+                sp--;
+                node = flat_stack[sp];
             }
+            pop = true;
+            let n = bvh_node(tree_base() + node);
+            if hit_box(n, ray.origin, ray.inv_dir, (*best).t) < 0.0 { continue; }
+            count = n.count_axis >> 2u;
+            if count > 0u {
+                first = n.offset;
+                break;
+            }
+            let next = near_far(node, n, ray);
+            flat_stack[sp] = next.y;
+            sp++;
+            node = next.x;
+            pop = false;
         }
-        if sp == 0u { return; }
-        sp--;
-        node = stack[sp];
+        for (var i = 0u; i < count; i++) {
+            hit_triangle(ray.sheared, flat_triangle_now(first + i), first + i, best);
+        }
+        if any_hit && (*best).triangle != NO_HIT { return; }
     }
 }
 
@@ -178,19 +194,36 @@ const LEAVE_MESH: u32 = 0xffffffffu;
 // direction is not normalized). One loop, not a loop per level, so that lanes in different
 // levels still step together.
 fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<function, Hit>) {
-    var stack: array<u32, INSTANCE_STACK>;
     var sp = 0u;
     var node = 0u;
+    var pop = false;   // whether the next node comes from the stack
     var root = frame.tlas_root;
     var ray = world;
     var in_mesh = false;
     var storage = 0u;
     var ids = 0u;
     loop {
-        let n = bvh_node(root + node);
-        if hit_box(n, ray.origin, ray.inv_dir, (*best).t) >= 0.0 {
-            let count = n.count_axis >> 2u;
+        // Down to the next leaf of triangles the ray meets, as in traverse_flat.
+        var first = 0u;
+        var count = 0u;
+        loop {
+            if pop {
+                loop {
+                    if sp == 0u { return; }
+                    sp--;
+                    node = instance_stack[sp];
+                    if node != LEAVE_MESH { break; }
+                    in_mesh = false;
+                    ray = world;
+                    root = frame.tlas_root;
+                }
+            }
+            pop = true;
+            let n = bvh_node(root + node);
+            if hit_box(n, ray.origin, ray.inv_dir, (*best).t) < 0.0 { continue; }
+            count = n.count_axis >> 2u;
             if count > 0u && !in_mesh {
+                count = 0u;
                 let inst = instance_now(n.offset);
                 if has_inverse(inst) {
                     let m = inst.mesh_from_world;
@@ -199,33 +232,28 @@ fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<f
                     storage = frame.mesh_triangles + inst.mesh_first;
                     ids = inst.first_triangle;
                     in_mesh = true;
-                    stack[sp] = LEAVE_MESH;
+                    instance_stack[sp] = LEAVE_MESH;
                     sp++;
                     node = 0u;
-                    continue;
+                    pop = false;
                 }
-            } else if count > 0u {
-                for (var i = 0u; i < count; i++) {
-                    hit_triangle(ray.sheared, triangle_at(storage + n.offset + i), ids + n.offset + i, best);
-                }
-                if any_hit && (*best).triangle != NO_HIT { return; }
-            } else {
-                let next = near_far(node, n, ray);
-                stack[sp] = next.y;
-                node = next.x;
-                sp++;
                 continue;
             }
+            if count > 0u {
+                first = n.offset;
+                break;
+            }
+            let next = near_far(node, n, ray);
+            instance_stack[sp] = next.y;
+            sp++;
+            node = next.x;
+            pop = false;
         }
-        loop {
-            if sp == 0u { return; }
-            sp--;
-            node = stack[sp];
-            if node != LEAVE_MESH { break; }
-            in_mesh = false;
-            ray = world;
-            root = frame.tlas_root;
+        // The leaf's triangles, with the ray in its mesh's space (popping may leave the mesh).
+        for (var i = 0u; i < count; i++) {
+            hit_triangle(ray.sheared, triangle_at(storage + first + i), ids + first + i, best);
         }
+        if any_hit && (*best).triangle != NO_HIT { return; }
     }
 }
 

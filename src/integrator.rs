@@ -85,6 +85,9 @@ pub trait Method {
     fn as_metropolis(&self) -> Option<&Mlt> {
         None
     }
+    fn as_metropolis_mut(&mut self) -> Option<&mut Mlt> {
+        None
+    }
     /// The per-pixel integrators (pt, bdpt), e.g. to start a shard's samples at its first.
     fn as_pixel_integrator_mut(&mut self) -> Option<&mut PathTracer> {
         None
@@ -285,6 +288,9 @@ impl Method for Mlt {
         Mlt::partial_film(self)
     }
     fn as_metropolis(&self) -> Option<&Mlt> {
+        Some(self)
+    }
+    fn as_metropolis_mut(&mut self) -> Option<&mut Mlt> {
         Some(self)
     }
 }

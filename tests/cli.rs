@@ -338,7 +338,12 @@ fn bench_throughput_writes_rates_per_integrator() {
         assert!(number("rays_per_path") >= 1.0, "{row:?}");
         let rate = number("paths") / number("seconds");
         assert!((rate / number("paths_per_second") - 1.0).abs() < 1e-3, "{row:?}");
+        // Without restarts a rate is at least the window's; with their share at most that.
+        let (without, with) = (number("paths_per_second_without_restarts"), number("paths_per_second_with_restarts"));
+        assert!(without >= number("paths_per_second") * (1.0 - 1e-3) && with > 0.0 && with <= without, "{row:?}");
     }
+    // Metropolis prices its restarts (one timed after the window if it held none).
+    assert!(out.contains("restarts: one per "), "table: {out}");
     // A reference and --throughput exclude each other; one of them is needed.
     let o = vkmlt(&["bench", &cornell(), "--throughput", "--reference", "x.exr"]);
     assert!(!o.status.success() && text(&o).1.contains("cannot be used with"), "{}", text(&o).1);

@@ -43,6 +43,8 @@ pub struct MltStats {
     /// Bootstrap paths the guard dropped.
     pub bootstrap_guarded: u64,
     pub bootstrap_seconds: f64,
+    /// Wall seconds spent in restarts: their bootstraps, resampling and chain starts.
+    pub restart_seconds: f64,
     /// GPU time of each kernel (timestamp queries), seconds; zero where the queue has none.
     pub gpu: KernelSeconds,
 }
@@ -515,6 +517,7 @@ impl Mlt {
     /// Starts every chain again from a fresh bootstrap (a new epoch of keys); the film, the
     /// per-length estimates and the counts go on.
     fn restart(&mut self) -> GpuResult<()> {
+        let clock = std::time::Instant::now();
         let s = &mut self.start;
         let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);
         s.gpu_params.epoch += 1;
@@ -533,7 +536,20 @@ impl Mlt {
         self.stats.restarts += 1;
         self.b = self.lengths.b();
         self.b_error = self.lengths.b_error();
+        self.stats.restart_seconds += clock.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// Iterations between restarts (0: never).
+    pub fn restart_iterations(&self) -> u32 {
+        self.start.settings.restart_iterations
+    }
+
+    /// Restarts every chain now, as a due restart would (`bench --throughput` prices the
+    /// restarts its window did not reach).
+    pub fn restart_now(&mut self) -> GpuResult<()> {
+        self.restart_due = false;
+        self.restart()
     }
 
     /// Runs up to `mutations` mutations: one iteration of the next chains of the iteration in

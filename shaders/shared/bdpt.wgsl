@@ -143,12 +143,14 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
     var dir = dir_in;
     var beta = beta_in;
     var pdf_fwd = pdf_dir;
+    // The last vertex so far, kept here rather than read back from the buffer (its pdf_rev and
+    // delta, which are written later, are not used here).
+    var prev = path_vertices[base];
     loop {
         if count >= max_vertices { break; }
         let hit = intersect(origin, dir, 3.0e38, false);
         bdpt_rays++;
         if hit.triangle == NO_HIT { break; }
-        let prev = path_vertices[base + count - 1u];
         beta *= transmittance(prev, dir, hit.t);
         let s = surface_at(hit, dir);
         var v: Vertex;
@@ -202,8 +204,8 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
             pdf_fwd = bs.pdf;
             pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
         }
-        path_vertices[base + index - 1u].pdf_rev =
-            to_area_density(pdf_rev, path_vertices[base + index], path_vertices[base + index - 1u]);
+        path_vertices[base + index - 1u].pdf_rev = to_area_density(pdf_rev, v, prev);
+        prev = v;
         origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
         dir = wi_world;
     }

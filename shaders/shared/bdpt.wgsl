@@ -143,6 +143,7 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
     var dir = dir_in;
     var beta = beta_in;
     var pdf_fwd = pdf_dir;
+    let start_beta = max3(beta_in);
     // The last vertex so far, kept here rather than read back from the buffer (its pdf_rev and
     // delta, which are written later, are not used here).
     var prev = path_vertices[base];
@@ -190,9 +191,12 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
         }
         beta *= weight;
         if !(max3(beta) > 0.0) { break; }
-        // Russian roulette on the segments to come, as the path tracer's.
+        // Russian roulette on the segments to come, as the path tracer's, on the throughput of
+        // the scattering so far: a light subpath's beta starts at Le cos / pdf, whose size
+        // depends on the light's area and power (at a scene scale of 1e-3 it was about 1e-7 on
+        // the Cornell box, so light subpaths ended at rr_depth with weights of 1e7).
         if frame.rr_depth > 0u && index >= frame.rr_depth {
-            let q = min(max3(beta), 0.95);
+            let q = min(max3(beta) / start_beta, 0.95);
             if u.w >= q { break; }
             beta /= q;
         }

@@ -67,14 +67,13 @@ fn specialized_kernels_render_like_the_all_features_kernel() {
 
 #[test]
 fn scenes_scaled_by_1e_minus_3_and_1e4_render_the_same() {
-    // pt with one seed: the scaled render follows the same paths up to rounding. bdpt with
-    // another seed for the scaled render (64 samples): its same-seed renders drift apart further
-    // (light-tracing splats move across pixel edges), and at scale 1e-3 the same-seed means
-    // differ by 0.8% of the Cornell box's level, 13 of those renders' pixel-difference errors,
-    // an offset not yet explained; independent seeds agree.
+    // With the same seed the scaled render follows the same paths up to rounding, for pt and
+    // bdpt alike. (bdpt's light subpaths once took Russian roulette on their throughput
+    // including Le cos / pdf, which scales with the light's area: at 1e-3 the same-seed means
+    // differed by 0.8%, 13 of the pixel differences' standard errors.)
     let pt = PtRender { width: 24, height: 24, spp: 16, ..Default::default() };
     let bdpt = PtRender { spp: 64, sampler: vkmlt::pt::PixelSampler::Bidirectional, ..pt };
-    for (r, scaled_seed) in [(pt, pt.seed), (bdpt, 1)] {
+    for r in [pt, bdpt] {
         for name in ["scenes/cornell-box.gltf", "scenes/caustic-sphere.gltf"] {
             let text = std::fs::read_to_string(common::repo_path(name)).unwrap();
             let base = common::load(&common::repo_path(name));
@@ -89,7 +88,7 @@ fn scenes_scaled_by_1e_minus_3_and_1e4_render_the_same() {
                 json["scenes"][0]["nodes"] = serde_json::json!([top]);
                 let path = common::temp_dir("scaled").join("scene.gltf");
                 std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
-                let (scaled, stats) = PtRender { seed: scaled_seed, ..r }.run(&common::load(&path));
+                let (scaled, stats) = r.run(&common::load(&path));
                 assert_eq!(stats.guarded, 0);
                 assert!(scaled.is_finite());
                 assert_same_within_noise(&original, &scaled, &format!("{:?}: {name} scaled by {scale}", r.sampler));

@@ -143,9 +143,9 @@ fn near_far(node: u32, n: BvhNode, ray: TreeRay) -> vec2<u32> {
 }
 
 // The traversal stacks live at module scope, not in the functions: WGSL zero-initializes a
-// function's variables at every call (naga writes OpConstantNull), which for these arrays cost
-// more than the traversal of a small scene (+27% path-traced samples/s on the Cornell box on
-// lavapipe). Only entries below the stack pointer are read, and those were written by this call.
+// function's variables at every call (naga writes OpConstantNull): moving the arrays here gave
+// 12-27% more path-traced samples/s on the Cornell box on lavapipe (alternating runs). Only
+// entries below the stack pointer are read, and those were written by this call.
 var<private> flat_stack: array<u32, BVH_STACK>;
 var<private> instance_stack: array<u32, INSTANCE_STACK>;
 

@@ -39,8 +39,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let rays = integrator.rays() - rays0;
         let seconds = driver.seconds.max(1e-9);
         let per_path = rays as f64 / paths.max(1) as f64;
-        let (count, restart_seconds) = restarts(&integrator);
-        let (count, restart_seconds) = (count - restarts0.0, restart_seconds - restarts0.1);
+        let restarts1 = restarts(&integrator);
+        let (count, restart_seconds) = (restarts1.0 - restarts0.0, restarts1.1 - restarts0.1);
         let without = (seconds - restart_seconds).max(1e-9);
         let mut with = without;
         let mut restart_line = None;
@@ -55,9 +55,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             };
             with = without + per_restart * steps as f64 / every as f64;
             restart_line = Some(format!(
-                "{:<4} restarts: one per {every} iterations, {per_restart:.2} s each, {count} in the window; \
+                "     restarts: one per {every} iterations, {per_restart:.2} s each, {count} in the window; \
                  {} {}/s without them, {}/s with their share",
-                "",
                 si(paths as f64 / without),
                 kind.step_unit(),
                 si(paths as f64 / with),

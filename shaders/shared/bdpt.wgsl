@@ -70,15 +70,33 @@ fn is_delta_light(v: Vertex) -> bool {
     return v.kind == VERTEX_LIGHT + LIGHT_POINT || v.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL;
 }
 
-// A solid-angle density at `source` toward `to`, per unit area at `to`.
+// A solid-angle density at `source` toward `to`, per unit area at `to`; per projected solid
+// angle at `source` where `to` scatters by a delta lobe.
+//
+// Why the exception: the MIS ratios treat a delta vertex's own density as 1 on both sides of a
+// chain of delta vertices a, ..., b between non-delta vertices. The true densities of reaching
+// b from a and a from b are p_a G_ab and p_b G_ab, with p per projected solid angle and G_ab
+// the geometry term through the chain, so their ratio is p_b / p_a: G_ab cancels. Per unit area
+// at the chain's first vertices (pbrt's convention) the ratio keeps two different geometry
+// terms instead, G(a, a+1) and G(b-1, b). On caustic-sphere that made the path traced from a
+// floor point beside the sphere (G to the sphere large) through the glass to the light look as
+// likely as light tracing, so such paths kept MIS weights near 1 and splashed the shadow with
+// fireflies (value 224 where the pixel is 0.017).
 fn to_area_density(pdf: f32, source: Vertex, to: Vertex) -> f32 {
     if source.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL {
         // Already per unit area of the disk the rays start from: project it onto `to`.
-        return select(pdf, pdf * abs(dot(to.ng, source.ng)), is_surface(to));
+        return select(pdf, pdf * abs(dot(to.ng, source.ng)), is_surface(to) && to.delta == 0u);
     }
     let d = to.position - source.position;
     let dist2 = dot(d, d);
     if !(dist2 > 0.0) { return 0.0; }
+    if to.delta != 0u {
+        // The camera and point lights: their own solid-angle density (a chain from them ends
+        // at a strategy that cannot be made: the pinhole and the point are never hit).
+        if !is_surface(source) { return pdf; }
+        let c = abs(dot(source.ng, d)) * inverseSqrt(dist2);
+        return select(0.0, pdf / c, c > 0.0);
+    }
     var p = pdf / dist2;
     if is_surface(to) { p *= abs(dot(to.ng, d)) * inverseSqrt(dist2); }
     return p;
@@ -144,8 +162,8 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
     var beta = beta_in;
     var pdf_fwd = pdf_dir;
     let start_beta = max3(beta_in);
-    // The last vertex so far, kept here rather than read back from the buffer (its pdf_rev and
-    // delta, which are written later, are not used here).
+    // The last vertex so far, kept here rather than read back from the buffer (its pdf_rev,
+    // which is written later, is not used here).
     var prev = path_vertices[base];
     loop {
         if count >= max_vertices { break; }
@@ -202,7 +220,11 @@ fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3
         }
         var pdf_rev = 0.0;
         if bs.delta {
+            v.delta = 1u;
+            // pdf_fwd is still the density of the ray that found v: restated for a delta vertex.
+            v.pdf_fwd = to_area_density(pdf_fwd, prev, v);
             path_vertices[base + index].delta = 1u;
+            path_vertices[base + index].pdf_fwd = v.pdf_fwd;
             pdf_fwd = 0.0;
         } else {
             pdf_fwd = bs.pdf;

@@ -235,3 +235,21 @@ fn mis_weights_of_each_path_sum_to_one() {
         );
     }
 }
+
+/// A caustic seen directly (camera, floor, glass, glass, light) is light tracing's: its only
+/// other strategy, s = 0, finds the light through the glass by chance. With pbrt's per-area
+/// densities through the glass, s = 0 looked as likely as light tracing where the floor sees the
+/// sphere at a large geometry term (beside its contact), and took 19% of the two strategies'
+/// light at length 4 (measured, 256 spp); with densities per projected solid angle toward delta
+/// vertices it takes 6e-6. The bound lies far from both.
+#[test]
+fn light_tracing_takes_the_caustic_seen_directly() {
+    let sphere = scene("scenes/caustic-sphere.gltf");
+    let r = PtRender { width: 32, height: 32, spp: 256, per_pass: 64, max_depth: 4, rr_depth: 0, ..PtRender::bdpt() };
+    let only = |s: u32, t: u32| StrategyFilter { only_s: Some(s), only_t: Some(t), unweighted: false };
+    let s0 = PtRender { strategies: only(0, 5), ..r }.run(&sphere).0.mean_luminance();
+    let t1 = PtRender { strategies: only(4, 1), ..r }.run(&sphere).0.mean_luminance();
+    assert!(t1 > 0.0, "light tracing renders the caustic");
+    let share = s0 / (s0 + t1);
+    assert!(share < 1e-3, "s = 0 takes {share} of the length-4 light of s = 0 and t = 1");
+}

@@ -102,6 +102,19 @@ fn to_area_density(pdf: f32, source: Vertex, to: Vertex) -> f32 {
     return p;
 }
 
+// The density per unit area at `to` of a delta vertex whose density to_area_density stated per
+// projected solid angle at `source`.
+fn delta_density_per_area(p: f32, source: Vertex, to: Vertex) -> f32 {
+    var to_delta = to;
+    to_delta.delta = 0u;
+    var solid_angle = p;
+    if is_surface(source) && source.kind != VERTEX_LIGHT + LIGHT_DIRECTIONAL {
+        let d = normalize(to.position - source.position);
+        solid_angle = p * abs(dot(source.ng, d));
+    }
+    return to_area_density(solid_angle, source, to_delta);
+}
+
 // Beer's law along a segment leaving vertex v in unit direction dir for distance `dist`: the
 // medium behind a refracting surface's back face is its material's volume (as the path tracer
 // tracks it), elsewhere there is none.
@@ -312,8 +325,8 @@ fn remap0(x: f32) -> f32 {
 
 // The power-heuristic weight of strategy (s, t) for the path made of light vertices 0..s and
 // camera vertices 0..t, where the connection vertices' reverse densities and the two that precede
-// them are given (the arrays hold the subpaths as sampled).
-fn mis_weight_bdpt(s: u32, t: u32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
+// them are given, and the camera end's forward density (the arrays hold the subpaths as sampled).
+fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
     if s + t == 2u { return 1.0; }
     var sum = 0.0;
     // Camera side: the strategies with fewer camera vertices (t = 0 cannot hit a pinhole).
@@ -321,8 +334,14 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, 
     for (var i = t - 1u; i > 0u; i--) {
         let v = camera_vertex(i);
         var rev = v.pdf_rev;
-        if i == t - 1u { rev = pt_rev; } else if i == t - 2u { rev = pt_minus_rev; }
-        ri *= remap0(rev) / remap0(v.pdf_fwd);
+        var fwd = v.pdf_fwd;
+        if i == t - 1u {
+            rev = pt_rev;
+            fwd = pt_fwd;
+        } else if i == t - 2u {
+            rev = pt_minus_rev;
+        }
+        ri *= remap0(rev) / remap0(fwd);
         let delta_here = v.delta != 0u && i != t - 1u;
         let delta_before = camera_vertex(i - 1u).delta != 0u;
         if !delta_here && !delta_before { sum += ri * ri; }
@@ -360,6 +379,10 @@ fn connect(s: u32, t: u32) -> Connection {
     var pt_minus_rev = 0.0;
     var qs_rev = 0.0;
     var qs_minus_rev = 0.0;
+    // The camera end's density per unit area: as stored, except that of an emitter the camera
+    // subpath then left by a delta lobe, stored per projected solid angle (see to_area_density)
+    // but here the end of the path.
+    var pt_fwd = 0.0;
     var swapped_light = false;
     var saved_light: Vertex;
     if s == 0u {
@@ -373,12 +396,15 @@ fn connect(s: u32, t: u32) -> Connection {
         // As a light endpoint: its origin density, and its emission toward pt_minus.
         var light_end = pt;
         light_end.kind = VERTEX_LIGHT + LIGHT_AREA;
+        pt_fwd = pt.pdf_fwd;
+        if pt.delta != 0u { pt_fwd = delta_density_per_area(pt.pdf_fwd, camera_vertex(t - 2u), pt); }
         pt_rev = light_area_pdf(pt.triangle);
         pt_minus_rev = to_area_density(emission_pdf(light_end, pt.wo), light_end, camera_vertex(t - 2u));
     } else {
         // a: the camera side's end (the camera itself for t = 1); b: the light side's (a new
         // light sample for s = 1). `factor` holds what the ends that are not surfaces give.
         var a = camera_vertex(t - 1u);
+        pt_fwd = a.pdf_fwd;
         var b: Vertex;
         var factor: vec3<f32>;
         var dir: vec3<f32>;    // unit, from a toward b
@@ -470,7 +496,7 @@ fn connect(s: u32, t: u32) -> Connection {
             swapped_light = true;
         }
     }
-    c.weight = mis_weight_bdpt(s, t, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev);
+    c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev);
     if swapped_light { path_vertices[vertex_base + light_base()] = saved_light; }
     return c;
 }

@@ -107,6 +107,17 @@ pub fn load(path: &Path) -> Scene {
     scene::load(path, &LoadOptions::default()).unwrap()
 }
 
+/// The scene `rel` (a .gltf in the repository) with its JSON changed by `edit`, written to a
+/// temporary directory tagged `tag` and loaded.
+pub fn edited_scene(rel: &str, tag: &str, edit: impl FnOnce(&mut serde_json::Value)) -> Scene {
+    let text = std::fs::read_to_string(repo_path(rel)).unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut json);
+    let path = temp_dir(tag).join("scene.gltf");
+    std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
+    load(&path)
+}
+
 pub fn write_and_load(w: &gltf_writer::GltfWriter, tag: &str) -> Scene {
     let path = temp_dir(tag).join("scene.gltf");
     w.write_gltf(&path);

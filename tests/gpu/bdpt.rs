@@ -61,32 +61,29 @@ fn bdpt_agrees_with_pt_on_every_scene() {
     // its glass made opaque and rough (a near-mirror reflection of a point light is as rare for
     // pt) both must agree; the caustic is checked by light tracing's closed forms (analytic.rs)
     // and the furnaces.
-    let text = std::fs::read_to_string(common::repo_path("scenes/spot-caustic.gltf")).unwrap();
-    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    for m in json["materials"].as_array_mut().unwrap() {
-        if let Some(ext) = m.get_mut("extensions").and_then(|e| e.as_object_mut()) {
-            if ext.remove("KHR_materials_transmission").is_some() {
-                m["pbrMetallicRoughness"]["roughnessFactor"] = serde_json::json!(0.5);
+    let opaque = common::edited_scene("scenes/spot-caustic.gltf", "opaque-spot", |json| {
+        for m in json["materials"].as_array_mut().unwrap() {
+            if let Some(ext) = m.get_mut("extensions").and_then(|e| e.as_object_mut()) {
+                if ext.remove("KHR_materials_transmission").is_some() {
+                    m["pbrMetallicRoughness"]["roughnessFactor"] = serde_json::json!(0.5);
+                }
             }
         }
-    }
-    let path = common::temp_dir("opaque-spot").join("scene.gltf");
-    std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
-    assert_agrees(&common::load(&path), "spot-caustic with opaque glass", 512, 64);
+    });
+    assert_agrees(&opaque, "spot-caustic with opaque glass", 512, 64);
 
     // An emitter that also refracts: caustic-sphere's glass sphere glows. The s = 0 strategy
     // ends on a vertex whose own subpath left it by a delta lobe, so its density is restated
     // per unit area for the weight (connect's pt_fwd). Without the restatement the weights of
     // such paths do not sum to one, but at this sample count the blocks do not show it (this
     // passed without it too): it checks that the path is finite and agrees.
-    let text = std::fs::read_to_string(common::repo_path("scenes/caustic-sphere.gltf")).unwrap();
-    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let glass = json["materials"].as_array_mut().unwrap().iter_mut().find(|m| m["name"] == "glass").unwrap();
-    glass["emissiveFactor"] = serde_json::json!([1.0, 0.5, 0.2]);
-    glass["extensions"]["KHR_materials_emissive_strength"] = serde_json::json!({ "emissiveStrength": 2.0 });
-    let path = common::temp_dir("glowing-glass").join("scene.gltf");
-    std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
-    assert_agrees(&common::load(&path), "caustic-sphere with a glowing glass sphere", 512, 64);
+    let glowing = common::edited_scene("scenes/caustic-sphere.gltf", "glowing-glass", |json| {
+        let materials = json["materials"].as_array_mut().unwrap();
+        let glass = materials.iter_mut().find(|m| m["name"] == "glass").unwrap();
+        glass["emissiveFactor"] = serde_json::json!([1.0, 0.5, 0.2]);
+        glass["extensions"]["KHR_materials_emissive_strength"] = serde_json::json!({ "emissiveStrength": 2.0 });
+    });
+    assert_agrees(&glowing, "caustic-sphere with a glowing glass sphere", 512, 64);
 }
 
 #[test]

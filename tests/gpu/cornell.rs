@@ -75,20 +75,18 @@ fn scenes_scaled_by_1e_minus_3_and_1e4_render_the_same() {
     let bdpt = PtRender { spp: 64, sampler: vkmlt::pt::PixelSampler::Bidirectional, ..pt };
     for r in [pt, bdpt] {
         for name in ["scenes/cornell-box.gltf", "scenes/caustic-sphere.gltf"] {
-            let text = std::fs::read_to_string(common::repo_path(name)).unwrap();
             let base = common::load(&common::repo_path(name));
             let (original, _) = r.run(&base);
             for scale in [1e-3f32, 1e4] {
                 // Every root node under one scaling node: geometry and camera alike.
-                let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
-                let roots = json["scenes"][0]["nodes"].clone();
-                let nodes = json["nodes"].as_array_mut().unwrap();
-                nodes.push(serde_json::json!({"children": roots, "scale": [scale, scale, scale]}));
-                let top = nodes.len() - 1;
-                json["scenes"][0]["nodes"] = serde_json::json!([top]);
-                let path = common::temp_dir("scaled").join("scene.gltf");
-                std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
-                let (scaled, stats) = r.run(&common::load(&path));
+                let scene = common::edited_scene(name, "scaled", |json| {
+                    let roots = json["scenes"][0]["nodes"].clone();
+                    let nodes = json["nodes"].as_array_mut().unwrap();
+                    nodes.push(serde_json::json!({"children": roots, "scale": [scale, scale, scale]}));
+                    let top = nodes.len() - 1;
+                    json["scenes"][0]["nodes"] = serde_json::json!([top]);
+                });
+                let (scaled, stats) = r.run(&scene);
                 assert_eq!(stats.guarded, 0);
                 assert!(scaled.is_finite());
                 assert_same_within_noise(&original, &scaled, &format!("{:?}: {name} scaled by {scale}", r.sampler));

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Renders one of our glTF scenes (what gltf_scene.py reads: the Cornell box, caustic-sphere,
-examples/make_mesh.rs's meshes) with Mitsuba 3 (llvm_ad_rgb) and times it warm, for the
-throughput comparisons of ../shared/PEERS.md. Mitsuba shades with face normals here.
+"""Renders one of our glTF scenes (what gltf_scene.py reads: cornell-box, caustic-sphere, the
+other diffuse and glass scenes, examples/make_mesh.rs's meshes) with Mitsuba 3 (llvm_ad_rgb) and
+times it warm, for the throughput comparisons of ../shared/PEERS.md. Mitsuba shades with face
+normals here.
 
     pip install mitsuba   # 3.9; and, on Debian 12: apt install libllvm19
     DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 \\

@@ -77,7 +77,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     let pixel_key = pcg_hash(frame.seed ^ pcg_hash(pixel));
     for (var s = 0u; s < pass_info.samples; s++) {
         sample_key = pcg_hash(pixel_key ^ pcg_hash(pass_info.first_sample + s));
-        let p = sample_bdpt(strategies);
+        let p = sample_bdpt(strategies, frame.max_depth);
         rays += p.rays;
         // A sample whose connections were cut short (see BdptSample) is counted as guarded:
         // its splats are in, its own radiance is not.

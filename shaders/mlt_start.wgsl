@@ -1,5 +1,5 @@
-// Starting Metropolis chains, in two passes of one kernel (one compile instead of two: the
-// passes share the samplers, which are most of the code).
+// Starting Metropolis chains, and the emitters seen directly, in three passes of one kernel (one
+// compile instead of three: the passes share the samplers, which are most of the code).
 //
 // Bootstrap (mode 0): independent paths of the chains' target; each keeps only its scalar
 // contribution I = luminance(F). Its random stream is its index, so chains can replay it.
@@ -7,7 +7,7 @@
 // of every length of one pair of subpaths): its I is the luminance of all its strategies, and
 // it adds each length's luminance to that length's sums, which estimate b_k (src/mlt/lengths.rs).
 //
-// Chain starts (mode 1): chain c replays bootstrap path starts[c], chosen on the host with
+// Chain starts (mode 1): chain c replays bootstrap path resampling[c], chosen on the host with
 // probability proportional to its I (systematic resampling, src/mlt/resample.rs), so no
 // start-up bias remains. On the bidirectional sampler the chain takes one of the full sample's
 // strategies (s, t) with probability proportional to that strategy's luminance (a weighted
@@ -15,19 +15,32 @@
 // target I; its strategy number is set to a uniform point of the strategy's share of [0,1), and
 // its F is n times the strategy's value (what sample_strategy gives for these numbers: its
 // subpaths are the full sample's prefixes). The host then orders the chains by length.
+//
+// Direct emission (mode 2, mlt.direct_emission, bidirectional sampler): paths of one segment
+// (an emitter the camera sees) are a function of the film position alone, which samples
+// stratified per pixel resolve quickly, while chains given them spend most of their mutations
+// there (56% of the chains on the Cornell box, whose light holds half of b). So no chain starts
+// on them (the bootstrap leaves them out of I), and this mode renders them: sample
+// pass_info.sample of each pixel in the dispatch, a camera ray stratified in the pixel, its value
+// added to the film's second half (pixels .. 2 pixels), which the host divides by the samples
+// per pixel.
 
 #import mlt
 
 struct Pass {
-    first: u32,          // the dispatch runs bootstrap paths (mode 0) or chains (mode 1) [first, first + count)
+    first: u32,          // the dispatch runs bootstrap paths (mode 0), chains (1) or pixels (2) [first, first + count)
     count: u32,
-    mode: u32,           // MODE_BOOTSTRAP or MODE_CHAIN_STARTS
+    mode: u32,           // MODE_BOOTSTRAP, MODE_CHAIN_STARTS or MODE_DIRECT
+    sample: u32,         // MODE_DIRECT: the sample number in every pixel
 }
 
 const MODE_BOOTSTRAP: u32 = 0u;
+const MODE_DIRECT: u32 = 2u;
 
-@group(0) @binding(8) var<storage, read_write> contributions: array<f32>;
-@group(0) @binding(10) var<storage, read> starts: array<u32>;
+// The resampling's input and output in one buffer (a kernel may bind at most 32 storage
+// buffers): the bootstrap writes path i's contribution I (f32 bits) at i; the host reads them,
+// then writes the bootstrap path chain c starts from at c.
+@group(0) @binding(8) var<storage, read_write> resampling: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
 @group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
 // counters (bootstrap): [0] rays traced, [1] paths dropped by the guard (NaN, infinite or
@@ -38,11 +51,14 @@ const TALLY_WORDS: u32 = 4u;
 const SALT_TALLY: u32 = 0x7a11e5edu;
 const SALT_RESERVOIR: u32 = 0x2e5e2f0au;
 const SALT_STRATEGY: u32 = 0x57a7e6f1u;
+const SALT_DIRECT: u32 = 0xd1ec7e3du;
 
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> pass_info: Pass;
 
 var<private> stream_key: u32;
+// Direct emission: the pixel of the sample being run.
+var<private> direct_pixel: u32;
 // Bootstrap: the luminance of every strategy so far.
 var<private> total: f32;
 // Chain starts: the strategy number, once chosen (< 0: the bootstrap stream's own), and the
@@ -57,10 +73,30 @@ var<private> chosen_value: vec3<f32>;
 
 fn primary_sample(dim: u32) -> f32 {
     if dim == strategy_dim() && strategy_value >= 0.0 { return strategy_value; }
-    return stream_value(stream_key, dim);
+    let u = stream_value(stream_key, dim);
+    if pass_info.mode == MODE_DIRECT {
+        if dim == film_dim(0u) { return stratified(direct_pixel % frame.width, frame.width, u); }
+        if dim == film_dim(1u) { return stratified(direct_pixel / frame.width, frame.height, u); }
+    }
+    return u;
+}
+
+// Point u in [0,1) of cell `cell` of `cells` equal cells of [0,1), kept inside the cell where
+// the division rounds onto its upper edge.
+fn stratified(cell: u32, cells: u32, u: f32) -> f32 {
+    let v = (f32(cell) + u) / f32(cells);
+    return select(v, (f32(cell) + 0.5) / f32(cells), u32(v * f32(cells)) != cell);
 }
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
+    // Direct emission renders the paths of one segment (s = 0, t = 2), and only those.
+    if mlt.direct_emission != 0u && s + t == 2u {
+        let v = value * mlt.tally_scale;
+        if pass_info.mode == MODE_DIRECT && all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
+            film_splat(frame.width * frame.height + direct_pixel, v, 0.5);
+        }
+        return;
+    }
     let luminance = luminance(value);
     if pass_info.mode == MODE_BOOTSTRAP {
         total += luminance;
@@ -97,7 +133,7 @@ fn finish_bootstrap(i: u32, radiance_ok: bool, lum_in: f32, rays: u32) {
         lum = 0.0;
         atomicAdd(&counters[1], 1u);
     }
-    contributions[i] = lum;
+    resampling[i] = bitcast<u32>(lum);
 }
 
 // Chain c's start from the path p of `segments` segments its bootstrap path gave.
@@ -120,12 +156,21 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     if slot >= pass_info.count { return; }
     let i = pass_info.first + slot;
     let bootstrap = pass_info.mode == MODE_BOOTSTRAP;
-    if !bootstrap && i >= mlt.chains { return; }
+    let direct = pass_info.mode == MODE_DIRECT;
     vertex_base = slot * 2u * light_base();
     if !vertices_fit() { return; }
-    // The bootstrap path this invocation runs: its own, or the one its chain starts from.
-    let path = select(starts[i], i, bootstrap);
-    stream_key = bootstrap_key(path);
+    var path = i;
+    if direct {
+        // Sample pass_info.sample of pixel i.
+        if !BIDIRECTIONAL || test_target() || i >= frame.width * frame.height { return; }
+        direct_pixel = i;
+        stream_key = pcg_hash(pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_DIRECT)) ^ pcg_hash(pass_info.sample));
+    } else {
+        if !bootstrap && i >= mlt.chains { return; }
+        // The bootstrap path this invocation runs: its own, or the one its chain starts from.
+        if !bootstrap { path = resampling[i]; }
+        stream_key = bootstrap_key(path);
+    }
     strategy_value = -1.0;
     // One call of each sampler, whichever the pass: the kernel holds each once.
     if BIDIRECTIONAL && !test_target() {
@@ -135,7 +180,9 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         chosen_s = 0u;
         chosen_t = 2u;
         chosen_value = vec3<f32>(0.0);
-        let full = sample_bdpt(StrategyFilter(-1, -1, false));
+        // Direct emission: the same sampler, on the paths of one segment.
+        let full = sample_bdpt(StrategyFilter(-1, -1, false), select(frame.max_depth, 1u, direct));
+        if direct { return; }
         if bootstrap {
             // A sample cut short (see BdptSample) has recorded part of its lengths.
             finish_bootstrap(i, full.complete, total, full.rays);

@@ -6,14 +6,16 @@
 // true: the Metropolis film (fixed point, film.wgsl); false: per pixel vec4<f32> sums of
 // `samples` samples (path tracer, bdpt).
 override FIXED_POINT_FILM: bool = false;
-// bdpt: the light-tracing splats, a fixed-point film at binding 2, are added.
+// A fixed-point film at binding 2 is added: bdpt's light-tracing splats, or Metropolis' emitters
+// seen directly.
 override LIGHT_SPLATS: bool = false;
 
 struct Display {
     width: u32,
     height: u32,
-    // Fixed-point films (the Metropolis film, bdpt's splats): film units to pixel values.
-    film_scale: f32,
+    film_scale: f32,          // the Metropolis film: film units to pixel values
+    splat_scale: f32,         // the added film (LIGHT_SPLATS): film units to pixel values
+    splat_first_pixel: u32,   // where the added film's pixels start in its buffer
     exposure_scale: f32,   // 2^exposure
     curve: u32,            // 0: linear (clipped), 1: filmic (ACES fit)
     // Float films: pixels below sweep_pixels have samples + 1 samples, the others samples.
@@ -28,22 +30,27 @@ struct Display {
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> display: Display;
 
-// A pixel of a fixed-point film: `film` itself, or bdpt's splats.
+// A pixel of a fixed-point film: `film` itself, or the added one.
 fn fixed_point_pixel(pixel: u32, own: bool) -> vec3<f32> {
     var v = vec3<f32>(0.0);
     for (var c = 0u; c < 3u; c++) {
-        let i = pixel * FILM_WORDS + c * 2u;
         if own {
+            let i = pixel * FILM_WORDS + c * 2u;
             v[c] = fixed_point_value(film[i], film[i + 1u]) * display.film_scale;
         } else {
-            v[c] = fixed_point_value(splats[i], splats[i + 1u]) * display.film_scale;
+            let i = (display.splat_first_pixel + pixel) * FILM_WORDS + c * 2u;
+            v[c] = fixed_point_value(splats[i], splats[i + 1u]) * display.splat_scale;
         }
     }
     return v;
 }
 
 fn film_value(pixel: u32) -> vec3<f32> {
-    if FIXED_POINT_FILM { return fixed_point_pixel(pixel, true); }
+    if FIXED_POINT_FILM {
+        var v = fixed_point_pixel(pixel, true);
+        if LIGHT_SPLATS { v += fixed_point_pixel(pixel, false); }
+        return v;
+    }
     let n = display.samples + select(0u, 1u, pixel < display.sweep_pixels);
     let sum = vec3<f32>(bitcast<f32>(film[pixel * 4u]), bitcast<f32>(film[pixel * 4u + 1u]),
                         bitcast<f32>(film[pixel * 4u + 2u]));

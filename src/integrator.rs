@@ -47,13 +47,23 @@ pub struct FilmView<'a> {
     pub buffer: &'a Buffer,
     /// The Metropolis fixed-point film (else float sums of samples).
     pub fixed_point: bool,
-    /// Fixed-point films (Metropolis, bdpt's splats): film units to pixel values.
+    /// The Metropolis film: film units to pixel values.
     pub scale: f32,
     /// Float films: samples every pixel has; pixels below `sweep_pixels` have one more.
     pub samples: u32,
     pub sweep_pixels: u32,
-    /// bdpt: the light-tracing splats, a fixed-point film added to the float one.
-    pub splats: Option<&'a Buffer>,
+    /// A fixed-point film added to the first: bdpt's light-tracing splats, Metropolis' emitters
+    /// seen directly.
+    pub splats: Option<SplatView<'a>>,
+}
+
+/// A fixed-point film that a display adds to an integrator's own.
+pub struct SplatView<'a> {
+    pub buffer: &'a Buffer,
+    /// Where its pixels start in `buffer`.
+    pub first_pixel: u32,
+    /// Film units to pixel values.
+    pub scale: f32,
 }
 
 /// What every integrator does.
@@ -200,14 +210,13 @@ impl Method for PathTracer {
         self.stats.guarded
     }
     fn film_view(&self) -> FilmView<'_> {
-        let splats = self.splat_film();
         FilmView {
             buffer: self.film(),
             fixed_point: false,
-            scale: splats.map_or(1.0, |(_, scale)| scale as f32),
+            scale: 1.0,
             samples: self.stats.samples,
             sweep_pixels: self.sweep.done,
-            splats: splats.map(|(film, _)| film),
+            splats: self.splat_film().map(|(buffer, scale)| SplatView { buffer, first_pixel: 0, scale: scale as f32 }),
         }
     }
     fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
@@ -259,7 +268,11 @@ impl Method for Mlt {
             scale: self.film_scale() as f32,
             samples: 0,
             sweep_pixels: 0,
-            splats: None,
+            splats: self.direct_scale().map(|scale| SplatView {
+                buffer: self.film(),
+                first_pixel: self.pixels(),
+                scale: scale as f32,
+            }),
         }
     }
     fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
@@ -279,6 +292,10 @@ impl Method for Mlt {
             ("b".into(), format!("{:.6e}", self.b)),
             ("b_standard_error".into(), format!("{:.3e}", self.b_error)),
             ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
+            (
+                "direct_emission_samples_per_pixel".into(),
+                self.direct_samples().map_or("none (chains)".into(), |n| n.to_string()),
+            ),
             ("bytes_per_chain".into(), self.bytes_per_chain().to_string()),
         ];
         out.extend(self.diagnostics()?.metadata());

@@ -219,7 +219,7 @@ pub struct GpuInstance {
     pub moves: u32,
 }
 
-/// Metropolis settings on the GPU (read-only storage, 76 bytes); see `mlt::MltSettings`.
+/// Metropolis settings on the GPU (read-only storage, 80 bytes); see `mlt::MltSettings`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuMltParams {
@@ -255,6 +255,9 @@ pub struct GpuMltParams {
     pub time_hi: f32,
     /// ln(time_hi / smallest time step).
     pub time_log_ratio: f32,
+    /// 1: paths of one segment are rendered apart, into the film's second half, and no chain
+    /// takes them (shaders/mlt_start.wgsl MODE_DIRECT).
+    pub direct_emission: u32,
 }
 
 /// Per path length, what the Metropolis splats are weighted by (shaders/shared/mlt.wgsl
@@ -326,23 +329,27 @@ pub struct BdptPass {
     pub unweighted: u32,
 }
 
-/// The per-dispatch parameters of shaders/mlt_start.wgsl (`Pass`): bootstrap paths or chain
-/// starts.
+/// The per-dispatch parameters of shaders/mlt_start.wgsl (`Pass`): bootstrap paths, chain
+/// starts or direct emission.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct StartPass {
-    /// Index of the dispatch's first bootstrap path (or chain).
+    /// Index of the dispatch's first bootstrap path (chain, pixel).
     pub first: u32,
-    /// Paths (or chains) in this dispatch.
+    /// Paths (chains, pixels) in this dispatch.
     pub count: u32,
-    /// `START_BOOTSTRAP` or `START_CHAINS`.
+    /// `START_BOOTSTRAP`, `START_CHAINS` or `START_DIRECT`.
     pub mode: u32,
+    /// `START_DIRECT`: the sample number in every pixel.
+    pub sample: u32,
 }
 
 /// `StartPass::mode`: bootstrap paths (mlt_start.wgsl MODE_BOOTSTRAP).
 pub const START_BOOTSTRAP: u32 = 0;
 /// `StartPass::mode`: chains replay their bootstrap paths.
 pub const START_CHAINS: u32 = 1;
+/// `StartPass::mode`: one sample of direct emission in every pixel (MODE_DIRECT).
+pub const START_DIRECT: u32 = 2;
 
 /// A Metropolis step's per-dispatch parameters (shaders/mlt_step.wgsl `Pass`).
 #[repr(C)]
@@ -364,6 +371,10 @@ pub struct DisplayParams {
     pub height: u32,
     /// Metropolis: film units to pixel values.
     pub film_scale: f32,
+    /// The added fixed-point film (bdpt's splats, Metropolis' emitters seen directly): film
+    /// units to pixel values, and where its pixels start in its buffer.
+    pub splat_scale: f32,
+    pub splat_first_pixel: u32,
     /// 2^exposure.
     pub exposure_scale: f32,
     /// `ToneCurve::index`.

@@ -101,13 +101,22 @@ pub struct Splats {
     pub value_scale: f32,
 }
 
+/// Metropolis on the bidirectional sampler: the emitters seen directly, which its bootstraps
+/// render (a fixed-point film), and the scale to pixel values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DirectFilm {
+    pub words: Vec<[u32; FILM_WORDS]>,
+    pub scale: f64,
+}
+
 /// The raw sums behind an image, which shards of one render add.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PartialFilm {
     /// pt, bdpt: per pixel the float sums of `samples` samples, and bdpt's splats.
     Samples { sums: Vec<[f32; 3]>, samples: u32, splats: Option<Splats> },
-    /// mlt: the fixed-point splat film, its scale to pixel values, and the mutations behind it.
-    Chains { words: Vec<[u32; FILM_WORDS]>, scale: f64, mutations: u64 },
+    /// mlt: the fixed-point splat film, its scale to pixel values, the mutations behind it, and
+    /// the emitters seen directly where the chains leave them out.
+    Chains { words: Vec<[u32; FILM_WORDS]>, scale: f64, mutations: u64, direct: Option<DirectFilm> },
 }
 
 /// A splat film's scale from film units to pixel values: each light subpath is an estimate of
@@ -174,7 +183,15 @@ impl PartialFilm {
                 }
                 pixels
             }
-            PartialFilm::Chains { words, scale, .. } => words.iter().map(|w| chain_pixel(w, *scale)).collect(),
+            PartialFilm::Chains { words, scale, direct, .. } => {
+                let mut pixels: Vec<[f32; 3]> = words.iter().map(|w| chain_pixel(w, *scale)).collect();
+                if let Some(d) = direct {
+                    for (p, w) in pixels.iter_mut().zip(&d.words) {
+                        add_splats(p, w, d.scale);
+                    }
+                }
+                pixels
+            }
         };
         Image { width, height, pixels }
     }
@@ -221,14 +238,12 @@ fn merge_films(films: &[&PartialFilm], width: u32, height: u32) -> Result<Image>
             let total: u64 = films.iter().map(|f| f.work()).sum();
             let mut out = vec![[0f64; 3]; pixels];
             for film in films {
-                let PartialFilm::Chains { words, scale, mutations } = film else {
-                    bail!("shards of different integrators")
-                };
+                let PartialFilm::Chains { mutations, .. } = film else { bail!("shards of different integrators") };
                 // Each shard's image is an estimate of the whole; weighted by its mutations.
                 let weight = *mutations as f64 / total.max(1) as f64;
-                for (p, w) in out.iter_mut().zip(words) {
+                for (p, q) in out.iter_mut().zip(film.image(width, height).pixels) {
                     for c in 0..3 {
-                        p[c] += fixed_point_sum(w[2 * c], w[2 * c + 1]) * scale * weight;
+                        p[c] += q[c] as f64 * weight;
                     }
                 }
             }
@@ -289,10 +304,14 @@ impl Partial {
                     header.push(("partial.splat_value_scale".into(), format!("{:08x}", sp.value_scale.to_bits())));
                 }
             }
-            PartialFilm::Chains { words: w, scale, mutations } => {
+            PartialFilm::Chains { words: w, scale, mutations, direct } => {
                 words("film", w, &mut channels);
                 header.push(("partial.film_scale".into(), format!("{:016x}", scale.to_bits())));
                 header.push(("partial.mutations".into(), mutations.to_string()));
+                if let Some(d) = direct {
+                    words("direct", &d.words, &mut channels);
+                    header.push(("partial.direct_scale".into(), format!("{:016x}", d.scale.to_bits())));
+                }
             }
         }
         header.extend(self.settings.iter().map(|(k, v)| (format!("{SETTING}{k}"), v.clone())));
@@ -351,10 +370,17 @@ impl Partial {
             u64::from_str_radix(field(key)?, 16).with_context(|| format!("vkmlt.{key} is not hexadecimal"))
         };
         let film = if header.contains_key("partial.mutations") {
+            let direct = match header.contains_key("partial.direct_scale") {
+                false => None,
+                true => {
+                    Some(DirectFilm { words: words("direct")?, scale: f64::from_bits(bits("partial.direct_scale")?) })
+                }
+            };
             PartialFilm::Chains {
                 words: words("film")?,
                 scale: f64::from_bits(bits("partial.film_scale")?),
                 mutations: number("partial.mutations")?,
+                direct,
             }
         } else {
             let splats = match header.contains_key("partial.light_paths") {

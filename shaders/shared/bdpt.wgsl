@@ -507,18 +507,19 @@ fn start_path() -> vec2<f32> {
     return vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
 }
 
-fn sample_bdpt(strategies: StrategyFilter) -> BdptSample {
+// Every strategy of the paths of at most `max_segments` (<= frame.max_depth) segments.
+fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     bdpt_rays = 0u;
     let film = start_path();
     var counts: array<u32, 2>;
     for (var side = 0u; side < 2u; side++) {
-        // A path has at most max_depth segments: the camera subpath max_depth + 1 vertices
-        // (s = 0), the light subpath max_depth (t = 1).
-        counts[side] = trace_subpath(side, film, frame.max_depth + 1u - side);
+        // A path has at most max_segments segments: the camera subpath max_segments + 1
+        // vertices (s = 0), the light subpath max_segments (t = 1).
+        counts[side] = trace_subpath(side, film, max_segments + 1u - side);
     }
     var radiance = vec3<f32>(0.0);
     // By path length k (segments), so that each length's total can be recorded.
-    let longest = min(frame.max_depth, counts[0] + counts[1] - 1u);
+    let longest = min(max_segments, counts[0] + counts[1] - 1u);
     var k = 1u;
     for (; k <= longest; k++) {
         var length_total = 0.0;

@@ -45,6 +45,7 @@ struct MltParams {
     epoch: u32,               // restarts so far: each has its own bootstrap and chain keys
     time_hi: f32,             // largest small step of the path's time (moving scenes); 0: kept
     time_log_ratio: f32,      // ln(time_hi / smallest time step)
+    direct_emission: u32,     // 1: paths of one segment are rendered apart (mlt_start.wgsl MODE_DIRECT)
 }
 
 // Per path length (index `segments`; 0 for the path sampler's chains, which have every length),

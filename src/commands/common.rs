@@ -161,6 +161,10 @@ pub struct MltArgs {
     /// et al.'s weighting of a large step's proposal as an independent sample.
     #[arg(long)]
     pub no_large_step_weighting: bool,
+    /// Let chains sample the emitters the camera sees directly (paths of one segment), as every
+    /// other length, instead of rendering them with stratified samples per pixel (bdpt sampler).
+    #[arg(long)]
+    pub direct_emission_by_chains: bool,
     /// Restart every chain from a fresh bootstrap every N iterations (0: never), so chains stuck
     /// on rare bright starts leave them; each restart's bootstrap joins the estimate of b.
     /// [default: as many iterations as make 16 mutations per bootstrap path]
@@ -213,6 +217,7 @@ impl MltArgs {
             sampler: self.sampler,
             lens_step: self.lens_step,
             large_weighting: !self.no_large_step_weighting,
+            direct_emission: !self.direct_emission_by_chains,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
             state_depth: self.state_depth,
             time_mutation_size: self.time_mutation_size.0,

@@ -83,7 +83,8 @@ impl Mlt {
                 .iter()
                 .enumerate()
                 .map(|(k, &b)| (k, self.lengths.lengths[k].chains, b, self.lengths.lengths[k].small_scale))
-                .filter(|l| l.1 > 0)
+                // Length 1 with direct emission: rendered apart, with no chains.
+                .filter(|l| l.1 > 0 || (l.0 == 1 && self.lengths.direct_emission))
                 .collect(),
             missing_share: self.lengths.missing_share(),
         })
@@ -105,8 +106,8 @@ impl Diagnostics {
             (
                 "gpu_seconds".into(),
                 format!(
-                    "bootstrap {:.4} init {:.4} iterations {:.4}",
-                    self.gpu.bootstrap, self.gpu.init, self.gpu.step
+                    "bootstrap {:.4} init {:.4} iterations {:.4} direct {:.4}",
+                    self.gpu.bootstrap, self.gpu.init, self.gpu.step, self.gpu.direct
                 ),
             ),
         ]
@@ -124,7 +125,7 @@ impl Diagnostics {
             "acceptance {:.3} (per chain: 5% {:.3}, median {:.3}, 95% {:.3}); stuck chains {} (>= {} rejections in a row)\n\
              b {:.5} (95% CI {:.5} .. {:.5}; {:.2e} of it in path lengths without chains); effective sample size {:.0} of {} mutations ({:.1}%)\n\
              path lengths (segments:chains:b_k:size factor): {}\n\
-             GPU time: bootstrap {:.3} s, chain starts {:.3} s, iterations {:.3} s",
+             GPU time: bootstrap {:.3} s, chain starts {:.3} s, iterations {:.3} s, direct emission {:.3} s",
             self.acceptance,
             self.acceptance_p05,
             self.acceptance_p50,
@@ -141,7 +142,8 @@ impl Diagnostics {
             self.length_table(),
             self.gpu.bootstrap,
             self.gpu.init,
-            self.gpu.step
+            self.gpu.step,
+            self.gpu.direct
         )
     }
 }

@@ -16,7 +16,9 @@
 //! the same iterations, so share_k M of them are of length k; after a restart, share_k is the
 //! new start's). Normalizing each length by its own b_k and share_k keeps the resampling's
 //! allocation of chains to lengths out of the image; a length that got no chain (b_k / b below
-//! 1 / chains) is missing from it, and `missing_share` says how much.
+//! 1 / chains) is missing from it, and `missing_share` says how much. With direct emission,
+//! length 1 is rendered apart (shaders/mlt_start.wgsl MODE_DIRECT): it has no chain and is not
+//! missing.
 //!
 //! b_k changes as large steps and restarts' bootstraps arrive; the kernels read it at refreshes
 //! (`is_refresh`: at iterations 1, 2, 4, 8 and every 16th) and restarts, so a render's image
@@ -120,6 +122,8 @@ pub struct Lengths {
     large_step: f64,
     large_weighting: bool,
     target_acceptance: Option<f64>,
+    /// Whether length 1 (emitters seen directly) is rendered apart and no chain takes it.
+    pub direct_emission: bool,
     /// The largest factor that keeps the small steps below half the unit interval.
     max_scale: f64,
     refreshes: u32,
@@ -145,6 +149,7 @@ impl Lengths {
             large_step: settings.large_step as f64,
             large_weighting: settings.large_weighting,
             target_acceptance: settings.adaptive_acceptance.map(f64::from),
+            direct_emission: false,
             max_scale: (0.5 / settings.mutation_size.1 as f64).min(SCALE_RANGE.1),
             refreshes: 0,
         }
@@ -256,8 +261,8 @@ impl Lengths {
     /// The fraction of b in lengths without a chain (missing from the image).
     pub fn missing_share(&self) -> f64 {
         let b = self.b();
-        let missing: f64 =
-            (0..self.lengths.len()).filter(|&k| self.lengths[k].chains == 0).map(|k| self.estimate(k).0).sum();
+        let rendered = |k: usize| self.lengths[k].chains > 0 || (k == 1 && self.direct_emission);
+        let missing: f64 = (0..self.lengths.len()).filter(|&k| !rendered(k)).map(|k| self.estimate(k).0).sum();
         if b > 0.0 {
             missing / b
         } else {

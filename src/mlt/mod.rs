@@ -7,7 +7,9 @@
 //! ordered by length -> iterations (mutate, trace, accept, splat), with the per-length weights
 //! of lengths.rs refreshed as large steps refine b, and restarts from fresh bootstraps.
 //! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
-//! (lengths.rs states the estimator).
+//! (lengths.rs states the estimator), plus, on the bidirectional sampler, the emitters seen
+//! directly, which the chains leave out: their own stratified samples per pixel
+//! (shaders/mlt_start.wgsl MODE_DIRECT), as many as the chains would have spent there.
 
 pub mod diagnostics;
 pub mod lengths;
@@ -16,7 +18,9 @@ pub mod settings;
 
 use crate::film::Image;
 use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
-use crate::layout::{GpuChain, GpuFrame, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS};
+use crate::layout::{
+    GpuChain, GpuFrame, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS, START_DIRECT,
+};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
 use crate::sweep::{Slice, Sweep};
@@ -55,6 +59,8 @@ pub struct KernelSeconds {
     pub bootstrap: f64,
     pub init: f64,
     pub step: f64,
+    /// Direct emission's passes.
+    pub direct: f64,
 }
 
 impl MltStats {
@@ -135,9 +141,9 @@ pub struct MltStart {
     counters: Buffer,
     chains: Buffer,
     chain_u: Buffer,
-    contributions: Buffer,
-    /// Per chain, the bootstrap path it starts from.
-    starts: Buffer,
+    /// The bootstrap's contributions (f32), then per chain the bootstrap path it starts from
+    /// (u32): shaders/mlt_start.wgsl `resampling`.
+    resampling: Buffer,
     /// The render's seed (the resampling offset comes from it).
     seed: u32,
     max_depth: u32,
@@ -155,6 +161,8 @@ pub struct MltStart {
     state_dims: u32,
     /// Bootstrap paths done so far.
     pub done: u32,
+    /// Direct emission: samples per pixel done so far.
+    direct_samples: u32,
     rays: u64,
     guarded: u64,
     /// Per length, the full bidirectional samples' luminance sums (bootstrap counters' units).
@@ -195,6 +203,8 @@ impl MltStart {
         let (lo_y, hi_y) = (film(settings.film_step_pixels.0, h), film(settings.film_step_pixels.1, h));
         // Off: a size of 0 (the kernel then keeps the time in small steps).
         let (time_lo, time_hi) = settings.time_mutation_size.unwrap_or((1.0, 0.0));
+        let pixels = frame.width as u64 * frame.height as u64;
+        let direct = settings.renders_direct_emission();
         let params = GpuMltParams {
             chains: settings.chains,
             state_dims,
@@ -215,11 +225,13 @@ impl MltStart {
             epoch: 0,
             time_hi,
             time_log_ratio: (time_hi / time_lo).ln(),
+            direct_emission: direct as u32,
         };
         let frame_buf = scene.frame_buffer(ctx, frame)?;
         let params_buf = constants_buffer(ctx, "mlt params", &params)?;
-        let pixels = frame.width as u64 * frame.height as u64;
-        let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", pixels * 24))?;
+        // The chains' film, then the emitters seen directly (MODE_DIRECT).
+        let film_pixels = pixels * (1 + direct as u64);
+        let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", film_pixels * 24))?;
         let length_count = length_count(settings.sampler, frame.max_depth);
         let counter_words = lengths::COUNTER_TOTALS + lengths::LENGTH_WORDS * length_count;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", counter_words as u64 * 4))?;
@@ -245,9 +257,9 @@ impl MltStart {
         )?;
         let chain_u =
             Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
-        let contributions =
-            Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions", settings.bootstrap as u64 * 4))?;
-        let starts = Buffer::new(ctx, BufferDesc::gpu_only("chain starts", settings.chains as u64 * 4))?;
+        let resampling_words = settings.bootstrap.max(settings.chains) as u64;
+        let resampling =
+            Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions, chain starts", resampling_words * 4))?;
 
         let kernel = ctx.kernel("mlt_start", &constants)?;
         ctx.run("clear mlt buffers", |rec| {
@@ -264,8 +276,7 @@ impl MltStart {
             counters,
             chains,
             chain_u,
-            contributions,
-            starts,
+            resampling,
             seed: frame.seed,
             max_depth: frame.max_depth,
             frame: frame_buf,
@@ -279,6 +290,7 @@ impl MltStart {
             height: frame.height,
             state_dims,
             done: 0,
+            direct_samples: 0,
             rays: 0,
             guarded: 0,
             tallies: lengths::Tallies::new(length_count, 1.0 / params.tally_scale as f64),
@@ -293,8 +305,7 @@ impl MltStart {
         all.extend([
             ("frame", &self.frame),
             ("mlt", &self.params),
-            ("contributions", &self.contributions),
-            ("starts", &self.starts),
+            ("resampling", &self.resampling),
             ("counters", &self.counters),
             ("splat_film", &self.film),
             ("chains", &self.chains),
@@ -350,7 +361,7 @@ impl MltStart {
         while self.done < end {
             let (first, count) = (self.done, BOOTSTRAP_BATCH.min(self.slots).min(end - self.done));
             let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-            let pass = StartPass { first, count, mode: START_BOOTSTRAP };
+            let pass = StartPass { first, count, mode: START_BOOTSTRAP, sample: 0 };
             let t = self.ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
                 rec.fill(&self.counters, 0);
                 rec.barrier();
@@ -376,8 +387,9 @@ impl MltStart {
         }
         let start = Instant::now();
         let ctx = self.ctx.clone();
-        let contrib: Vec<f32> = bytemuck::cast_slice(&self.contributions.download()?).to_vec();
+        let contrib = self.contributions()?;
         let mut lengths = Lengths::new(length_count(self.settings.sampler, self.max_depth), &self.settings);
+        lengths.direct_emission = self.direct_emission();
         self.add_bootstrap(&contrib, &mut lengths);
         let b = lengths.b0;
         let step = ctx.kernel("mlt_step", &self.constants)?;
@@ -385,9 +397,12 @@ impl MltStart {
         if b > 0.0 {
             self.gpu_params.lum_scale = (1.0 / b) as f32;
             self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
-            self.start_chains(&contrib, &mut lengths)?;
-            step_bindings = Some(Bindings::from_available(&ctx, &step, &self.named())?);
+            // Without chains (all of b in emitters seen directly) direct emission is the image.
+            if self.start_chains(&contrib, &mut lengths)? {
+                step_bindings = Some(Bindings::from_available(&ctx, &step, &self.named())?);
+            }
         }
+        self.direct_samples_to(settings::DIRECT_SAMPLES_FIRST)?;
         let stats = MltStats {
             rays: self.rays,
             bootstrap_guarded: self.guarded,
@@ -423,21 +438,67 @@ impl MltStart {
         lengths.add_bootstrap(contrib, |i| bootstrap_segments(sampler, depth, i), full.then_some(&self.tallies));
     }
 
+    /// The bootstrap's contributions, per path.
+    fn contributions(&self) -> GpuResult<Vec<f32>> {
+        let words = self.resampling.download()?;
+        Ok(bytemuck::cast_slice::<u8, f32>(&words)[..self.settings.bootstrap as usize].to_vec())
+    }
+
+    /// Whether direct emission renders the emitters seen directly (mlt_start.wgsl MODE_DIRECT).
+    fn direct_emission(&self) -> bool {
+        self.gpu_params.direct_emission != 0
+    }
+
+    /// Direct emission: runs samples until every pixel has `samples`.
+    fn direct_samples_to(&mut self, samples: u32) -> GpuResult<()> {
+        if !self.direct_emission() || samples <= self.direct_samples {
+            return Ok(());
+        }
+        self.make_bindings()?;
+        let bindings = self.bindings.as_ref().unwrap();
+        let pixels = self.width * self.height;
+        let t =
+            self.ctx.run_timed(&format!("direct emission samples {}..{samples}", self.direct_samples), 2, |rec| {
+                rec.timestamp();
+                for sample in self.direct_samples..samples {
+                    let mut first = 0;
+                    while first < pixels {
+                        let count = self.slots.min(pixels - first);
+                        let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+                        let pass = StartPass { first, count, mode: START_DIRECT, sample };
+                        rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
+                        rec.barrier();
+                        first += count;
+                    }
+                }
+                rec.timestamp();
+            })?;
+        self.gpu.direct += t.iter().sum::<f64>();
+        self.rays += (samples - self.direct_samples) as u64 * pixels as u64;
+        self.direct_samples = samples;
+        Ok(())
+    }
+
     /// Resamples the chains' starts from this epoch's bootstrap, starts them, orders them by
-    /// length, and gives `lengths` their counts and the kernels their weights.
-    fn start_chains(&mut self, contrib: &[f32], lengths: &mut Lengths) -> GpuResult<()> {
+    /// length, and gives `lengths` their counts and the kernels their weights. Returns false,
+    /// leaving the chains as they were, where no bootstrap path has a contribution the chains
+    /// sample.
+    fn start_chains(&mut self, contrib: &[f32], lengths: &mut Lengths) -> GpuResult<bool> {
         let (sampler, depth, chains) = (self.settings.sampler, self.max_depth, self.settings.chains);
         let weights = lengths.resampling_weights(contrib, |i| bootstrap_segments(sampler, depth, i));
+        if !weights.iter().any(|&w| w > 0.0) {
+            return Ok(false);
+        }
         let epoch_seed = self.seed ^ self.gpu_params.epoch.wrapping_mul(0x9e37_79b9);
         let starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
-        self.starts.upload(bytemuck::cast_slice(&starts))?;
+        self.resampling.upload(bytemuck::cast_slice(&starts))?;
         self.make_bindings()?;
         let bindings = self.bindings.as_ref().unwrap();
         let mut first = 0;
         while first < chains {
             let count = self.slots.min(chains - first);
             let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-            let pass = StartPass { first, count, mode: START_CHAINS };
+            let pass = StartPass { first, count, mode: START_CHAINS, sample: 0 };
             let t = self.ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
                 rec.timestamp();
                 rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
@@ -449,7 +510,8 @@ impl MltStart {
         // Chains of one length side by side: a workgroup's invocations do the same work.
         let records = self.order_chains_by_length()?;
         lengths.set_chains(records.iter().map(|c| c.segments as usize));
-        self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(chains)))
+        self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(chains)))?;
+        Ok(true)
     }
 }
 
@@ -525,7 +587,7 @@ impl Mlt {
         s.done = 0;
         s.tallies = lengths::Tallies::new(self.lengths.lengths.len(), s.tallies.unit);
         s.bootstrap(s.settings.bootstrap)?;
-        let contrib: Vec<f32> = bytemuck::cast_slice(&s.contributions.download()?).to_vec();
+        let contrib = s.contributions()?;
         s.add_bootstrap(&contrib, &mut self.lengths);
         s.start_chains(&contrib, &mut self.lengths)?;
         self.stats.rays += s.rays - rays;
@@ -621,6 +683,19 @@ impl Mlt {
         self.stats.accepted += totals[2];
         self.b = self.lengths.b();
         self.b_error = self.lengths.b_error();
+        self.direct_samples_to_mutations()
+    }
+
+    /// Direct emission: samples per pixel in proportion to the mutations so far and to the
+    /// share of b in emitters seen directly (see DIRECT_SAMPLES_PER_MUTATION).
+    fn direct_samples_to_mutations(&mut self) -> GpuResult<()> {
+        let per_pixel = self.stats.mutations as f64 / self.pixels() as f64;
+        let share = self.lengths.per_length_b().get(1).map_or(0.0, |b1| b1 / self.b.max(f64::MIN_POSITIVE));
+        let samples = (per_pixel * share * settings::DIRECT_SAMPLES_PER_MUTATION).ceil().min(u32::MAX as f64) as u32;
+        let (rays, seconds) = (self.start.rays, self.start.gpu.direct);
+        self.start.direct_samples_to(samples)?;
+        self.stats.rays += self.start.rays - rays;
+        self.stats.gpu.direct += self.start.gpu.direct - seconds;
         Ok(())
     }
 
@@ -635,27 +710,59 @@ impl Mlt {
         }
     }
 
-    /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU.
+    /// Scale from the fixed-point sums of the emitters seen directly to pixel values (the sums
+    /// of the samples, in units of 1 / tally_scale); None where the chains take those paths.
+    pub fn direct_scale(&self) -> Option<f64> {
+        let unit = 1.0 / self.start.gpu_params.tally_scale as f64;
+        self.start.direct_emission().then(|| unit / (self.start.direct_samples.max(1) as f64 * FILM_SCALE))
+    }
+
+    /// Direct emission's samples per pixel so far; None where the chains take those paths.
+    pub fn direct_samples(&self) -> Option<u32> {
+        self.start.direct_emission().then_some(self.start.direct_samples)
+    }
+
+    /// Pixels of the image.
+    pub fn pixels(&self) -> u32 {
+        self.width * self.height
+    }
+
+    /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU:
+    /// the chains' pixels, then with `direct_scale` as many of the emitters seen directly.
     pub fn film(&self) -> &Buffer {
         &self.start.film
     }
 
-    /// The image so far: splat sums * b_0 * pixels / mutations.
+    /// The image so far: splat sums * b_0 * pixels / mutations, plus the emitters seen directly.
     pub fn image(&self) -> GpuResult<Image> {
         Ok(self.partial_film()?.image(self.width, self.height))
     }
 
     /// The film's raw sums and their scale (a shard's part of a render; `image` is made from them).
     pub fn partial_film(&self) -> GpuResult<crate::shard::PartialFilm> {
-        let words = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
-        Ok(crate::shard::PartialFilm::Chains { words, scale: self.film_scale(), mutations: self.stats.mutations })
+        let mut words: Vec<[u32; 6]> = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
+        let pixels = self.width as usize * self.height as usize;
+        let direct =
+            self.direct_scale().map(|scale| crate::shard::DirectFilm { words: words.split_off(pixels), scale });
+        Ok(crate::shard::PartialFilm::Chains {
+            words,
+            scale: self.film_scale(),
+            mutations: self.stats.mutations,
+            direct,
+        })
     }
 
     /// One pixel so far (reads back that pixel only).
     pub fn pixel(&self, index: u32) -> GpuResult<[f32; 3]> {
-        let bytes = self.start.film.download_range(index as u64 * 24, 24)?;
-        let words: [u32; 6] = bytemuck::pod_read_unaligned(&bytes);
-        Ok(crate::shard::chain_pixel(&words, self.film_scale()))
+        let read = |pixel: u64| -> GpuResult<[u32; 6]> {
+            Ok(bytemuck::pod_read_unaligned(&self.start.film.download_range(pixel * 24, 24)?))
+        };
+        let mut p = crate::shard::chain_pixel(&read(index as u64)?, self.film_scale());
+        if let Some(scale) = self.direct_scale() {
+            let pixels = self.width as u64 * self.height as u64;
+            crate::shard::add_splats(&mut p, &read(pixels + index as u64)?, scale);
+        }
+        Ok(p)
     }
 
     /// Replaces every chain's state: its record and its stored samples (dimension-major:

@@ -48,6 +48,15 @@ pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
 pub const DEFAULT_TIME_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 16.0);
 /// Small steps of the film position, in pixels.
 pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
+/// Direct emission (`MltSettings::direct_emission`): its samples per pixel are this times the
+/// mutations per pixel the chains would have spent on emitters seen directly (the mutations
+/// per pixel times b_1 / b), and at least DIRECT_SAMPLES_FIRST from the start. Their rays cost
+/// far less than a mutation's, and where no emitter is seen they cost almost nothing (at 128x128
+/// and 128 mutations per pixel: the Cornell box's relMSE 1.21e-2 with chains, 5.8e-3 with half a
+/// sample per mutation for 7% of the time, about what 1.0 here gives; door-ajar's light is out
+/// of view, and half a sample per mutation cost it 13% of its mutations for nothing).
+pub const DIRECT_SAMPLES_PER_MUTATION: f64 = 1.0;
+pub const DIRECT_SAMPLES_FIRST: u32 = 1;
 /// Path segments whose primary samples a chain stores.
 pub const DEFAULT_STATE_DEPTH: u32 = 16;
 /// Probability that a small step of the bidirectional sampler is a lens step.
@@ -97,6 +106,10 @@ pub struct MltSettings {
     /// shutter interval (the seed lecture's exponential time mutation); None: small steps keep
     /// the time, which only large steps change.
     pub time_mutation_size: Option<(f32, f32)>,
+    /// Bidirectional sampler: emitters seen directly (paths of one segment) are rendered with
+    /// samples stratified per pixel, and the chains sample the longer paths (shaders/mlt_start.wgsl
+    /// MODE_DIRECT); false: chains take them as any other length.
+    pub direct_emission: bool,
     /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
     /// set TARGET_1D, TARGET_TIME_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty
     /// for renders.
@@ -118,6 +131,7 @@ impl Default for MltSettings {
             adaptive_acceptance: None,
             restart_iterations: 0,
             time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
+            direct_emission: true,
             kernel_constants: Vec::new(),
         }
     }
@@ -193,6 +207,11 @@ impl MltSettings {
     /// pulse in time).
     pub fn target_1d(&self) -> bool {
         self.kernel_constants.iter().any(|&(k, v)| (k == "TARGET_1D" || k == "TARGET_TIME_1D") && v != 0.0)
+    }
+
+    /// Whether the emitters seen directly are rendered apart from the chains (`direct_emission`).
+    pub fn renders_direct_emission(&self) -> bool {
+        self.direct_emission && self.sampler == MltSampler::Bdpt && !self.target_1d()
     }
 
     /// The override constants of the Metropolis kernels for these settings.

@@ -29,7 +29,7 @@ impl Display {
         let constants = [("FIXED_POINT_FILM", flag(view.fixed_point)), ("LIGHT_SPLATS", flag(view.splats.is_some()))];
         let kernel = ctx.kernel("view_tonemap", &constants)?;
         // Without splats the binding is never read (LIGHT_SPLATS is off), but it is declared.
-        let buffers = [("film", view.buffer), ("splats", view.splats.unwrap_or(view.buffer))];
+        let buffers = [("film", view.buffer), ("splats", view.splats.as_ref().map_or(view.buffer, |s| s.buffer))];
         let bindings = Bindings::with_images(ctx, &kernel, &buffers, &[("image", image)])?;
         Ok((kernel, bindings))
     }
@@ -47,6 +47,8 @@ impl Display {
             width: self.image.width,
             height: self.image.height,
             film_scale: view.scale,
+            splat_scale: view.splats.as_ref().map_or(0.0, |s| s.scale),
+            splat_first_pixel: view.splats.as_ref().map_or(0, |s| s.first_pixel),
             exposure_scale: exposure.exp2(),
             curve: curve.index(),
             samples: view.samples,

@@ -272,6 +272,7 @@ fn layout_matches_wgsl() {
             ("epoch", offset_of!(GpuMltParams, epoch)),
             ("time_hi", offset_of!(GpuMltParams, time_hi)),
             ("time_log_ratio", offset_of!(GpuMltParams, time_log_ratio)),
+            ("direct_emission", offset_of!(GpuMltParams, direct_emission)),
         ],
     );
     check(
@@ -346,6 +347,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
             ("first", offset_of!(StartPass, first)),
             ("count", offset_of!(StartPass, count)),
             ("mode", offset_of!(StartPass, mode)),
+            ("sample", offset_of!(StartPass, sample)),
         ],
     );
     check(
@@ -366,6 +368,8 @@ fn per_dispatch_parameters_match_their_rust_twins() {
             ("width", offset_of!(DisplayParams, width)),
             ("height", offset_of!(DisplayParams, height)),
             ("film_scale", offset_of!(DisplayParams, film_scale)),
+            ("splat_scale", offset_of!(DisplayParams, splat_scale)),
+            ("splat_first_pixel", offset_of!(DisplayParams, splat_first_pixel)),
             ("exposure_scale", offset_of!(DisplayParams, exposure_scale)),
             ("curve", offset_of!(DisplayParams, curve)),
             ("samples", offset_of!(DisplayParams, samples)),

@@ -184,15 +184,20 @@ fn mlt_render(
     seed: u32,
     settings: MltSettings,
 ) -> (Image, Mlt) {
+    mlt_render_to_depth(scene, (width, height, scene_gpu::DEFAULT_MAX_DEPTH), mutations_per_pixel, seed, settings)
+}
+
+/// `mlt_render` of paths of at most `max_depth` segments.
+fn mlt_render_to_depth(
+    scene: &Scene,
+    (width, height, max_depth): (u32, u32, u32),
+    mutations_per_pixel: u32,
+    seed: u32,
+    settings: MltSettings,
+) -> (Image, Mlt) {
     let ctx = common::ctx();
     let buffers = SceneBuffers::upload(&ctx, scene).unwrap();
-    let fs = FrameSettings {
-        width,
-        height,
-        max_depth: scene_gpu::DEFAULT_MAX_DEPTH,
-        rr_depth: scene_gpu::DEFAULT_RR_DEPTH,
-        seed,
-    };
+    let fs = FrameSettings { width, height, max_depth, rr_depth: scene_gpu::DEFAULT_RR_DEPTH, seed };
     let frame = scene_gpu::gpu_frame(scene, &buffers, &fs);
     let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
     let iterations = (mutations_per_pixel as u64 * (width * height) as u64).div_ceil(settings.chains as u64) as u32;
@@ -405,6 +410,35 @@ fn metropolis_agrees_with_bdpt_per_block_on_every_scene() {
     for name in ["cornell-box", "caustic-sphere", "glass-light", "torus-glass-cube", "door-ajar", "spot-caustic"] {
         check_against_bdpt(name, settings, "defaults");
     }
+}
+
+#[test]
+fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    let settings =
+        |direct_emission| MltSettings { chains: 1024, bootstrap: 1 << 16, direct_emission, ..Default::default() };
+    // Paths of one segment only: no chain starts, and direct emission alone makes the image,
+    // per block as the path tracer's (8 seeds of each; the light fills some of the 4x4 blocks).
+    let (w, h) = (16, 16);
+    let pt = |seed| PtRender { width: w, height: h, spp: 64, max_depth: 1, seed, ..Default::default() }.run(&scene).0;
+    let references: Vec<Image> = (1..9).map(pt).collect();
+    let renders: Vec<(Image, Mlt)> =
+        (0..8).map(|seed| mlt_render_to_depth(&scene, (w, h, 1), 128, 30 + seed, settings(true))).collect();
+    for (_, mlt) in &renders {
+        assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on a path of one segment");
+        assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
+    }
+    let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
+    let (mean_z2, max_z) = block_agreement(&images, &references, 4);
+    assert_blocks_agree(mean_z2, max_z, "cornell-box, one segment, direct emission");
+    // Every length: with direct emission no chain has one segment; without it, chains take the
+    // light as any other length, and the image agrees with bdpt either way (the default is
+    // checked on every scene above).
+    let (_, direct) = mlt_render(&scene, w, h, 4, 1, settings(true));
+    let (_, chains) = mlt_render(&scene, w, h, 4, 1, settings(false));
+    assert_eq!(direct.lengths.lengths[1].chains, 0);
+    assert!(chains.lengths.lengths[1].chains > 0, "the light is seen: some chains should have one segment");
+    check_against_bdpt("cornell-box", || settings(false), "direct emission by chains");
 }
 
 #[test]

@@ -101,8 +101,8 @@ pub struct Splats {
     pub value_scale: f32,
 }
 
-/// Metropolis on the bidirectional sampler: the emitters seen directly, which its bootstraps
-/// render (a fixed-point film), and the scale to pixel values.
+/// Metropolis on the bidirectional sampler: the emitters seen directly, rendered apart from the
+/// chains (a fixed-point film), and the scale to pixel values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectFilm {
     pub words: Vec<[u32; FILM_WORDS]>,

@@ -74,18 +74,12 @@ var<private> chosen_value: vec3<f32>;
 fn primary_sample(dim: u32) -> f32 {
     if dim == strategy_dim() && strategy_value >= 0.0 { return strategy_value; }
     let u = stream_value(stream_key, dim);
+    // Direct emission: the film confined to the sample's pixel, as in the path tracer.
     if pass_info.mode == MODE_DIRECT {
-        if dim == film_dim(0u) { return stratified(direct_pixel % frame.width, frame.width, u); }
-        if dim == film_dim(1u) { return stratified(direct_pixel / frame.width, frame.height, u); }
+        if dim == film_dim(0u) { return (f32(direct_pixel % frame.width) + u) / f32(frame.width); }
+        if dim == film_dim(1u) { return (f32(direct_pixel / frame.width) + u) / f32(frame.height); }
     }
     return u;
-}
-
-// Point u in [0,1) of cell `cell` of `cells` equal cells of [0,1), kept inside the cell where
-// the division rounds onto its upper edge.
-fn stratified(cell: u32, cells: u32, u: f32) -> f32 {
-    let v = (f32(cell) + u) / f32(cells);
-    return select(v, (f32(cell) + 0.5) / f32(cells), u32(v * f32(cells)) != cell);
 }
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {

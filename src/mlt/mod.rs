@@ -741,7 +741,7 @@ impl Mlt {
     /// The film's raw sums and their scale (a shard's part of a render; `image` is made from them).
     pub fn partial_film(&self) -> GpuResult<crate::shard::PartialFilm> {
         let mut words: Vec<[u32; 6]> = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
-        let pixels = self.width as usize * self.height as usize;
+        let pixels = self.pixels() as usize;
         let direct =
             self.direct_scale().map(|scale| crate::shard::DirectFilm { words: words.split_off(pixels), scale });
         Ok(crate::shard::PartialFilm::Chains {
@@ -759,8 +759,7 @@ impl Mlt {
         };
         let mut p = crate::shard::chain_pixel(&read(index as u64)?, self.film_scale());
         if let Some(scale) = self.direct_scale() {
-            let pixels = self.width as u64 * self.height as u64;
-            crate::shard::add_splats(&mut p, &read(pixels + index as u64)?, scale);
+            crate::shard::add_splats(&mut p, &read(self.pixels() as u64 + index as u64)?, scale);
         }
         Ok(p)
     }

@@ -1,5 +1,6 @@
-// Starting Metropolis chains, and the emitters seen directly, in three passes of one kernel (one
-// compile instead of three: the passes share the samplers, which are most of the code).
+// Starting Metropolis chains, the emitters seen directly and the bootstrap's film, in four passes
+// of one kernel (one compile instead of several: the passes share the samplers, which are most of
+// the code).
 //
 // Bootstrap (mode 0): independent paths of the chains' target; each keeps only its scalar
 // contribution I = luminance(F). Its random stream is its index, so chains can replay it.
@@ -9,12 +10,14 @@
 //
 // Chain starts (mode 1): chain c replays bootstrap path resampling[c], chosen on the host with
 // probability proportional to its I (systematic resampling, src/mlt/resample.rs), so no
-// start-up bias remains. On the bidirectional sampler the chain takes one of the full sample's
+// start-up bias remains. On the bidirectional sampler each bootstrap path also picks one of its
 // strategies (s, t) with probability proportional to that strategy's luminance (a weighted
 // reservoir over them), so (length, strategy, path) is chosen in proportion to the multiplexed
-// target I; its strategy number is set to a uniform point of the strategy's share of [0,1), and
-// its F is n times the strategy's value (what sample_strategy gives for these numbers: its
-// subpaths are the full sample's prefixes). The host then orders the chains by length.
+// target I, and stores it; the chain replays that strategy alone (subpaths no longer than its
+// length, one connection: far cheaper than the full sample). Its strategy number is set to a
+// uniform point of the strategy's share of [0,1), and its F is n times the strategy's value
+// (what sample_strategy gives for these numbers: its subpaths are the full sample's prefixes).
+// The host then orders the chains by length.
 //
 // Direct emission (mode 2, mlt.direct_emission, bidirectional sampler): paths of one segment
 // (an emitter the camera sees) are a function of the film position alone, which samples
@@ -28,18 +31,22 @@
 #import mlt
 
 struct Pass {
-    first: u32,          // the dispatch runs bootstrap paths (mode 0), chains (1) or pixels (2) [first, first + count)
+    first: u32,          // the dispatch runs bootstrap paths (mode 0), chains (1) or pixels (2, 3) [first, first + count)
     count: u32,
-    mode: u32,           // MODE_BOOTSTRAP, MODE_CHAIN_STARTS or MODE_DIRECT
+    mode: u32,           // MODE_BOOTSTRAP, MODE_CHAIN_STARTS, MODE_DIRECT or MODE_FOLD (pixels)
     sample: u32,         // MODE_DIRECT: the sample number in every pixel
+    strategies: u32,     // bidirectional sampler: where the bootstrap paths' strategies start in `resampling`
 }
 
 const MODE_BOOTSTRAP: u32 = 0u;
+const MODE_CHAIN_STARTS: u32 = 1u;   // the mode none of the others is
 const MODE_DIRECT: u32 = 2u;
+const MODE_FOLD: u32 = 3u;
 
 // The resampling's input and output in one buffer (a kernel may bind at most 32 storage
-// buffers): the bootstrap writes path i's contribution I (f32 bits) at i; the host reads them,
-// then writes the bootstrap path chain c starts from at c.
+// buffers): the bootstrap writes path i's contribution I (f32 bits) at i, and on the
+// bidirectional sampler its strategy (s | t << 16) at pass_info.strategies + i; the host reads
+// the contributions, then writes the bootstrap path chain c starts from at c.
 @group(0) @binding(8) var<storage, read_write> resampling: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
 @group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
@@ -94,9 +101,11 @@ fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
     let luminance = luminance(value);
     if pass_info.mode == MODE_BOOTSTRAP {
         total += luminance;
-        return;
+        let segments = s + t - 1u;
+        bootstrap_splat(film_position, value, f32(strategy_count(segments)) * luminance, segments);
     }
-    // A weighted reservoir of one: strategy j replaces the choice with probability l_j / sum so far.
+    // A weighted reservoir of one: strategy j replaces the choice with probability l_j / sum so
+    // far (a chain's replay records its one strategy, which it then keeps).
     if !(luminance > 0.0 && luminance <= 3.0e38) { return; }
     reservoir_sum += luminance;
     reservoir_count++;
@@ -128,6 +137,23 @@ fn finish_bootstrap(i: u32, radiance_ok: bool, lum_in: f32, rays: u32) {
         atomicAdd(&counters[1], 1u);
     }
     resampling[i] = bitcast<u32>(lum);
+    if BIDIRECTIONAL && !test_target() { resampling[pass_info.strategies + i] = chosen_s | (chosen_t << 16u); }
+}
+
+// Adds pixel i of the bootstrap film to the chains' film (64-bit sums) and clears it.
+fn fold(i: u32) {
+    for (var w = 0u; w < FILM_WORDS; w += 2u) {
+        let sum = i * FILM_WORDS + w;
+        let part = (mlt.bootstrap_first_pixel + i) * FILM_WORDS + w;
+        let low = atomicLoad(&splat_film[part]);
+        let high = atomicLoad(&splat_film[part + 1u]);
+        let old = atomicLoad(&splat_film[sum]);
+        let carry = select(0u, 1u, old > 0xffffffffu - low);
+        atomicStore(&splat_film[sum], old + low);
+        atomicStore(&splat_film[sum + 1u], atomicLoad(&splat_film[sum + 1u]) + high + carry);
+        atomicStore(&splat_film[part], 0u);
+        atomicStore(&splat_film[part + 1u], 0u);
+    }
 }
 
 // Chain c's start from the path p of `segments` segments its bootstrap path gave.
@@ -151,6 +177,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     let i = pass_info.first + slot;
     let bootstrap = pass_info.mode == MODE_BOOTSTRAP;
     let direct = pass_info.mode == MODE_DIRECT;
+    if pass_info.mode == MODE_FOLD {
+        if i < frame.width * frame.height { fold(i); }
+        return;
+    }
     vertex_base = slot * 2u * light_base();
     if !vertices_fit() { return; }
     var path = i;
@@ -174,24 +204,33 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         chosen_s = 0u;
         chosen_t = 2u;
         chosen_value = vec3<f32>(0.0);
-        // Direct emission: the same sampler, on the paths of one segment.
-        let full = sample_bdpt(StrategyFilter(-1, -1, false), select(frame.max_depth, 1u, direct));
+        // Direct emission: the same sampler, on the paths of one segment; a chain start: on its
+        // bootstrap path's strategy alone.
+        var strategies = StrategyFilter(-1, -1, false);
+        var segments = select(frame.max_depth, 1u, direct);
+        if !bootstrap && !direct {
+            let chosen = resampling[pass_info.strategies + path];
+            strategies = StrategyFilter(i32(chosen & 0xffffu), i32(chosen >> 16u), false);
+            segments = max((chosen & 0xffffu) + (chosen >> 16u), 2u) - 1u;
+        }
+        let full = sample_bdpt(strategies, segments);
         if direct { return; }
         if bootstrap {
             // A sample cut short (see BdptSample) has recorded part of its lengths.
             finish_bootstrap(i, full.complete, total, full.rays);
             return;
         }
-        let segments = chosen_s + chosen_t - 1u;
-        let n = strategy_count(segments);
+        let length = chosen_s + chosen_t - 1u;
+        let n = strategy_count(length);
         let v = min(to_unit(pcg_hash(stream_key ^ SALT_STRATEGY)), 0.999);
         strategy_value = (f32(select(0u, chosen_s, n > 1u)) + v) / f32(n);
-        finish_chain(i, PathSample(chosen_film, chosen_value * f32(n), full.rays), segments);
+        finish_chain(i, PathSample(chosen_film, chosen_value * f32(n), full.rays), length);
     } else {
         let segments = bootstrap_segments(path);
         let p = evaluate(segments);
         if bootstrap {
             let ok = all(p.radiance >= vec3<f32>(0.0)) && all(p.radiance <= vec3<f32>(3.0e38));
+            if ok { bootstrap_splat(p.film, p.radiance, luminance(p.radiance), segments); }
             finish_bootstrap(i, ok, luminance(p.radiance), p.rays);
             return;
         }

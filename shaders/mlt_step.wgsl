@@ -67,7 +67,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     vertex_base = slot * 2u * light_base();
     if !vertices_fit() { return; }
     var chain = chains[c];
-    let weights = lengths[chain.segments];
+    let weights = mlt.lengths[chain.segments];
     step_scale = weights.small_scale;
     var rays = 0u;
     var guarded = 0u;

@@ -16,6 +16,8 @@ struct Display {
     film_scale: f32,          // the Metropolis film: film units to pixel values
     splat_scale: f32,         // the added film (LIGHT_SPLATS): film units to pixel values
     splat_first_pixel: u32,   // where the added film's pixels start in its buffer
+    part_scale: f32,          // the Metropolis film's second part (the epoch's bootstrap); 0: none
+    part_first_pixel: u32,    // where that part's pixels start in the film
     exposure_scale: f32,   // 2^exposure
     curve: u32,            // 0: linear (clipped), 1: filmic (ACES fit)
     // Float films: pixels below sweep_pixels have samples + 1 samples, the others samples.
@@ -30,16 +32,15 @@ struct Display {
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> display: Display;
 
-// A pixel of a fixed-point film: `film` itself, or the added one.
-fn fixed_point_pixel(pixel: u32, own: bool) -> vec3<f32> {
+// Pixel `pixel` of a fixed-point buffer, `film` itself or the added one, at `scale`.
+fn fixed_point_pixel(pixel: u32, own: bool, scale: f32) -> vec3<f32> {
     var v = vec3<f32>(0.0);
     for (var c = 0u; c < 3u; c++) {
+        let i = pixel * FILM_WORDS + c * 2u;
         if own {
-            let i = pixel * FILM_WORDS + c * 2u;
-            v[c] = fixed_point_value(film[i], film[i + 1u]) * display.film_scale;
+            v[c] = fixed_point_value(film[i], film[i + 1u]) * scale;
         } else {
-            let i = (display.splat_first_pixel + pixel) * FILM_WORDS + c * 2u;
-            v[c] = fixed_point_value(splats[i], splats[i + 1u]) * display.splat_scale;
+            v[c] = fixed_point_value(splats[i], splats[i + 1u]) * scale;
         }
     }
     return v;
@@ -47,15 +48,16 @@ fn fixed_point_pixel(pixel: u32, own: bool) -> vec3<f32> {
 
 fn film_value(pixel: u32) -> vec3<f32> {
     if FIXED_POINT_FILM {
-        var v = fixed_point_pixel(pixel, true);
-        if LIGHT_SPLATS { v += fixed_point_pixel(pixel, false); }
+        var v = fixed_point_pixel(pixel, true, display.film_scale);
+        if display.part_scale > 0.0 { v += fixed_point_pixel(display.part_first_pixel + pixel, true, display.part_scale); }
+        if LIGHT_SPLATS { v += fixed_point_pixel(display.splat_first_pixel + pixel, false, display.splat_scale); }
         return v;
     }
     let n = display.samples + select(0u, 1u, pixel < display.sweep_pixels);
     let sum = vec3<f32>(bitcast<f32>(film[pixel * 4u]), bitcast<f32>(film[pixel * 4u + 1u]),
                         bitcast<f32>(film[pixel * 4u + 2u]));
     var v = sum / f32(max(n, 1u));
-    if LIGHT_SPLATS { v += fixed_point_pixel(pixel, false); }
+    if LIGHT_SPLATS { v += fixed_point_pixel(display.splat_first_pixel + pixel, false, display.splat_scale); }
     return v;
 }
 

@@ -49,6 +49,10 @@ pub struct FilmView<'a> {
     pub fixed_point: bool,
     /// The Metropolis film: film units to pixel values.
     pub scale: f32,
+    /// The Metropolis film: a second part of `buffer` added at its own scale (the bootstrap of
+    /// the epoch in progress): its first pixel and its scale (0: none).
+    pub part_first_pixel: u32,
+    pub part_scale: f32,
     /// Float films: samples every pixel has; pixels below `sweep_pixels` have one more.
     pub samples: u32,
     pub sweep_pixels: u32,
@@ -214,6 +218,8 @@ impl Method for PathTracer {
             buffer: self.film(),
             fixed_point: false,
             scale: 1.0,
+            part_first_pixel: 0,
+            part_scale: 0.0,
             samples: self.stats.samples,
             sweep_pixels: self.sweep.done,
             splats: self.splat_film().map(|(buffer, scale)| SplatView { buffer, first_pixel: 0, scale: scale as f32 }),
@@ -262,10 +268,13 @@ impl Method for Mlt {
         self.stats.guarded + self.stats.bootstrap_guarded
     }
     fn film_view(&self) -> FilmView<'_> {
+        let (part_first_pixel, part_weight) = self.bootstrap_film().unwrap_or((0, 0.0));
         FilmView {
             buffer: self.film(),
             fixed_point: true,
             scale: self.film_scale() as f32,
+            part_first_pixel,
+            part_scale: (self.film_scale() * part_weight) as f32,
             samples: 0,
             sweep_pixels: 0,
             splats: self.direct_scale().map(|scale| SplatView {
@@ -296,6 +305,7 @@ impl Method for Mlt {
                 "direct_emission_samples_per_pixel".into(),
                 self.direct_samples().map_or("none (chains)".into(), |n| n.to_string()),
             ),
+            ("bootstrap_in_image".into(), self.bootstrap_in_image().to_string()),
             ("bytes_per_chain".into(), self.bytes_per_chain().to_string()),
         ];
         out.extend(self.diagnostics()?.metadata());

@@ -258,6 +258,11 @@ pub struct GpuMltParams {
     /// 1: paths of one segment are rendered apart, into the film's second half, and no chain
     /// takes them (shaders/mlt_start.wgsl MODE_DIRECT).
     pub direct_emission: u32,
+    /// Greater than 0: this epoch's bootstrap is a sampler of the image, and its splats carry
+    /// this factor (src/mlt/lengths.rs `Lengths::begin_epoch`); 0: it only estimates b.
+    pub bootstrap_scale: f32,
+    /// Where the bootstrap's part of the film starts, pixels.
+    pub bootstrap_first_pixel: u32,
 }
 
 /// Per path length, what the Metropolis splats are weighted by (shaders/shared/mlt.wgsl
@@ -268,11 +273,13 @@ pub struct GpuLengthWeights {
     /// b_k / (share_k b_0): the length's pooled b over its share of the chains, in units of the
     /// bootstrap's b.
     pub splat_weight: f32,
-    /// p_large b_k with Kelemen's weighting, else 0.
+    /// p_large b_k with Kelemen's weighting (else 0), plus `bootstrap_density`.
     pub large_density: f32,
     /// Factor on the small-step sizes of the path dimensions (adaptive mutation size).
     pub small_scale: f32,
-    pub _pad: u32,
+    /// The epoch's bootstrap paths per mutation of the length's chains, times b_k; 0 where the
+    /// bootstrap is not in the image.
+    pub bootstrap_density: f32,
 }
 
 /// One Metropolis chain's current path and counters (64 bytes).
@@ -338,10 +345,13 @@ pub struct StartPass {
     pub first: u32,
     /// Paths (chains, pixels) in this dispatch.
     pub count: u32,
-    /// `START_BOOTSTRAP`, `START_CHAINS` or `START_DIRECT`.
+    /// `START_BOOTSTRAP`, `START_CHAINS`, `START_DIRECT` or `START_FOLD`.
     pub mode: u32,
     /// `START_DIRECT`: the sample number in every pixel.
     pub sample: u32,
+    /// Bidirectional sampler: where the bootstrap paths' strategies start in the resampling
+    /// buffer, words.
+    pub strategies: u32,
 }
 
 /// `StartPass::mode`: bootstrap paths (mlt_start.wgsl MODE_BOOTSTRAP).
@@ -350,6 +360,9 @@ pub const START_BOOTSTRAP: u32 = 0;
 pub const START_CHAINS: u32 = 1;
 /// `StartPass::mode`: one sample of direct emission in every pixel (MODE_DIRECT).
 pub const START_DIRECT: u32 = 2;
+/// `StartPass::mode`: the bootstrap's film is added to the chains' and cleared, per pixel
+/// (MODE_FOLD).
+pub const START_FOLD: u32 = 3;
 
 /// A Metropolis step's per-dispatch parameters (shaders/mlt_step.wgsl `Pass`).
 #[repr(C)]
@@ -375,6 +388,10 @@ pub struct DisplayParams {
     /// units to pixel values, and where its pixels start in its buffer.
     pub splat_scale: f32,
     pub splat_first_pixel: u32,
+    /// The Metropolis film's second part (the epoch's bootstrap): film units to pixel values
+    /// (0: none), and where its pixels start in the film.
+    pub part_scale: f32,
+    pub part_first_pixel: u32,
     /// 2^exposure.
     pub exposure_scale: f32,
     /// `ToneCurve::index`.

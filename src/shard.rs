@@ -161,6 +161,19 @@ fn add_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]]) -> Resu
     Ok(())
 }
 
+/// Adds `from` times `weight` (in [0, 1]) to `into`, per word pair a 64-bit sum rounded to the
+/// nearest unit (Metropolis' bootstrap film of the epoch in progress, see src/mlt/lengths.rs).
+pub fn add_scaled_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]], weight: f64) {
+    for (a, b) in into.iter_mut().zip(from) {
+        for c in 0..3 {
+            let wide = |w: &[u32; FILM_WORDS]| (w[2 * c + 1] as u64) << 32 | w[2 * c] as u64;
+            let sum = wide(a).saturating_add((wide(b) as f64 * weight).round() as u64);
+            a[2 * c] = sum as u32;
+            a[2 * c + 1] = (sum >> 32) as u32;
+        }
+    }
+}
+
 impl PartialFilm {
     /// The work behind the sums: samples per pixel, or mutations.
     pub fn work(&self) -> u64 {

@@ -46,19 +46,27 @@ struct MltParams {
     time_hi: f32,             // largest small step of the path's time (moving scenes); 0: kept
     time_log_ratio: f32,      // ln(time_hi / smallest time step)
     direct_emission: u32,     // 1: paths of one segment are rendered apart (mlt_start.wgsl MODE_DIRECT)
+    bootstrap_scale: f32,     // > 0: this epoch's bootstrap joins the image (mlt_start.wgsl), its splats' factor
+    bootstrap_first_pixel: u32, // where the bootstrap's part of the film starts
+    // Per path length (index `segments`; 0 for the path sampler's chains, which have every
+    // length), refreshed by the host as the render runs (src/mlt/mod.rs). In this buffer, not
+    // a binding of its own: the start kernel binds as many storage buffers as lavapipe allows.
+    lengths: array<LengthWeights>,
 }
 
-// Per path length (index `segments`; 0 for the path sampler's chains, which have every length),
-// refreshed by the host as the render runs (src/mlt/mod.rs).
+// What the splats of one path length are weighted by (MltParams::lengths).
 struct LengthWeights {
     // A splat of F is F w splat_weight, w = (1 - a) / (I + large_density) for the current path
     // and (a + [large step]) / (I' + large_density) for the proposal (Kelemen et al. 2002, eq. 9
     // with the chains of a length as one sampler): splat_weight = b_k / (share_k b_0), with b_k
     // the length's pooled b, share_k the fraction of chains of that length, b_0 the bootstrap's b.
     splat_weight: f32,
-    large_density: f32,       // p_large b_k with Kelemen's weighting, else 0
+    // p_large b_k with Kelemen's weighting (else 0), plus bootstrap_density.
+    large_density: f32,
     small_scale: f32,         // factor on the small-step sizes of the path dimensions (adaptive size)
-    _pad: u32,
+    // The epoch's bootstrap as a sampler of the image (src/mlt/lengths.rs): its paths per
+    // mutation of the length's chains, times b_k; 0 where the bootstrap is not in the image.
+    bootstrap_density: f32,
 }
 
 // One chain's current path (64 bytes). Its primary samples are in `chain_u`.
@@ -79,7 +87,6 @@ struct Chain {
 }
 
 @group(0) @binding(6) var<storage, read> mlt: MltParams;
-@group(0) @binding(18) var<storage, read> lengths: array<LengthWeights>;
 // The kernels' counters (each kernel says what its words hold).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;
 
@@ -196,4 +203,16 @@ fn bootstrap_segments(i: u32) -> u32 {
 
 fn film_pixel(film: vec2<f32>) -> u32 {
     return pixel_at(film, frame.width, frame.height);
+}
+
+// A bootstrap path's splat into the epoch's bootstrap film: `value`, one strategy's contribution
+// to a path of `segments` segments, whose target for the chains is `lum`, weighted by the
+// balance heuristic between the bootstrap and the length's chains (see LengthWeights).
+fn bootstrap_splat(film: vec2<f32>, value: vec3<f32>, lum: f32, segments: u32) {
+    if mlt.bootstrap_scale <= 0.0 { return; }
+    let l = mlt.lengths[segments];
+    let w = l.bootstrap_density / (lum + l.large_density) * mlt.bootstrap_scale;
+    let v = value * w;
+    if !(w > 0.0 && all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38))) { return; }
+    film_splat(mlt.bootstrap_first_pixel + film_pixel(film), v, 0.5);
 }

@@ -165,6 +165,10 @@ pub struct MltArgs {
     /// other length, instead of rendering them with stratified samples per pixel (bdpt sampler).
     #[arg(long)]
     pub direct_emission_by_chains: bool,
+    /// Restarts' bootstraps only estimate b and start the chains, instead of also joining the
+    /// image as a sampler beside the chains (weighted by the balance heuristic).
+    #[arg(long)]
+    pub bootstrap_not_in_image: bool,
     /// Restart every chain from a fresh bootstrap every N iterations (0: never), so chains stuck
     /// on rare bright starts leave them; each restart's bootstrap joins the estimate of b.
     /// [default: as many iterations as make 16 mutations per bootstrap path]
@@ -218,6 +222,7 @@ impl MltArgs {
             lens_step: self.lens_step,
             large_weighting: !self.no_large_step_weighting,
             direct_emission: !self.direct_emission_by_chains,
+            bootstrap_in_image: !self.bootstrap_not_in_image,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
             state_depth: self.state_depth,
             time_mutation_size: self.time_mutation_size.0,

@@ -20,11 +20,28 @@
 //! length 1 is rendered apart (shaders/mlt_start.wgsl MODE_DIRECT): it has no chain and is not
 //! missing.
 //!
+//! Restarts' bootstraps in the image. From the second epoch on, the epoch's bootstrap (B full
+//! samples, or paths of the path sampler, each a uniform sample of primary-sample space) is a
+//! third sampler of the image beside the chains' mutations and their large steps, combined by
+//! the balance heuristic: for length k the densities are M_k I / b_k (the chains, M_k of the
+//! epoch's mutations in that length), M_k p_large (their large steps) and B (the bootstrap), so
+//! a path's weight in the bootstrap is q_k / (I + p_large b_k + q_k), q_k = b_k B / M_k (times
+//! BOOTSTRAP_WEIGHT, since a chain's mutations are not independent samples), and the chains'
+//! Kelemen weights gain q_k in their denominators (`large_density`). Any q_k fixed
+//! before the bootstrap runs keeps both parts unbiased (their weights sum to one at every path),
+//! so q_k takes M_k from the chains' shares of the epoch before and b_k from the estimates so far
+//! (`begin_epoch`); a length that had no chain gets the bootstrap alone. A strategy of a full
+//! sample stands for 1 / n of the n strategies a large step would pick from (its I is n times its
+//! luminance). The bootstrap's splats are scaled as one epoch of mutations (`bootstrap_scale`)
+//! and kept in their own part of the film until the epoch ends (then folded into the chains'
+//! film); an image taken during the epoch counts them by the epoch's fraction done.
+//!
 //! b_k changes as large steps and restarts' bootstraps arrive; the kernels read it at refreshes
 //! (`is_refresh`: at iterations 1, 2, 4, 8 and every 16th) and restarts, so a render's image
 //! does not depend on how its iterations are split into dispatches, and each splat uses the b_k
 //! of the iterations before it.
 
+use super::settings::BOOTSTRAP_WEIGHT;
 use crate::layout::GpuLengthWeights;
 
 /// Words per length in the step kernel's counters (shaders/mlt_step.wgsl LENGTH_WORDS), after
@@ -42,6 +59,8 @@ const SQUARE_SCALE: f64 = 256.0;
 const ADAPT_DECAY: f64 = 0.6;
 /// Bounds of the adaptive factor on the small-step size.
 const SCALE_RANGE: (f64, f64) = (1.0 / 64.0, 32.0);
+/// q_k of a length whose chains are expected to be none: the bootstrap's weight is then 1.
+const BOOTSTRAP_ALONE: f64 = 1e30;
 
 /// The bootstrap's full bidirectional samples, per length: sums of the length's luminance and of
 /// its square (shaders/mlt_start.wgsl; exact 64-bit sums, added in any order).
@@ -127,6 +146,9 @@ pub struct Lengths {
     /// The largest factor that keeps the small steps below half the unit interval.
     max_scale: f64,
     refreshes: u32,
+    /// Per length, the epoch's q_k (0: the bootstrap is not in the image); see the module's
+    /// comment.
+    bootstrap_density: Vec<f64>,
 }
 
 /// Whether the weights are refreshed once `iterations` iterations are done.
@@ -152,6 +174,7 @@ impl Lengths {
             direct_emission: false,
             max_scale: (0.5 / settings.mutation_size.1 as f64).min(SCALE_RANGE.1),
             refreshes: 0,
+            bootstrap_density: vec![0.0; count],
         }
     }
 
@@ -261,8 +284,14 @@ impl Lengths {
     /// The fraction of b in lengths without a chain (missing from the image).
     pub fn missing_share(&self) -> f64 {
         let b = self.b();
-        let rendered = |k: usize| self.lengths[k].chains > 0 || (k == 1 && self.direct_emission);
-        let missing: f64 = (0..self.lengths.len()).filter(|&k| !rendered(k)).map(|k| self.estimate(k).0).sum();
+        // A length without chains is rendered by direct emission, or by the bootstrap where it
+        // alone has the length this epoch.
+        let rendered = |k: usize| {
+            self.lengths[k].chains > 0
+                || (k == 1 && self.direct_emission)
+                || self.bootstrap_density[k] >= BOOTSTRAP_ALONE
+        };
+        let missing = (0..self.lengths.len()).filter(|&k| !rendered(k)).fold(0.0, |m, k| m + self.estimate(k).0);
         if b > 0.0 {
             missing / b
         } else {
@@ -278,6 +307,28 @@ impl Lengths {
             l.large_steps += w[2] as u64;
             l.large_sum += wide(w[3], w[4]);
             l.large_square_sum += wide(w[5], w[6]);
+        }
+    }
+
+    /// Fixes the weights of an epoch whose bootstrap of `paths` paths joins the image beside
+    /// `mutations` mutations of all chains, before the bootstrap runs: per length q_k =
+    /// BOOTSTRAP_WEIGHT b_k paths / (share_k mutations), with the chains' shares of the epoch
+    /// before. Returns the factor of the bootstrap's splats, mutations / (paths b_0): one epoch
+    /// of the chains' film units.
+    pub fn begin_epoch(&mut self, paths: u64, mutations: u64) -> f64 {
+        let chains: u64 = self.lengths.iter().map(|l| l.chains as u64).sum();
+        for k in 0..self.lengths.len() {
+            let share = self.lengths[k].chains as f64 / chains.max(1) as f64;
+            self.bootstrap_density[k] = if share > 0.0 {
+                (BOOTSTRAP_WEIGHT * self.estimate(k).0 * paths as f64 / (share * mutations as f64)).min(BOOTSTRAP_ALONE)
+            } else {
+                BOOTSTRAP_ALONE
+            };
+        }
+        if self.b0 > 0.0 && paths > 0 {
+            mutations as f64 / (paths as f64 * self.b0)
+        } else {
+            0.0
         }
     }
 
@@ -297,18 +348,21 @@ impl Lengths {
         }
     }
 
-    /// What the kernels read: per length b_k / (share_k b_0), p_large b_k, and the size factor.
+    /// What the kernels read: per length b_k / (share_k b_0), p_large b_k + q_k, the size factor
+    /// and q_k.
     pub fn weights(&self, chains: u32) -> Vec<GpuLengthWeights> {
         (0..self.lengths.len())
             .map(|k| {
                 let l = &self.lengths[k];
                 let b = self.estimate(k).0;
                 let share = l.chains as f64 / chains as f64;
+                let large = if self.large_weighting { self.large_step * b } else { 0.0 };
+                let q = self.bootstrap_density[k];
                 GpuLengthWeights {
                     splat_weight: if l.chains > 0 && self.b0 > 0.0 { (b / (share * self.b0)) as f32 } else { 0.0 },
-                    large_density: if self.large_weighting { (self.large_step * b) as f32 } else { 0.0 },
+                    large_density: (large + q) as f32,
                     small_scale: l.small_scale as f32,
-                    _pad: 0,
+                    bootstrap_density: q as f32,
                 }
             })
             .collect()
@@ -345,6 +399,28 @@ mod tests {
         assert_eq!(l.b(), 5.0);
         // Length 0's samples 1, 3, 2, 6: variance 14/3, standard error^2 14/12; length 1's: 0.
         assert!((l.b_error() - (14.0f64 / 12.0).sqrt()).abs() < 1e-12, "{}", l.b_error());
+    }
+
+    #[test]
+    fn an_epoch_weighs_its_bootstrap_by_the_chains_shares_before_it() {
+        let settings = super::super::MltSettings::default();
+        // b_0 = 1, b_1 = 2, b_2 = 1 (b = 4); three chains of length 1, one of length 2.
+        let mut l = Lengths::new(3, &settings);
+        l.add_bootstrap(&[1.0, 2.0, 1.0], |i| i, None);
+        l.set_chains([1, 1, 1, 2].into_iter());
+        assert_eq!(l.missing_share(), 0.25);
+        // 8 bootstrap paths beside 16 mutations: q_k = BOOTSTRAP_WEIGHT b_k 8 / (share_k 16).
+        let scale = l.begin_epoch(8, 16);
+        assert_eq!(scale, 16.0 / (8.0 * 4.0));
+        let w = l.weights(4);
+        let q1 = BOOTSTRAP_WEIGHT * 2.0 * 8.0 / (0.75 * 16.0);
+        assert!((w[1].bootstrap_density as f64 - q1).abs() < 1e-5 * q1);
+        assert!((w[1].large_density as f64 - (0.3 * 2.0 + q1)).abs() < 1e-5 * q1);
+        let q2 = BOOTSTRAP_WEIGHT * 8.0 / (0.25 * 16.0);
+        assert!((w[2].bootstrap_density as f64 - q2).abs() < 1e-5 * q2);
+        // Length 0 had no chain: the bootstrap alone renders it, and it is not missing.
+        assert_eq!(w[0].bootstrap_density, BOOTSTRAP_ALONE as f32);
+        assert_eq!(l.missing_share(), 0.0);
     }
 
     #[test]

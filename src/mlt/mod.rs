@@ -19,7 +19,8 @@ pub mod settings;
 use crate::film::Image;
 use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
 use crate::layout::{
-    GpuChain, GpuFrame, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS, START_DIRECT,
+    GpuChain, GpuFrame, GpuLengthWeights, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS,
+    START_DIRECT, START_FOLD,
 };
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
@@ -94,6 +95,8 @@ pub struct Mlt {
     /// Per path length: b_k, chains, the adaptive size.
     pub lengths: Lengths,
     pub stats: MltStats,
+    /// Mutations before the epoch in progress.
+    epoch_start_mutations: u64,
 }
 
 /// The path lengths the chains are indexed by: every length up to max_depth (bidirectional), or
@@ -120,12 +123,6 @@ pub fn max_chains(ctx: &Context, state_dims: u32) -> u64 {
     per_binding.min(by_memory).min(u32::MAX as u64)
 }
 
-fn constants_buffer<T: bytemuck::Pod>(ctx: &Arc<Context>, name: &str, value: &T) -> GpuResult<Buffer> {
-    let mut b = Buffer::new(ctx, BufferDesc::constants(name, std::mem::size_of::<T>() as u64))?;
-    b.write_mapped(bytemuck::bytes_of(value))?;
-    Ok(b)
-}
-
 /// A Metropolis render being started: its buffers exist and its bootstrap runs in pieces
 /// ([`MltStart::bootstrap`]), so a viewer can start one between frames; [`MltStart::finish`]
 /// then estimates b and resamples the chains' starts.
@@ -142,8 +139,10 @@ pub struct MltStart {
     chains: Buffer,
     chain_u: Buffer,
     /// The bootstrap's contributions (f32), then per chain the bootstrap path it starts from
-    /// (u32): shaders/mlt_start.wgsl `resampling`.
+    /// (u32), and from word `strategies` each bootstrap path's strategy: shaders/mlt_start.wgsl
+    /// `resampling`.
     resampling: Buffer,
+    strategies: u32,
     /// The render's seed (the resampling offset comes from it).
     seed: u32,
     max_depth: u32,
@@ -154,7 +153,6 @@ pub struct MltStart {
     /// the invocations one dispatch may run with them.
     vertices: Buffer,
     slots: u32,
-    weights: Buffer,
     scene: Arc<SceneBuffers>,
     width: u32,
     height: u32,
@@ -226,22 +224,22 @@ impl MltStart {
             time_hi,
             time_log_ratio: (time_hi / time_lo).ln(),
             direct_emission: direct as u32,
+            bootstrap_scale: 0.0,
+            bootstrap_first_pixel: (pixels * (1 + direct as u64)) as u32,
         };
         let frame_buf = scene.frame_buffer(ctx, frame)?;
-        let params_buf = constants_buffer(ctx, "mlt params", &params)?;
-        // The chains' film, then the emitters seen directly (MODE_DIRECT).
-        let film_pixels = pixels * (1 + direct as u64);
+        // The chains' film, then the emitters seen directly (MODE_DIRECT), then the epoch's
+        // bootstrap (lengths.rs).
+        let film_pixels = pixels * (1 + direct as u64 + settings.renders_bootstrap() as u64);
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", film_pixels * 24))?;
         let length_count = length_count(settings.sampler, frame.max_depth);
         let counter_words = lengths::COUNTER_TOTALS + lengths::LENGTH_WORDS * length_count;
         let counters = Buffer::new(ctx, BufferDesc::gpu_only("mlt counters", counter_words as u64 * 4))?;
-        let weights = Buffer::new(
-            ctx,
-            BufferDesc::constants(
-                "mlt length weights",
-                (length_count * std::mem::size_of::<crate::layout::GpuLengthWeights>()) as u64,
-            ),
-        )?;
+        // The parameters, then the weights of each length (mlt.wgsl MltParams::lengths).
+        let weights_bytes = length_count * std::mem::size_of::<GpuLengthWeights>();
+        let params_size = (std::mem::size_of::<GpuMltParams>() + weights_bytes) as u64;
+        let mut params_buf = Buffer::new(ctx, BufferDesc::constants("mlt params", params_size))?;
+        params_buf.write_mapped(bytemuck::bytes_of(&params))?;
         let (slots, vertex_bytes) = match settings.sampler {
             MltSampler::Bdpt => crate::pt::bdpt_dispatch_size(
                 ctx,
@@ -257,9 +255,13 @@ impl MltStart {
         )?;
         let chain_u =
             Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
-        let resampling_words = settings.bootstrap.max(settings.chains) as u64;
-        let resampling =
-            Buffer::new(ctx, BufferDesc::gpu_only("bootstrap contributions, chain starts", resampling_words * 4))?;
+        // Contributions, then chain starts, at 0; the bootstrap paths' strategies after both.
+        let strategies = settings.bootstrap.max(settings.chains);
+        let resampling_words = strategies as u64 + settings.bootstrap as u64;
+        let resampling = Buffer::new(
+            ctx,
+            BufferDesc::gpu_only("bootstrap contributions and strategies, chain starts", resampling_words * 4),
+        )?;
 
         let kernel = ctx.kernel("mlt_start", &constants)?;
         ctx.run("clear mlt buffers", |rec| {
@@ -277,6 +279,7 @@ impl MltStart {
             chains,
             chain_u,
             resampling,
+            strategies,
             seed: frame.seed,
             max_depth: frame.max_depth,
             frame: frame_buf,
@@ -284,7 +287,6 @@ impl MltStart {
             gpu_params: params,
             vertices,
             slots,
-            weights,
             scene: scene.clone(),
             width: frame.width,
             height: frame.height,
@@ -311,7 +313,6 @@ impl MltStart {
             ("chains", &self.chains),
             ("chain_u", &self.chain_u),
             ("path_vertices", &self.vertices),
-            ("lengths", &self.weights),
         ]);
         all
     }
@@ -361,7 +362,7 @@ impl MltStart {
         while self.done < end {
             let (first, count) = (self.done, BOOTSTRAP_BATCH.min(self.slots).min(end - self.done));
             let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-            let pass = StartPass { first, count, mode: START_BOOTSTRAP, sample: 0 };
+            let pass = StartPass { first, count, mode: START_BOOTSTRAP, sample: 0, strategies: self.strategies };
             let t = self.ctx.run_timed(&format!("bootstrap paths {first}..{}", first + count), 2, |rec| {
                 rec.fill(&self.counters, 0);
                 rec.barrier();
@@ -426,6 +427,7 @@ impl MltStart {
             b_error: lengths.b_error(),
             lengths,
             stats,
+            epoch_start_mutations: 0,
             start: self,
         })
     }
@@ -465,7 +467,7 @@ impl MltStart {
                     while first < pixels {
                         let count = self.slots.min(pixels - first);
                         let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-                        let pass = StartPass { first, count, mode: START_DIRECT, sample };
+                        let pass = StartPass { first, count, mode: START_DIRECT, sample, strategies: self.strategies };
                         rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
                         rec.barrier();
                         first += count;
@@ -476,6 +478,29 @@ impl MltStart {
         self.gpu.direct += t.iter().sum::<f64>();
         self.rays += (samples - self.direct_samples) as u64 * pixels as u64;
         self.direct_samples = samples;
+        Ok(())
+    }
+
+    /// Writes the per-length weights the kernels read (after the parameters in their buffer).
+    fn write_weights(&mut self, weights: &[GpuLengthWeights]) -> GpuResult<()> {
+        let mut bytes = bytemuck::bytes_of(&self.gpu_params).to_vec();
+        bytes.extend_from_slice(bytemuck::cast_slice(weights));
+        self.params.write_mapped(&bytes)
+    }
+
+    /// Adds the epoch's bootstrap film to the chains' film and clears it (MODE_FOLD).
+    fn fold_bootstrap_film(&mut self) -> GpuResult<()> {
+        self.make_bindings()?;
+        let bindings = self.bindings.as_ref().unwrap();
+        let pixels = self.width * self.height;
+        let groups = groups_for(pixels, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
+        let pass = StartPass { first: 0, count: pixels, mode: START_FOLD, sample: 0, strategies: self.strategies };
+        let t = self.ctx.run_timed("fold the bootstrap's film into the chains'", 2, |rec| {
+            rec.timestamp();
+            rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
+            rec.timestamp();
+        })?;
+        self.gpu.bootstrap += t.iter().sum::<f64>();
         Ok(())
     }
 
@@ -498,7 +523,7 @@ impl MltStart {
         while first < chains {
             let count = self.slots.min(chains - first);
             let groups = groups_for(count, self.kernel.group_width(), self.ctx.info.max_workgroup_count[0]);
-            let pass = StartPass { first, count, mode: START_CHAINS, sample: 0 };
+            let pass = StartPass { first, count, mode: START_CHAINS, sample: 0, strategies: self.strategies };
             let t = self.ctx.run_timed(&format!("start chains {first}..{}", first + count), 2, |rec| {
                 rec.timestamp();
                 rec.dispatch(&self.kernel, bindings, bytemuck::bytes_of(&pass), groups);
@@ -510,7 +535,7 @@ impl MltStart {
         // Chains of one length side by side: a workgroup's invocations do the same work.
         let records = self.order_chains_by_length()?;
         lengths.set_chains(records.iter().map(|c| c.segments as usize));
-        self.weights.write_mapped(bytemuck::cast_slice(&lengths.weights(chains)))?;
+        self.write_weights(&lengths.weights(chains))?;
         Ok(true)
     }
 }
@@ -556,7 +581,7 @@ impl Mlt {
         }
         if lengths::is_refresh(self.stats.iterations) {
             self.lengths.refresh();
-            self.start.weights.write_mapped(bytemuck::cast_slice(&self.lengths.weights(self.chain_count)))?;
+            self.start.write_weights(&self.lengths.weights(self.chain_count))?;
         }
         let every = self.start.settings.restart_iterations;
         if every > 0 && self.stats.iterations % every == 0 {
@@ -582,7 +607,15 @@ impl Mlt {
         let clock = std::time::Instant::now();
         let s = &mut self.start;
         let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);
+        if s.gpu_params.bootstrap_scale > 0.0 {
+            s.fold_bootstrap_film()?;
+        }
         s.gpu_params.epoch += 1;
+        if s.settings.renders_bootstrap() {
+            let mutations = self.chain_count as u64 * s.settings.restart_iterations as u64;
+            s.gpu_params.bootstrap_scale = self.lengths.begin_epoch(s.settings.bootstrap as u64, mutations) as f32;
+            s.write_weights(&self.lengths.weights(self.chain_count))?;
+        }
         s.params.write_mapped(bytemuck::bytes_of(&s.gpu_params))?;
         s.done = 0;
         s.tallies = lengths::Tallies::new(self.lengths.lengths.len(), s.tallies.unit);
@@ -596,6 +629,7 @@ impl Mlt {
         self.stats.gpu.init = s.gpu.init;
         self.stats.bootstrap_seconds += s.seconds - seconds;
         self.stats.restarts += 1;
+        self.epoch_start_mutations = self.stats.mutations;
         self.b = self.lengths.b();
         self.b_error = self.lengths.b_error();
         self.stats.restart_seconds += clock.elapsed().as_secs_f64();
@@ -717,6 +751,24 @@ impl Mlt {
         self.start.direct_emission().then(|| unit / (self.start.direct_samples.max(1) as f64 * FILM_SCALE))
     }
 
+    /// Whether restarts' bootstraps join the image (`MltSettings::bootstrap_in_image`).
+    pub fn bootstrap_in_image(&self) -> bool {
+        self.start.settings.renders_bootstrap()
+    }
+
+    /// The epoch's bootstrap film, where it joins the image: its first pixel in the film, and
+    /// its weight in the image so far (the fraction of the epoch's mutations done; its splats
+    /// are scaled as a whole epoch's, see lengths.rs).
+    pub fn bootstrap_film(&self) -> Option<(u32, f64)> {
+        let s = &self.start;
+        if s.gpu_params.bootstrap_scale <= 0.0 {
+            return None;
+        }
+        let epoch = self.chain_count as u64 * s.settings.restart_iterations as u64;
+        let done = (self.stats.mutations - self.epoch_start_mutations) as f64 / epoch as f64;
+        Some((s.gpu_params.bootstrap_first_pixel, done.min(1.0)))
+    }
+
     /// Direct emission's samples per pixel so far; None where the chains take those paths.
     pub fn direct_samples(&self) -> Option<u32> {
         self.start.direct_emission().then_some(self.start.direct_samples)
@@ -728,7 +780,8 @@ impl Mlt {
     }
 
     /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU:
-    /// the chains' pixels, then with `direct_scale` as many of the emitters seen directly.
+    /// the chains' pixels, then with `direct_scale` as many of the emitters seen directly, then
+    /// with `bootstrap_film` the epoch's bootstrap.
     pub fn film(&self) -> &Buffer {
         &self.start.film
     }
@@ -742,6 +795,10 @@ impl Mlt {
     pub fn partial_film(&self) -> GpuResult<crate::shard::PartialFilm> {
         let mut words: Vec<[u32; 6]> = bytemuck::cast_slice(&self.start.film.download()?).to_vec();
         let pixels = self.pixels() as usize;
+        if let Some((first, weight)) = self.bootstrap_film() {
+            let bootstrap = words.split_off(first as usize);
+            crate::shard::add_scaled_words(&mut words[..pixels], &bootstrap, weight);
+        }
         let direct =
             self.direct_scale().map(|scale| crate::shard::DirectFilm { words: words.split_off(pixels), scale });
         Ok(crate::shard::PartialFilm::Chains {
@@ -757,7 +814,15 @@ impl Mlt {
         let read = |pixel: u64| -> GpuResult<[u32; 6]> {
             Ok(bytemuck::pod_read_unaligned(&self.start.film.download_range(pixel * 24, 24)?))
         };
-        let mut p = crate::shard::chain_pixel(&read(index as u64)?, self.film_scale());
+        let mut words = read(index as u64)?;
+        if let Some((first, weight)) = self.bootstrap_film() {
+            crate::shard::add_scaled_words(
+                std::slice::from_mut(&mut words),
+                &[read(first as u64 + index as u64)?],
+                weight,
+            );
+        }
+        let mut p = crate::shard::chain_pixel(&words, self.film_scale());
         if let Some(scale) = self.direct_scale() {
             crate::shard::add_splats(&mut p, &read(self.pixels() as u64 + index as u64)?, scale);
         }

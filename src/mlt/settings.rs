@@ -57,6 +57,15 @@ pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
 /// of view, and half a sample per mutation cost it 13% of its mutations for nothing).
 pub const DIRECT_SAMPLES_PER_MUTATION: f64 = 1.0;
 pub const DIRECT_SAMPLES_FIRST: u32 = 1;
+/// Restarts' bootstraps in the image (`MltSettings::bootstrap_in_image`): the factor on the
+/// bootstrap's density in the balance heuristic against the chains' (src/mlt/lengths.rs). The
+/// chains' mutations are correlated (their effective sample size on the Cornell box is about 2%
+/// of the mutations), so the bootstrap's independent samples are worth more than the balance
+/// heuristic's count says. At 128x128, 20 s on lavapipe, mean relMSE over seeds: the Cornell
+/// box (seeds 2, 3) 3.79e-3 without the bootstraps, 3.36e-3 at 1, 3.16e-3 at 4, 3.72e-3 at 16;
+/// caustic-sphere (seeds 1-3) 2.21e-2, 2.19e-2, 1.98e-2 (without, 1, 4); door-ajar (seeds 1-3)
+/// 2.01e-3, 2.07e-3, 2.04e-3 (the same within its noise).
+pub const BOOTSTRAP_WEIGHT: f64 = 4.0;
 /// Path segments whose primary samples a chain stores.
 pub const DEFAULT_STATE_DEPTH: u32 = 16;
 /// Probability that a small step of the bidirectional sampler is a lens step.
@@ -110,6 +119,10 @@ pub struct MltSettings {
     /// samples stratified per pixel, and the chains sample the longer paths (shaders/mlt_start.wgsl
     /// MODE_DIRECT); false: chains take them as any other length.
     pub direct_emission: bool,
+    /// From the second epoch on (with restarts), each restart's bootstrap is also a sampler of
+    /// the image beside the chains, weighted by the balance heuristic (src/mlt/lengths.rs
+    /// `Lengths::begin_epoch`); false: bootstraps only estimate b and start the chains.
+    pub bootstrap_in_image: bool,
     /// Extra `override` constants for the Metropolis kernels; tests of the Metropolis machinery
     /// set TARGET_1D, TARGET_TIME_1D and SMALL_STEP_UNIFORM (shaders/shared/mlt.wgsl). Empty
     /// for renders.
@@ -132,6 +145,7 @@ impl Default for MltSettings {
             restart_iterations: 0,
             time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
             direct_emission: true,
+            bootstrap_in_image: true,
             kernel_constants: Vec::new(),
         }
     }
@@ -212,6 +226,12 @@ impl MltSettings {
     /// Whether the emitters seen directly are rendered apart from the chains (`direct_emission`).
     pub fn renders_direct_emission(&self) -> bool {
         self.direct_emission && self.sampler == MltSampler::Bdpt && !self.target_1d()
+    }
+
+    /// Whether restarts' bootstraps join the image (`bootstrap_in_image`; without restarts there
+    /// is only the first, whose weights could not be fixed before it ran).
+    pub fn renders_bootstrap(&self) -> bool {
+        self.bootstrap_in_image && self.restart_iterations > 0
     }
 
     /// The override constants of the Metropolis kernels for these settings.

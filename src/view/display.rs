@@ -49,6 +49,8 @@ impl Display {
             film_scale: view.scale,
             splat_scale: view.splats.as_ref().map_or(0.0, |s| s.scale),
             splat_first_pixel: view.splats.as_ref().map_or(0, |s| s.first_pixel),
+            part_scale: view.part_scale,
+            part_first_pixel: view.part_first_pixel,
             exposure_scale: exposure.exp2(),
             curve: curve.index(),
             samples: view.samples,

@@ -251,7 +251,8 @@ fn layout_matches_wgsl() {
     check(
         &mlt,
         "MltParams",
-        size_of::<GpuMltParams>(),
+        // The weights of each length follow (naga sizes a runtime-sized array as one element).
+        size_of::<GpuMltParams>() + size_of::<GpuLengthWeights>(),
         &[
             ("chains", offset_of!(GpuMltParams, chains)),
             ("state_dims", offset_of!(GpuMltParams, state_dims)),
@@ -273,6 +274,9 @@ fn layout_matches_wgsl() {
             ("time_hi", offset_of!(GpuMltParams, time_hi)),
             ("time_log_ratio", offset_of!(GpuMltParams, time_log_ratio)),
             ("direct_emission", offset_of!(GpuMltParams, direct_emission)),
+            ("bootstrap_scale", offset_of!(GpuMltParams, bootstrap_scale)),
+            ("bootstrap_first_pixel", offset_of!(GpuMltParams, bootstrap_first_pixel)),
+            ("lengths", size_of::<GpuMltParams>()),
         ],
     );
     check(
@@ -283,6 +287,7 @@ fn layout_matches_wgsl() {
             ("splat_weight", offset_of!(GpuLengthWeights, splat_weight)),
             ("large_density", offset_of!(GpuLengthWeights, large_density)),
             ("small_scale", offset_of!(GpuLengthWeights, small_scale)),
+            ("bootstrap_density", offset_of!(GpuLengthWeights, bootstrap_density)),
         ],
     );
 }
@@ -348,6 +353,7 @@ fn per_dispatch_parameters_match_their_rust_twins() {
             ("count", offset_of!(StartPass, count)),
             ("mode", offset_of!(StartPass, mode)),
             ("sample", offset_of!(StartPass, sample)),
+            ("strategies", offset_of!(StartPass, strategies)),
         ],
     );
     check(
@@ -370,6 +376,8 @@ fn per_dispatch_parameters_match_their_rust_twins() {
             ("film_scale", offset_of!(DisplayParams, film_scale)),
             ("splat_scale", offset_of!(DisplayParams, splat_scale)),
             ("splat_first_pixel", offset_of!(DisplayParams, splat_first_pixel)),
+            ("part_scale", offset_of!(DisplayParams, part_scale)),
+            ("part_first_pixel", offset_of!(DisplayParams, part_first_pixel)),
             ("exposure_scale", offset_of!(DisplayParams, exposure_scale)),
             ("curve", offset_of!(DisplayParams, curve)),
             ("samples", offset_of!(DisplayParams, samples)),
@@ -431,6 +439,16 @@ fn constants_shared_with_wgsl_agree() {
     assert!(wgsl_constant(&bdpt, "INSTANCE_STACK") >= instance_stack, "INSTANCE_STACK");
     let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
     assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");
+    // The start kernel's modes.
+    let start = shader::parse_and_validate("mlt_start").unwrap().1;
+    for (name, rust) in [
+        ("MODE_BOOTSTRAP", START_BOOTSTRAP),
+        ("MODE_CHAIN_STARTS", START_CHAINS),
+        ("MODE_DIRECT", START_DIRECT),
+        ("MODE_FOLD", START_FOLD),
+    ] {
+        assert_eq!(wgsl_constant(&start, name), rust as f64, "{name}");
+    }
 }
 
 #[test]

@@ -359,13 +359,18 @@ fn bad_metropolis_settings_are_clear_errors() {
     assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
 }
 
-/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels, 8 seeds of each: per block and
-/// in mean.
+/// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels at 64 mutations per pixel, 8 seeds
+/// of each: per block and in mean.
 fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str) {
+    check_against_bdpt_at(name, 64, settings, what)
+}
+
+/// `check_against_bdpt` at `mutations_per_pixel`.
+fn check_against_bdpt_at(name: &str, mutations_per_pixel: u32, settings: impl Fn() -> MltSettings, what: &str) {
     check_renders_against_bdpt(
         name,
         |scene, seed| {
-            let (img, mlt) = mlt_render(scene, 16, 16, 64, seed, settings());
+            let (img, mlt) = mlt_render(scene, 16, 16, mutations_per_pixel, seed, settings());
             assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
             img
         },
@@ -479,6 +484,46 @@ fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
     assert_eq!(whole.stats.restarts, 2);
     assert_eq!(sliced.stats.restarts, 2);
     assert_eq!(whole.image().unwrap(), sliced.image().unwrap(), "the split changed the image");
+}
+
+#[test]
+fn restarts_bootstraps_join_the_image_without_bias() {
+    // Restarts every 4 of 18 iterations: four restarts, and the last epoch half done, so its
+    // bootstrap film counts by half. 4096 bootstrap paths per 4096 mutations (1024 chains x 4):
+    // the bootstrap and the chains weigh about alike on most paths, so a wrong scale of either
+    // part moves the image.
+    let settings = |bootstrap_in_image| MltSettings {
+        chains: 1024,
+        bootstrap: 4096,
+        restart_iterations: 4,
+        bootstrap_in_image,
+        ..Default::default()
+    };
+    let render = |scene: &Scene, seed, in_image| {
+        let (img, mlt) = mlt_render(scene, 16, 16, 72, seed, settings(in_image));
+        assert_eq!(mlt.stats.restarts, 4);
+        assert_eq!(mlt.bootstrap_film().map(|(_, weight)| weight), in_image.then_some(0.5));
+        img
+    };
+    check_renders_against_bdpt(
+        "cornell-box",
+        |scene, seed| render(scene, seed, true),
+        "restarts' bootstraps in the image",
+    );
+    // The bootstrap's part is there: the same seed renders differently without it.
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    assert_ne!(render(&scene, 1, true), render(&scene, 1, false));
+}
+
+#[test]
+fn chains_of_one_iteration_agree_with_bdpt() {
+    // A chain start replays its bootstrap path's strategy alone (mlt_start.wgsl): its F must be
+    // that strategy's value in the full sample, or an image made mostly of starts is biased.
+    // 1024 chains at 16x16 and 4 mutations per pixel: one iteration each.
+    let settings = || MltSettings { chains: 1024, bootstrap: 1 << 16, ..Default::default() };
+    for name in ["cornell-box", "spot-caustic"] {
+        check_against_bdpt_at(name, 4, settings, "one iteration per chain");
+    }
 }
 
 #[test]

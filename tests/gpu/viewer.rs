@@ -23,8 +23,10 @@ fn cornell() -> (Arc<SceneBuffers>, vkmlt::layout::GpuFrame) {
     (buffers, frame)
 }
 
+/// A restart after every iteration: an image inside a step counts the epoch's bootstrap film by
+/// the fraction of the epoch done.
 fn mlt_settings() -> MltSettings {
-    MltSettings { chains: 300, bootstrap: 4096, ..Default::default() }
+    MltSettings { chains: 300, bootstrap: 4096, restart_iterations: 1, ..Default::default() }
 }
 
 fn integrator(kind: IntegratorKind) -> Integrator {

@@ -2,7 +2,7 @@
 //! kernel cache. One `Context` serves a whole run (and a whole test binary).
 
 use super::error::{GpuError, GpuResult};
-use super::kernel::{Kernel, KernelKey};
+use super::kernel::{KernelKey, KernelSlot};
 use ash::{ext, khr, vk};
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
@@ -71,7 +71,7 @@ pub struct Context {
     pub(crate) queue: Mutex<vk::Queue>,
     pub(crate) allocator: ManuallyDrop<Mutex<Allocator>>,
     pub(crate) command_pool: Mutex<vk::CommandPool>,
-    pub(crate) kernels: Mutex<HashMap<KernelKey, Arc<Kernel>>>,
+    pub(crate) kernels: Mutex<HashMap<KernelKey, KernelSlot>>,
     pub(crate) physical: vk::PhysicalDevice,
     /// The window surface of a viewer's context (its queue can also draw and present to it).
     pub(crate) surface: Option<(khr::surface::Instance, vk::SurfaceKHR)>,
@@ -426,8 +426,10 @@ impl Drop for Context {
     fn drop(&mut self) {
         unsafe {
             let _ = self.device.device_wait_idle();
-            for (_, kernel) in self.kernels.get_mut().unwrap().drain() {
-                kernel.destroy(&self.device);
+            for (_, slot) in self.kernels.get_mut().unwrap().drain() {
+                if let Some(kernel) = slot.lock().unwrap().take() {
+                    kernel.destroy(&self.device);
+                }
             }
             self.device.destroy_command_pool(*self.command_pool.get_mut().unwrap(), None);
             ManuallyDrop::drop(&mut self.allocator);

@@ -7,7 +7,7 @@ use super::error::{GpuError, GpuResult};
 use super::image::StorageImage;
 use super::shader::{self, BindingInfo, BindingKind};
 use ash::vk;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// A kernel and its override values (as f64 bits, so the key is hashable and exact).
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -57,19 +57,48 @@ enum Resource<'a> {
     Image(&'a StorageImage),
 }
 
+/// A compile started by `Context::compile_ahead`; dropping it waits for the compile to end.
+pub struct CompileAhead(Option<std::thread::JoinHandle<()>>);
+
+impl Drop for CompileAhead {
+    fn drop(&mut self) {
+        if let Some(thread) = self.0.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// A kernel's place in the context's cache: empty until its first compile succeeds. Its own
+/// lock makes a second caller wait for a compile already running instead of starting another.
+pub(crate) type KernelSlot = Arc<Mutex<Option<Arc<Kernel>>>>;
+
 impl Context {
     /// The pipeline for `name` with these override constants, compiled on first use.
     pub fn kernel(self: &Arc<Self>, name: &str, constants: &[(&str, f64)]) -> GpuResult<Arc<Kernel>> {
         let mut sorted: Vec<(String, u64)> = constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect();
         sorted.sort();
         let key = KernelKey { name: name.into(), constants: sorted };
-        if let Some(k) = self.kernels.lock().unwrap().get(&key) {
+        let slot = self.kernels.lock().unwrap().entry(key).or_default().clone();
+        let mut slot = slot.lock().unwrap();
+        if let Some(k) = slot.as_ref() {
             return Ok(k.clone());
         }
         let compiled = shader::compile(name, constants)?;
         let kernel = Arc::new(self.create_pipeline(name, compiled)?);
-        self.kernels.lock().unwrap().insert(key, kernel.clone());
+        *slot = Some(kernel.clone());
         Ok(kernel)
+    }
+
+    /// Starts compiling a kernel that will be needed later, on another thread, so that its
+    /// compile overlaps the work before it (lavapipe compiles on the calling thread: a cold
+    /// Metropolis start compiles its two kernels side by side). A failure is ignored here and
+    /// reported by the `kernel` call that needs it. Dropping the guard waits for the compile, so
+    /// no compile outlives the work that asked for it (an error path exits cleanly).
+    pub fn compile_ahead(self: &Arc<Self>, name: &'static str, constants: Vec<(&'static str, f64)>) -> CompileAhead {
+        let ctx = self.clone();
+        CompileAhead(Some(std::thread::spawn(move || {
+            let _ = ctx.kernel(name, &constants);
+        })))
     }
 
     fn create_pipeline(&self, name: &str, compiled: shader::CompiledKernel) -> GpuResult<Kernel> {

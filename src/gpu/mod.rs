@@ -15,7 +15,7 @@ pub use context::{
 };
 pub use error::{GpuError, GpuResult};
 pub use image::{ImageUse, StorageImage};
-pub use kernel::{Bindings, Kernel};
+pub use kernel::{Bindings, CompileAhead, Kernel};
 pub use present::{FrameOutcome, Presenter};
 pub use submit::Recorder;
 

@@ -17,7 +17,7 @@ pub mod resample;
 pub mod settings;
 
 use crate::film::Image;
-use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
+use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, CompileAhead, Context, GpuError, GpuResult, Kernel};
 use crate::layout::{
     GpuChain, GpuFrame, GpuLengthWeights, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS,
     START_DIRECT, START_FOLD,
@@ -132,6 +132,8 @@ pub struct MltStart {
     constants: Vec<(&'static str, f64)>,
     /// The bootstrap and chain-start kernel (shaders/mlt_start.wgsl).
     kernel: Arc<Kernel>,
+    /// The step kernel's compile, side by side with the start kernel's and the bootstrap.
+    _step_compile: CompileAhead,
     /// Made on the first piece of the bootstrap (it binds the buffers below).
     bindings: Option<Bindings>,
     film: Buffer,
@@ -263,6 +265,7 @@ impl MltStart {
             BufferDesc::gpu_only("bootstrap contributions and strategies, chain starts", resampling_words * 4),
         )?;
 
+        let step_compile = ctx.compile_ahead("mlt_step", constants.clone());
         let kernel = ctx.kernel("mlt_start", &constants)?;
         ctx.run("clear mlt buffers", |rec| {
             rec.fill(&film, 0);
@@ -273,6 +276,7 @@ impl MltStart {
             settings: settings.clone(),
             constants,
             kernel,
+            _step_compile: step_compile,
             bindings: None,
             film,
             counters,

@@ -90,8 +90,9 @@ impl Context {
     }
 
     /// Starts compiling a kernel that will be needed later, on another thread, so that its
-    /// compile overlaps the work before it (lavapipe compiles on the calling thread: a cold
-    /// Metropolis start compiles its two kernels side by side). A failure is ignored here and
+    /// compile overlaps the work before it (a cold Metropolis start builds its two pipelines side
+    /// by side; lavapipe translates a pipeline on the calling thread, though llvmpipe's own
+    /// machine-code compile waits for the first dispatch). A failure is ignored here and
     /// reported by the `kernel` call that needs it. Dropping the guard waits for the compile, so
     /// no compile outlives the work that asked for it (an error path exits cleanly).
     pub fn compile_ahead(self: &Arc<Self>, name: &'static str, constants: Vec<(&'static str, f64)>) -> CompileAhead {

@@ -148,14 +148,23 @@ pub fn chain_pixel(words: &[u32], scale: f64) -> [f32; 3] {
     [0, 1, 2].map(|c| (fixed_point_sum(words[2 * c], words[2 * c + 1]) * scale) as f32)
 }
 
+/// Channel c of a fixed-point pixel as its 64-bit sum.
+fn channel_sum(w: &[u32; FILM_WORDS], c: usize) -> u64 {
+    (w[2 * c + 1] as u64) << 32 | w[2 * c] as u64
+}
+
+fn set_channel_sum(w: &mut [u32; FILM_WORDS], c: usize, sum: u64) {
+    w[2 * c] = sum as u32;
+    w[2 * c + 1] = (sum >> 32) as u32;
+}
+
 /// Sums of fixed-point films, per word pair a 64-bit sum; an overflow is an error.
 fn add_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]]) -> Result<()> {
     for (a, b) in into.iter_mut().zip(from) {
         for c in 0..3 {
-            let wide = |w: &[u32; FILM_WORDS]| (w[2 * c + 1] as u64) << 32 | w[2 * c] as u64;
-            let sum = wide(a).checked_add(wide(b)).context("a fixed-point film sum overflows 64 bits")?;
-            a[2 * c] = sum as u32;
-            a[2 * c + 1] = (sum >> 32) as u32;
+            let sum =
+                channel_sum(a, c).checked_add(channel_sum(b, c)).context("a fixed-point film sum overflows 64 bits")?;
+            set_channel_sum(a, c, sum);
         }
     }
     Ok(())
@@ -166,10 +175,8 @@ fn add_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]]) -> Resu
 pub fn add_scaled_words(into: &mut [[u32; FILM_WORDS]], from: &[[u32; FILM_WORDS]], weight: f64) {
     for (a, b) in into.iter_mut().zip(from) {
         for c in 0..3 {
-            let wide = |w: &[u32; FILM_WORDS]| (w[2 * c + 1] as u64) << 32 | w[2 * c] as u64;
-            let sum = wide(a).saturating_add((wide(b) as f64 * weight).round() as u64);
-            a[2 * c] = sum as u32;
-            a[2 * c + 1] = (sum >> 32) as u32;
+            let sum = channel_sum(a, c).saturating_add((channel_sum(b, c) as f64 * weight).round() as u64);
+            set_channel_sum(a, c, sum);
         }
     }
 }

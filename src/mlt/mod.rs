@@ -609,6 +609,7 @@ impl Mlt {
     /// per-length estimates and the counts go on.
     fn restart(&mut self) -> GpuResult<()> {
         let clock = std::time::Instant::now();
+        let mutations = self.epoch_mutations();
         let s = &mut self.start;
         let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);
         if s.gpu_params.bootstrap_scale > 0.0 {
@@ -616,11 +617,12 @@ impl Mlt {
         }
         s.gpu_params.epoch += 1;
         if s.settings.renders_bootstrap() {
-            let mutations = self.chain_count as u64 * s.settings.restart_iterations as u64;
             s.gpu_params.bootstrap_scale = self.lengths.begin_epoch(s.settings.bootstrap as u64, mutations) as f32;
+            // The parameters with the weights.
             s.write_weights(&self.lengths.weights(self.chain_count))?;
+        } else {
+            s.params.write_mapped(bytemuck::bytes_of(&s.gpu_params))?;
         }
-        s.params.write_mapped(bytemuck::bytes_of(&s.gpu_params))?;
         s.done = 0;
         s.tallies = lengths::Tallies::new(self.lengths.lengths.len(), s.tallies.unit);
         s.bootstrap(s.settings.bootstrap)?;
@@ -755,6 +757,11 @@ impl Mlt {
         self.start.direct_emission().then(|| unit / (self.start.direct_samples.max(1) as f64 * FILM_SCALE))
     }
 
+    /// Mutations of all chains in one epoch (between restarts).
+    fn epoch_mutations(&self) -> u64 {
+        self.chain_count as u64 * self.start.settings.restart_iterations as u64
+    }
+
     /// Whether restarts' bootstraps join the image (`MltSettings::bootstrap_in_image`).
     pub fn bootstrap_in_image(&self) -> bool {
         self.start.settings.renders_bootstrap()
@@ -768,8 +775,7 @@ impl Mlt {
         if s.gpu_params.bootstrap_scale <= 0.0 {
             return None;
         }
-        let epoch = self.chain_count as u64 * s.settings.restart_iterations as u64;
-        let done = (self.stats.mutations - self.epoch_start_mutations) as f64 / epoch as f64;
+        let done = (self.stats.mutations - self.epoch_start_mutations) as f64 / self.epoch_mutations() as f64;
         Some((s.gpu_params.bootstrap_first_pixel, done.min(1.0)))
     }
 

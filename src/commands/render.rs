@@ -144,6 +144,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let unit = if mlt { "mutations" } else { "samples" };
     let mut driver = Driver::new();
+    // Rates are over the steps' time, so they count the rays traced in it (not the bootstrap's).
+    let rays_before_steps = integrator.rays();
     let mut last_checkpoint = Instant::now();
     while driver.pass(&mut integrator, budget)? {
         let paths = integrator.steps() * integrator.paths_per_step(pixels);
@@ -180,7 +182,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     if !args.quiet {
         let paths = (integrator.steps() * integrator.paths_per_step(pixels)) as f64;
-        let rays = si(integrator.rays() as f64 / driver.seconds);
+        let rays = si((integrator.rays() - rays_before_steps) as f64 / driver.seconds);
         let rate = si(paths / driver.seconds);
         match integrator.as_metropolis() {
             None => println!(

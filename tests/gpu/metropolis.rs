@@ -4,6 +4,8 @@
 
 use crate::common::{self, PtRender};
 use glam::Vec3;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
 use vkmlt::film::Image;
 use vkmlt::layout::GpuChain;
 use vkmlt::mlt::{Mlt, MltSampler, MltSettings};
@@ -291,17 +293,19 @@ fn metropolis_matches_the_analytic_enclosure() {
 
 #[test]
 fn the_pooled_b_covers_the_truth_and_narrows() {
-    // The emitting enclosure (every path's expected luminance is 2; at max depth 16 the sum of
-    // 1/2^k stops at 2 (1 - 2^-16)): 100 seeds of a small render, each b with its 95% interval.
+    // The emitting enclosure (every path's expected luminance is 2; at max depth 8 the sum of
+    // 1/2^k stops at 2 (1 - 2^-8)): 100 seeds of a small render, each b with its 95% interval.
+    // (A full bidirectional sample of the enclosure connects every pair of its subpaths' vertices,
+    // so its cost grows as the depth squared.)
     let scene = common::write_and_load(&crate::analytic::emitting_enclosure(0.5, 1.0), "mlt-b-coverage");
-    let truth = 2.0 * (1.0 - 0.5f64.powi(16));
+    let truth = 2.0 * (1.0 - 0.5f64.powi(8));
     let ctx = common::ctx();
     let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
     let settings = MltSettings { chains: 256, bootstrap: 1 << 12, restart_iterations: 4, ..Default::default() };
     let mut covered = 0;
     let mut narrowing = Vec::new();
     for seed in 0..100 {
-        let fs = FrameSettings { width: 8, height: 8, max_depth: 16, rr_depth: 5, seed };
+        let fs = FrameSettings { width: 8, height: 8, max_depth: 8, rr_depth: 5, seed };
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
         let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
         let first_error = mlt.b_error;
@@ -359,6 +363,11 @@ fn bad_metropolis_settings_are_clear_errors() {
     assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
 }
 
+/// The bootstrap of the renders checked against bdpt at 16x16: 128 paths per pixel, as many as
+/// the references' samples (a bootstrap path costs about one bdpt sample, and at 64 mutations
+/// per pixel the bootstrap is most of a render's time).
+const CHECK_BOOTSTRAP: u32 = 1 << 15;
+
 /// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels at 64 mutations per pixel, 8 seeds
 /// of each: per block and in mean.
 fn check_against_bdpt(name: &str, settings: impl Fn() -> MltSettings, what: &str) {
@@ -383,17 +392,7 @@ fn check_against_bdpt_at(name: &str, mutations_per_pixel: u32, settings: impl Fn
 pub(crate) fn check_renders_against_bdpt(name: &str, render: impl Fn(&Scene, u32) -> Image, what: &str) {
     let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
     let (w, h) = (16, 16);
-    // Eight seeds of each (not four of twice the work): block errors from the spread of four
-    // seeds make z heavy-tailed enough that a render in agreement failed the bounds (mean z^2
-    // 6.65 for seeds 20-23 of spot-caustic's lens steps, 1.4 and 2.4 for seeds 40-43 and 60-63).
-    let bdpt = |seed| PtRender { width: w, height: h, spp: 128, per_pass: 64, seed, ..PtRender::bdpt() }.run(&scene);
-    let references: Vec<Image> = (1..9)
-        .map(|seed| {
-            let (img, stats) = bdpt(seed);
-            assert_eq!(stats.guarded, 0, "{name}: guarded bdpt samples");
-            img
-        })
-        .collect();
+    let references = bdpt_references(name, &scene);
     let images: Vec<Image> = (0..8).map(|seed| render(&scene, 20 + seed)).collect();
     for img in &images {
         assert!(img.is_finite(), "{name}: non-finite Metropolis pixels");
@@ -409,9 +408,30 @@ pub(crate) fn check_renders_against_bdpt(name: &str, render: impl Fn(&Scene, u32
     assert!((m - r).abs() <= 5.0 * (e * e + re * re).sqrt(), "{name} ({what}): mean {m} +- {e} vs bdpt {r} +- {re}");
 }
 
+/// The references of `check_renders_against_bdpt` for scene `name`: bdpt at 16x16, seeds 1 to 8.
+/// Eight seeds of each side (not four of twice the work): block errors from the spread of four
+/// seeds make z heavy-tailed enough that a render in agreement failed the bounds (mean z^2 6.65
+/// for seeds 20-23 of spot-caustic's lens steps, 1.4 and 2.4 for seeds 40-43 and 60-63). Rendered
+/// once per test run and shared by the tests that check against them.
+fn bdpt_references(name: &str, scene: &Scene) -> Arc<Vec<Image>> {
+    type Cache = Mutex<HashMap<String, Arc<OnceLock<Arc<Vec<Image>>>>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let slot = CACHE.get_or_init(Default::default).lock().unwrap().entry(name.to_string()).or_default().clone();
+    slot.get_or_init(|| {
+        let render = |seed| {
+            let (img, stats) =
+                PtRender { width: 16, height: 16, spp: 128, per_pass: 64, seed, ..PtRender::bdpt() }.run(scene);
+            assert_eq!(stats.guarded, 0, "{name}: guarded bdpt samples");
+            img
+        };
+        Arc::new((1..9).map(render).collect())
+    })
+    .clone()
+}
+
 #[test]
 fn metropolis_agrees_with_bdpt_per_block_on_every_scene() {
-    let settings = || MltSettings { chains: 1024, bootstrap: 1 << 16, ..Default::default() };
+    let settings = || MltSettings { chains: 1024, bootstrap: CHECK_BOOTSTRAP, ..Default::default() };
     for name in ["cornell-box", "caustic-sphere", "glass-light", "torus-glass-cube", "door-ajar", "spot-caustic"] {
         check_against_bdpt(name, settings, "defaults");
     }
@@ -420,8 +440,12 @@ fn metropolis_agrees_with_bdpt_per_block_on_every_scene() {
 #[test]
 fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
     let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
-    let settings =
-        |direct_emission| MltSettings { chains: 1024, bootstrap: 1 << 16, direct_emission, ..Default::default() };
+    let settings = |direct_emission| MltSettings {
+        chains: 1024,
+        bootstrap: CHECK_BOOTSTRAP,
+        direct_emission,
+        ..Default::default()
+    };
     // Paths of one segment only: no chain starts, and direct emission alone makes the image,
     // per block as the path tracer's (8 seeds of each; the light fills some of the 4x4 blocks).
     let (w, h) = (16, 16);
@@ -450,17 +474,22 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
 fn lens_steps_and_adaptive_sizes_keep_the_stationary_distribution() {
     // The lens step alone (every small step one) and the adaptive size with a far target, each
     // against bdpt per block, on a scene with a caustic (light subpaths matter).
-    let lens = || MltSettings { chains: 1024, bootstrap: 1 << 16, lens_step: 1.0, ..Default::default() };
+    let lens = || MltSettings { chains: 1024, bootstrap: CHECK_BOOTSTRAP, lens_step: 1.0, ..Default::default() };
     check_against_bdpt("spot-caustic", lens, "lens steps only");
-    let adaptive =
-        || MltSettings { chains: 1024, bootstrap: 1 << 16, adaptive_acceptance: Some(0.6), ..Default::default() };
+    let adaptive = || MltSettings {
+        chains: 1024,
+        bootstrap: CHECK_BOOTSTRAP,
+        adaptive_acceptance: Some(0.6),
+        ..Default::default()
+    };
     check_against_bdpt("spot-caustic", adaptive, "adaptive size, target 0.6");
 }
 
 #[test]
 fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
-    // Every 8 iterations (4 epochs here), on the scene whose stuck chains they are for.
-    let restarts = || MltSettings { chains: 1024, bootstrap: 1 << 16, restart_iterations: 8, ..Default::default() };
+    // Every 8 of the 16 iterations (two epochs), on the scene whose stuck chains they are for.
+    let restarts =
+        || MltSettings { chains: 1024, bootstrap: CHECK_BOOTSTRAP, restart_iterations: 8, ..Default::default() };
     check_against_bdpt("caustic-sphere", restarts, "restarts every 8 iterations");
     // Slices of uneven sizes across the restarts give the image of whole iterations.
     let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
@@ -520,7 +549,7 @@ fn chains_of_one_iteration_agree_with_bdpt() {
     // A chain start replays its bootstrap path's strategy alone (mlt_start.wgsl): its F must be
     // that strategy's value in the full sample, or an image made mostly of starts is biased.
     // 1024 chains at 16x16 and 4 mutations per pixel: one iteration each.
-    let settings = || MltSettings { chains: 1024, bootstrap: 1 << 16, ..Default::default() };
+    let settings = || MltSettings { chains: 1024, bootstrap: CHECK_BOOTSTRAP, ..Default::default() };
     for name in ["cornell-box", "spot-caustic"] {
         check_against_bdpt_at(name, 4, settings, "one iteration per chain");
     }
@@ -530,13 +559,15 @@ fn chains_of_one_iteration_agree_with_bdpt() {
 fn the_largest_bootstrap_resamples_as_well_as_a_small_one() {
     // A 2^24-path bootstrap (the documented maximum) used to give a far worse image than 2^16:
     // its f32 prefix sum in one workgroup lost the running sum's low bits and hit lavapipe's
-    // loop limiter. Three segments keep the 16M bootstrap paths short.
+    // loop limiter. Three segments keep the 16M bootstrap paths short, and the path sampler
+    // (whose bootstrap and resampling are the bidirectional one's, less the per-length sums)
+    // takes a quarter of a full bidirectional sample's time per path (16M of those took 250 s).
     let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
     let (w, h, depth) = (16, 16, 3);
     let (reference, _) =
         PtRender { width: w, height: h, spp: 4096, per_pass: 256, max_depth: depth, ..Default::default() }.run(&scene);
     let render = |bootstrap: u32, seed: u32| {
-        let settings = MltSettings { chains: 4096, bootstrap, ..Default::default() };
+        let settings = MltSettings { chains: 4096, bootstrap, sampler: MltSampler::Path, ..Default::default() };
         let ctx = common::ctx();
         let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
         let fs = FrameSettings { width: w, height: h, max_depth: depth, rr_depth: 0, seed };

@@ -155,7 +155,7 @@ fn mlt_shard(scene: &Scene, seed: u32, whole: &MltSettings, mutations_per_pixel:
 }
 
 fn mlt_whole() -> MltSettings {
-    MltSettings { chains: 1024, bootstrap: 1 << 16, restart_iterations: 8, ..Default::default() }
+    MltSettings { chains: 1024, bootstrap: 1 << 15, restart_iterations: 8, ..Default::default() }
 }
 
 #[test]

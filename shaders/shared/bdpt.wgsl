@@ -67,7 +67,11 @@ fn is_surface(v: Vertex) -> bool {
 }
 
 fn is_delta_light(v: Vertex) -> bool {
-    return v.kind == VERTEX_LIGHT + LIGHT_POINT || v.kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL;
+    return is_delta_light_kind(v.kind);
+}
+
+fn is_delta_light_kind(kind: u32) -> bool {
+    return kind == VERTEX_LIGHT + LIGHT_POINT || kind == VERTEX_LIGHT + LIGHT_DIRECTIONAL;
 }
 
 // A solid-angle density at `source` toward `to`, per unit area at `to`; per projected solid
@@ -328,13 +332,17 @@ fn remap0(x: f32) -> f32 {
 // them are given, and the camera end's forward density (the arrays hold the subpaths as sampled).
 fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
     if s + t == 2u { return 1.0; }
+    // The loops read the three fields they need, not whole vertices, and each vertex's delta
+    // flag once (as the vertex before one, then as the vertex itself): 13% of bdpt's time on the
+    // Cornell box went to these weights.
     var sum = 0.0;
     // Camera side: the strategies with fewer camera vertices (t = 0 cannot hit a pinhole).
+    let camera = vertex_base;
     var ri = 1.0;
+    var delta_here = false;   // vertex i's flag; the connection vertex t - 1 counts as not delta
     for (var i = t - 1u; i > 0u; i--) {
-        let v = camera_vertex(i);
-        var rev = v.pdf_rev;
-        var fwd = v.pdf_fwd;
+        var rev = path_vertices[camera + i].pdf_rev;
+        var fwd = path_vertices[camera + i].pdf_fwd;
         if i == t - 1u {
             rev = pt_rev;
             fwd = pt_fwd;
@@ -342,22 +350,27 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
             rev = pt_minus_rev;
         }
         ri *= remap0(rev) / remap0(fwd);
-        let delta_here = v.delta != 0u && i != t - 1u;
-        let delta_before = camera_vertex(i - 1u).delta != 0u;
+        let delta_before = path_vertices[camera + i - 1u].delta != 0u;
         if !delta_here && !delta_before { sum += ri * ri; }
+        delta_here = delta_before;
     }
     // Light side: the strategies with fewer light vertices.
+    let light = vertex_base + light_base();
     ri = 1.0;
+    delta_here = false;
     for (var k = 0u; k < s; k++) {
         let i = s - 1u - k;
-        let v = light_vertex(i);
-        var rev = v.pdf_rev;
+        var rev = path_vertices[light + i].pdf_rev;
         if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
-        ri *= remap0(rev) / remap0(v.pdf_fwd);
-        let delta_here = v.delta != 0u && i != s - 1u;
+        ri *= remap0(rev) / remap0(path_vertices[light + i].pdf_fwd);
         var delta_before = false;
-        if i > 0u { delta_before = light_vertex(i - 1u).delta != 0u; } else { delta_before = is_delta_light(v); }
+        if i > 0u {
+            delta_before = path_vertices[light + i - 1u].delta != 0u;
+        } else {
+            delta_before = is_delta_light_kind(path_vertices[light].kind);
+        }
         if !delta_here && !delta_before { sum += ri * ri; }
+        delta_here = delta_before;
     }
     let w = 1.0 / (1.0 + sum);
     return select(0.0, w, w == w);

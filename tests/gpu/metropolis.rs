@@ -363,6 +363,9 @@ fn bad_metropolis_settings_are_clear_errors() {
     assert!(e.contains("fits at most") && e.contains("chains"), "{e}");
 }
 
+/// The side of the images checked against bdpt, pixels.
+const CHECK_SIDE: u32 = 16;
+
 /// The bootstrap of the renders checked against bdpt at 16x16: 128 paths per pixel, as many as
 /// the references' samples (a bootstrap path costs about one bdpt sample, and at 64 mutations
 /// per pixel the bootstrap is most of a render's time).
@@ -379,7 +382,7 @@ fn check_against_bdpt_at(name: &str, mutations_per_pixel: u32, settings: impl Fn
     check_renders_against_bdpt(
         name,
         |scene, seed| {
-            let (img, mlt) = mlt_render(scene, 16, 16, mutations_per_pixel, seed, settings());
+            let (img, mlt) = mlt_render(scene, CHECK_SIDE, CHECK_SIDE, mutations_per_pixel, seed, settings());
             assert_eq!(mlt.stats.guarded + mlt.stats.bootstrap_guarded, 0, "{name}: guarded Metropolis paths");
             img
         },
@@ -391,12 +394,11 @@ fn check_against_bdpt_at(name: &str, mutations_per_pixel: u32, settings: impl Fn
 /// and in mean.
 pub(crate) fn check_renders_against_bdpt(name: &str, render: impl Fn(&Scene, u32) -> Image, what: &str) {
     let scene = common::load(&common::repo_path(&format!("scenes/{name}.gltf")));
-    let (w, h) = (16, 16);
     let references = bdpt_references(name, &scene);
     let images: Vec<Image> = (0..8).map(|seed| render(&scene, 20 + seed)).collect();
     for img in &images {
         assert!(img.is_finite(), "{name}: non-finite Metropolis pixels");
-        assert_eq!((img.width, img.height), (w, h));
+        assert_eq!((img.width, img.height), (CHECK_SIDE, CHECK_SIDE));
     }
     let (mean_z2, max_z) = block_agreement(&images, &references, 4);
     let (m, e) = common::mean_and_error(images.iter().map(|i| i.mean_luminance()));
@@ -420,7 +422,8 @@ fn bdpt_references(name: &str, scene: &Scene) -> Arc<Vec<Image>> {
     slot.get_or_init(|| {
         let render = |seed| {
             let (img, stats) =
-                PtRender { width: 16, height: 16, spp: 128, per_pass: 64, seed, ..PtRender::bdpt() }.run(scene);
+                PtRender { width: CHECK_SIDE, height: CHECK_SIDE, spp: 128, per_pass: 64, seed, ..PtRender::bdpt() }
+                    .run(scene);
             assert_eq!(stats.guarded, 0, "{name}: guarded bdpt samples");
             img
         };

@@ -10,9 +10,14 @@ pub const FILM_SCALE: f64 = 16777216.0;
 /// Words per pixel of a fixed-point film: per channel a 64-bit sum, low word first.
 pub const FILM_WORDS: usize = 6;
 
-/// A channel's sum of a fixed-point film, in film units, from its (low, high) words.
+/// A channel's 64-bit sum of a fixed-point film, in film units, from its (low, high) words.
+pub fn fixed_point_words_sum(low: u32, high: u32) -> u64 {
+    (high as u64) << 32 | low as u64
+}
+
+/// `fixed_point_words_sum` as a float.
 pub fn fixed_point_sum(low: u32, high: u32) -> f64 {
-    ((high as u64) << 32 | low as u64) as f64
+    fixed_point_words_sum(low, high) as f64
 }
 
 /// Linear RGB pixels, row-major from the top-left.

@@ -14,7 +14,7 @@
 //! A partial is an EXR whose RGB is the shard's own image (viewable) and whose extra channels
 //! hold the raw sums the merge adds, with the settings every shard must share in its header.
 
-use crate::film::{fixed_point_sum, Image, FILM_SCALE, FILM_WORDS};
+use crate::film::{fixed_point_sum, fixed_point_words_sum, Image, FILM_SCALE, FILM_WORDS};
 use crate::mlt::MltSettings;
 use crate::output::write_atomically;
 use anyhow::{bail, Context as _, Result};
@@ -150,7 +150,7 @@ pub fn chain_pixel(words: &[u32], scale: f64) -> [f32; 3] {
 
 /// Channel c of a fixed-point pixel as its 64-bit sum.
 fn channel_sum(w: &[u32; FILM_WORDS], c: usize) -> u64 {
-    (w[2 * c + 1] as u64) << 32 | w[2 * c] as u64
+    fixed_point_words_sum(w[2 * c], w[2 * c + 1])
 }
 
 fn set_channel_sum(w: &mut [u32; FILM_WORDS], c: usize, sum: u64) {

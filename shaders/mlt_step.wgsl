@@ -69,6 +69,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     var chain = chains[c];
     let weights = mlt.lengths[chain.segments];
     step_scale = weights.small_scale;
+    let dims = chain_dims(chain.segments);
     var rays = 0u;
     var guarded = 0u;
     var accepted = 0u;
@@ -114,7 +115,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         }
         let lum_before = chain.lum;
         if to_unit(pcg_hash(proposal_key_value ^ SALT_ACCEPT)) < a {
-            for (var d = 0u; d < mlt.state_dims; d++) {
+            for (var d = 0u; d < dims; d++) {
                 chain_u[d * mlt.chains + c] = proposal_sample(d);
             }
             chain.film_x = p.film.x;

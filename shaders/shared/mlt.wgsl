@@ -196,6 +196,14 @@ fn vertices_fit() -> bool {
     return !BIDIRECTIONAL || vertex_base + 2u * light_base() <= arrayLength(&path_vertices);
 }
 
+// The stored dimensions a chain of `segments` segments reads (BIDIRECTIONAL: its length's; the
+// path sampler's chains have every length). Only these are written when a chain starts or
+// accepts: at the Cornell box's max depth 8 a chain of 3 segments reads 30 of the 90 stored.
+fn chain_dims(segments: u32) -> u32 {
+    if !BIDIRECTIONAL || test_target() { return mlt.state_dims; }
+    return min(dims_for_length(segments), mlt.state_dims);
+}
+
 // The path length of bootstrap path i: every length in turn (multiplexed MLT), else 0.
 fn bootstrap_segments(i: u32) -> u32 {
     return select(0u, i % frame.max_depth + 1u, BIDIRECTIONAL);

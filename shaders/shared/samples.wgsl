@@ -49,6 +49,16 @@ fn connect_dim(v: u32, j: u32) -> u32 {
     return stream_dim(STREAM_CONNECT, STRATEGY_DIMS + CONNECT_DIMS * (v - 1u) + j);
 }
 
+// Dimensions that every strategy of a path of `segments` segments reads: each stream as long as
+// its longest use (src/mlt/settings.rs streams::dims_for_depth, its twin, says which).
+fn dims_for_length(segments: u32) -> u32 {
+    let inner = max(segments, 1u) - 1u;
+    let camera = FILM_DIMS + time_dims() + CAMERA_VERTEX_DIMS * inner;
+    let light = LIGHT_START_DIMS + LIGHT_VERTEX_DIMS * (max(segments, 2u) - 2u);
+    let connect = STRATEGY_DIMS + CONNECT_DIMS * inner;
+    return STREAMS * max(camera, max(light, connect));
+}
+
 // The number that picks a multiplexed Metropolis proposal's strategy (shared/bdpt.wgsl).
 fn strategy_dim() -> u32 {
     return stream_dim(STREAM_CONNECT, 0u);

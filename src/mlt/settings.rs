@@ -268,7 +268,8 @@ pub mod streams {
     /// Primary-sample dimensions of every strategy of a path of `segments` segments: each
     /// stream as long as its longest use (the camera's with s = 0 scatters at its vertices
     /// 1..segments - 1, the light's with t = 1 at 1..segments - 2, and s = 1 connects at camera
-    /// vertex segments - 1).
+    /// vertex segments - 1). shaders/shared/samples.wgsl `dims_for_length` is its twin: a chain
+    /// writes back only those of its own length.
     pub fn dims_for_depth(segments: u32, motion: bool) -> u32 {
         let camera = FILM_DIMS + super::time_dims(motion) + CAMERA_VERTEX_DIMS * segments.saturating_sub(1);
         let light = LIGHT_START_DIMS + LIGHT_VERTEX_DIMS * segments.saturating_sub(2);

@@ -165,7 +165,8 @@ fn finish_chain(c: u32, p: PathSample, segments: u32) {
         f = vec3<f32>(0.0);
     }
     chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, segments);
-    for (var d = 0u; d < chain_dims(segments); d++) {
+    let dims = chain_dims(segments);
+    for (var d = 0u; d < dims; d++) {
         chain_u[d * mlt.chains + c] = primary_sample(d);
     }
 }

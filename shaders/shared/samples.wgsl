@@ -50,7 +50,8 @@ fn connect_dim(v: u32, j: u32) -> u32 {
 }
 
 // Dimensions that every strategy of a path of `segments` segments reads: each stream as long as
-// its longest use (src/mlt/settings.rs streams::dims_for_depth, its twin, says which).
+// its longest use (src/mlt/settings.rs streams::dims_for_depth, its twin, says which; the layout
+// test runs both).
 fn dims_for_length(segments: u32) -> u32 {
     let inner = max(segments, 1u) - 1u;
     let camera = FILM_DIMS + time_dims() + CAMERA_VERTEX_DIMS * inner;

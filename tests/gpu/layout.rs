@@ -452,6 +452,27 @@ fn constants_shared_with_wgsl_agree() {
 }
 
 #[test]
+fn stored_dimensions_per_path_length_agree_with_wgsl() {
+    // A chain writes back dims_for_length(k) samples of its path (mlt.wgsl chain_dims): were the
+    // WGSL twin to count fewer than the sampler reads, the stored state would drift from the path.
+    use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
+    use vkmlt::mlt::settings::streams;
+    let ctx = common::ctx();
+    let lengths = 65u32;
+    for motion in [false, true] {
+        let kernel = ctx.kernel("dims_check", &[("MOTION", motion as u32 as f64)]).unwrap();
+        let dims = Buffer::new(&ctx, BufferDesc::gpu_only("dims", lengths as u64 * 4)).unwrap();
+        let bindings = Bindings::from_available(&ctx, &kernel, &[("dims", &dims)]).unwrap();
+        ctx.run("dims check", |rec| rec.dispatch(&kernel, &bindings, &[], [lengths.div_ceil(64), 1, 1])).unwrap();
+        let bytes = dims.download().unwrap();
+        let wgsl: &[u32] = bytemuck::cast_slice(&bytes);
+        let rust: Vec<u32> = (0..lengths).map(|k| streams::dims_for_depth(k, motion)).collect();
+        assert_eq!(wgsl, &rust[..], "motion {motion}: dims_for_length (WGSL) against dims_for_depth (Rust)");
+    }
+    common::assert_no_validation_errors();
+}
+
+#[test]
 fn the_kernel_contract_is_checked() {
     // A misspelt feature name is an error, not a kernel with the default.
     let e = shader::compile("pt", &[("USE_SPECULR", 1.0)]).err().unwrap().to_string();

@@ -32,7 +32,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     if vertex_base + 2u * light_base() > arrayLength(&path_vertices) { return; }
     results[slot] = vec4<f32>(0.0);
     sample_key = pcg_hash(frame.seed ^ pcg_hash(slot));
-    let nc = trace_subpath(0u, start_path(), frame.max_depth + 1u);
+    let nc = trace_subpaths(start_path(), vec2<u32>(frame.max_depth + 1u, 0u), false).x;
     let last = min(nc, frame.max_depth);
     if last < 2u { return; }
     let t = 2u + min(u32(to_unit(pcg_hash(sample_key ^ 0x5eedu)) * f32(last - 1u)), last - 2u);

@@ -168,116 +168,47 @@ fn scatter(v: Vertex, wi_world: vec3<f32>, importance: bool) -> Scatter {
     return out;
 }
 
-// Extends the subpath at path_vertices[base..], whose endpoint is path_vertices[base], by BSDF
-// sampling, starting with a ray from `origin` along `dir` whose solid-angle density is pdf_dir,
-// up to `max_vertices` vertices. Returns the vertex count.
-fn random_walk(base: u32, origin_in: vec3<f32>, dir_in: vec3<f32>, beta_in: vec3<f32>, pdf_dir: f32,
-               importance: bool, max_vertices: u32) -> u32 {
-    var count = 1u;
-    var origin = origin_in;
-    var dir = dir_in;
-    var beta = beta_in;
-    var pdf_fwd = pdf_dir;
-    let start_beta = max3(beta_in);
-    // The last vertex so far, kept here rather than read back from the buffer (its pdf_rev,
-    // which is written later, is not used here).
-    var prev = path_vertices[base];
-    loop {
-        if count >= max_vertices { break; }
-        let hit = intersect(origin, dir, 3.0e38, false);
-        bdpt_rays++;
-        if hit.triangle == NO_HIT { break; }
-        beta *= transmittance(prev, dir, hit.t);
-        let s = surface_at(hit, dir);
-        var v: Vertex;
-        v.position = s.position;
-        v.kind = VERTEX_SURFACE;
-        v.wo = -dir;
-        v.triangle = hit.triangle;
-        v.beta = beta;
-        v.b1 = hit.b1;
-        v.b2 = hit.b2;
-        v.ng = s.ng;
-        v.pdf_fwd = to_area_density(pdf_fwd, prev, v);
-        v.pdf_rev = 0.0;
-        v.delta = 0u;
-        path_vertices[base + count] = v;
-        count++;
-        if count >= max_vertices { break; }
-
-        // Scatter: the sample's numbers are those of this surface vertex (index count - 1).
-        let index = count - 1u;
-        var u: vec4<f32>;
-        for (var j = 0u; j < 4u; j++) {
-            u[j] = primary_sample(select(camera_dim(index, j), light_dim(index, j), importance));
-        }
-        let m = material_at(s.material, hit.triangle, hit.b1, hit.b2);
-        let f = frame_around(s.ns);
-        let wo = to_local(f, -dir);
-        let eta = select(1.0 / m.ior, m.ior, s.front);
-        let bs = bsdf_sample(m, wo, eta, u.x, u.yz, importance);
-        if bs.pdf <= 0.0 { break; }
-        let wi_world = to_world(f, bs.wi);
-        if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { break; }
-        var weight = bs.weight;
-        if importance {
-            let wo_ng = abs(dot(dir, s.ng));
-            weight *= select(0.0, wo.z * abs(dot(wi_world, s.ng)) / (wo_ng * abs(bs.wi.z)), wo_ng > 0.0);
-        }
-        beta *= weight;
-        if !(max3(beta) > 0.0) { break; }
-        // Russian roulette on the segments to come, as the path tracer's, on the throughput of
-        // the scattering so far: a light subpath's beta starts at Le cos / pdf, whose size
-        // depends on the light's area and power (at a scene scale of 1e-3 it was about 1e-7 on
-        // the Cornell box, so light subpaths ended at rr_depth with weights of 1e7).
-        if frame.rr_depth > 0u && index >= frame.rr_depth {
-            let q = min(max3(beta) / start_beta, 0.95);
-            if u.w >= q { break; }
-            beta /= q;
-        }
-        var pdf_rev = 0.0;
-        if bs.delta {
-            v.delta = 1u;
-            // pdf_fwd is still the density of the ray that found v: restated for a delta vertex.
-            v.pdf_fwd = to_area_density(pdf_fwd, prev, v);
-            path_vertices[base + index].delta = 1u;
-            path_vertices[base + index].pdf_fwd = v.pdf_fwd;
-            pdf_fwd = 0.0;
-        } else {
-            pdf_fwd = bs.pdf;
-            pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
-        }
-        path_vertices[base + index - 1u].pdf_rev = to_area_density(pdf_rev, v, prev);
-        prev = v;
-        origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
-        dir = wi_world;
-    }
-    return count;
+// One subpath's walk in progress: its last vertex and the ray that leaves it.
+struct Walk {
+    prev: Vertex,           // the last vertex so far (its pdf_rev, written later, is not used here)
+    origin: vec3<f32>,
+    count: u32,             // vertices so far
+    dir: vec3<f32>,
+    max_vertices: u32,
+    beta: vec3<f32>,        // throughput of the ray along dir
+    pdf_fwd: f32,           // solid-angle density of that ray
+    start_beta: f32,        // max3 of the first ray's throughput (Russian roulette's reference)
+    base: u32,              // where the subpath's vertices start in path_vertices
+    importance: bool,       // the light subpath (it carries importance's adjoint BSDFs)
+    ended: bool,
 }
 
-// Traces the camera subpath (side 0) or the light subpath (side 1) of at most `max_vertices`
-// vertices; returns its vertex count.
-fn trace_subpath(side: u32, film: vec2<f32>, max_vertices: u32) -> u32 {
+// Starts the camera subpath (side 0) or the light subpath (side 1) of at most `max_vertices`
+// vertices (>= 1): writes its endpoint and returns the walk from it (0 vertices, ended, if no
+// light was sampled).
+fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
+    var w: Walk;
     var v: Vertex;
-    var origin: vec3<f32>;
-    var dir: vec3<f32>;
-    var beta = vec3<f32>(1.0);
-    var pdf_dir: f32;
+    w.beta = vec3<f32>(1.0);
     if side == 0u {
         v.position = camera_position();
         v.kind = VERTEX_CAMERA;
         v.beta = vec3<f32>(1.0);
         v.ng = camera_forward();
         v.pdf_fwd = 1.0;
-        origin = v.position;
-        dir = camera_direction(film);
-        pdf_dir = camera_pdf(dir);
+        w.origin = v.position;
+        w.dir = camera_direction(film);
+        w.pdf_fwd = camera_pdf(w.dir);
     } else {
         let es = sample_emission(primary_sample(light_dim(0u, 0u)),
                                  vec2<f32>(primary_sample(light_dim(0u, 1u)), primary_sample(light_dim(0u, 2u))),
                                  vec2<f32>(primary_sample(light_dim(0u, 3u)), primary_sample(light_dim(0u, 4u))),
                                  primary_sample(light_dim(0u, 5u)));
-        if !(es.pdf_origin > 0.0 && es.pdf_dir > 0.0 && max3(es.le) > 0.0) { return 0u; }
+        if !(es.pdf_origin > 0.0 && es.pdf_dir > 0.0 && max3(es.le) > 0.0) {
+            w.count = 0u;
+            w.ended = true;
+            return w;
+        }
         v.position = es.position;
         v.kind = VERTEX_LIGHT + es.kind;
         v.triangle = es.source;
@@ -286,21 +217,136 @@ fn trace_subpath(side: u32, film: vec2<f32>, max_vertices: u32) -> u32 {
         v.ng = select(es.ng, es.dir, es.kind == LIGHT_DIRECTIONAL);
         v.beta = es.le / es.pdf_origin;
         v.pdf_fwd = es.pdf_origin;
-        origin = es.position;
-        dir = es.dir;
+        w.origin = es.position;
+        w.dir = es.dir;
         var cos0 = 1.0;
         if es.kind == LIGHT_AREA {
             cos0 = abs(dot(es.ng, es.dir));
-            origin = offset_origin(es.position, es.error, es.ng, es.dir);
+            w.origin = offset_origin(es.position, es.error, es.ng, es.dir);
         }
-        beta = es.le * (cos0 / (es.pdf_origin * es.pdf_dir));
-        pdf_dir = es.pdf_dir;
+        w.beta = es.le * (cos0 / (es.pdf_origin * es.pdf_dir));
+        w.pdf_fwd = es.pdf_dir;
     }
     v.pdf_rev = 0.0;
     v.delta = 0u;
-    let base = vertex_base + side * light_base();
-    path_vertices[base] = v;
-    return random_walk(base, origin, dir, beta, pdf_dir, side == 1u, max_vertices);
+    w.base = vertex_base + side * light_base();
+    path_vertices[w.base] = v;
+    w.prev = v;
+    w.count = 1u;
+    w.max_vertices = max_vertices;
+    w.start_beta = max3(w.beta);
+    w.importance = side == 1u;
+    w.ended = w.count >= max_vertices;
+    return w;
+}
+
+// Extends the walk by one vertex: traces its ray, stores the vertex it hits and samples the
+// BSDF there for the next ray; ends the walk at a miss, at its vertex limit, at an absorbed or
+// zero-weight sample, or by Russian roulette.
+fn walk_step(w_in: Walk) -> Walk {
+    var w = w_in;
+    let hit = intersect(w.origin, w.dir, 3.0e38, false);
+    bdpt_rays++;
+    w.ended = true;
+    if hit.triangle == NO_HIT { return w; }
+    let prev = w.prev;
+    w.beta *= transmittance(prev, w.dir, hit.t);
+    let s = surface_at(hit, w.dir);
+    var v: Vertex;
+    v.position = s.position;
+    v.kind = VERTEX_SURFACE;
+    v.wo = -w.dir;
+    v.triangle = hit.triangle;
+    v.beta = w.beta;
+    v.b1 = hit.b1;
+    v.b2 = hit.b2;
+    v.ng = s.ng;
+    v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
+    v.pdf_rev = 0.0;
+    v.delta = 0u;
+    path_vertices[w.base + w.count] = v;
+    w.count++;
+    if w.count >= w.max_vertices { return w; }
+
+    // Scatter: the sample's numbers are those of this surface vertex (index count - 1).
+    let index = w.count - 1u;
+    var u: vec4<f32>;
+    for (var j = 0u; j < 4u; j++) {
+        u[j] = primary_sample(select(camera_dim(index, j), light_dim(index, j), w.importance));
+    }
+    let m = material_at(s.material, hit.triangle, hit.b1, hit.b2);
+    let f = frame_around(s.ns);
+    let wo = to_local(f, -w.dir);
+    let eta = select(1.0 / m.ior, m.ior, s.front);
+    let bs = bsdf_sample(m, wo, eta, u.x, u.yz, w.importance);
+    if bs.pdf <= 0.0 { return w; }
+    let wi_world = to_world(f, bs.wi);
+    if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { return w; }
+    var weight = bs.weight;
+    if w.importance {
+        let wo_ng = abs(dot(w.dir, s.ng));
+        weight *= select(0.0, wo.z * abs(dot(wi_world, s.ng)) / (wo_ng * abs(bs.wi.z)), wo_ng > 0.0);
+    }
+    w.beta *= weight;
+    if !(max3(w.beta) > 0.0) { return w; }
+    // Russian roulette on the segments to come, as the path tracer's, on the throughput of
+    // the scattering so far: a light subpath's beta starts at Le cos / pdf, whose size
+    // depends on the light's area and power (at a scene scale of 1e-3 it was about 1e-7 on
+    // the Cornell box, so light subpaths ended at rr_depth with weights of 1e7).
+    if frame.rr_depth > 0u && index >= frame.rr_depth {
+        let q = min(max3(w.beta) / w.start_beta, 0.95);
+        if u.w >= q { return w; }
+        w.beta /= q;
+    }
+    var pdf_rev = 0.0;
+    if bs.delta {
+        v.delta = 1u;
+        // pdf_fwd is still the density of the ray that found v: restated for a delta vertex.
+        v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
+        path_vertices[w.base + index].delta = 1u;
+        path_vertices[w.base + index].pdf_fwd = v.pdf_fwd;
+        w.pdf_fwd = 0.0;
+    } else {
+        w.pdf_fwd = bs.pdf;
+        pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
+    }
+    path_vertices[w.base + index - 1u].pdf_rev = to_area_density(pdf_rev, v, prev);
+    w.prev = v;
+    w.origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
+    w.dir = wi_world;
+    w.ended = false;
+    return w;
+}
+
+// Traces the camera subpath to at most wanted.x vertices, then the light subpath to at most
+// wanted.y (none for 0, or when the camera's came out shorter and `light_after_short` is
+// false); returns their vertex counts. One loop walks both: an invocation whose camera subpath
+// has ended extends its light subpath while others still extend their camera subpaths, so
+// invocations that trace as many rays in all (the strategies of one path length, t - 1 camera
+// and s - 1 light rays) trace them together instead of waiting for each other once per
+// subpath (Metropolis iterations 8-9% faster on lavapipe). Both walks start before the loop,
+// so that all invocations sample their emitters together.
+fn trace_subpaths(film: vec2<f32>, wanted: vec2<u32>, light_after_short: bool) -> vec2<u32> {
+    var counts = vec2<u32>(0u);
+    var light: Walk;
+    if wanted.y > 0u { light = start_walk(1u, film, wanted.y); }
+    var camera_side = true;
+    var w = start_walk(0u, film, wanted.x);
+    loop {
+        if w.ended {
+            if !camera_side {
+                counts.y = w.count;
+                break;
+            }
+            counts.x = w.count;
+            if wanted.y == 0u || (!light_after_short && w.count < wanted.x) { break; }
+            camera_side = false;
+            w = light;
+            continue;
+        }
+        w = walk_step(w);
+    }
+    return counts;
 }
 
 // Solid-angle density (per unit area for directional lights) with which light endpoint v
@@ -524,12 +570,9 @@ fn start_path() -> vec2<f32> {
 fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     bdpt_rays = 0u;
     let film = start_path();
-    var counts: array<u32, 2>;
-    for (var side = 0u; side < 2u; side++) {
-        // A path has at most max_segments segments: the camera subpath max_segments + 1
-        // vertices (s = 0), the light subpath max_segments (t = 1).
-        counts[side] = trace_subpath(side, film, max_segments + 1u - side);
-    }
+    // A path has at most max_segments segments: the camera subpath max_segments + 1 vertices
+    // (s = 0), the light subpath max_segments (t = 1).
+    let counts = trace_subpaths(film, vec2<u32>(max_segments + 1u, max_segments), true);
     var radiance = vec3<f32>(0.0);
     // By path length k (segments), so that each length's total can be recorded.
     let longest = min(max_segments, counts[0] + counts[1] - 1u);
@@ -579,14 +622,9 @@ fn sample_strategy(segments: u32) -> StrategySample {
     var s = 0u;
     if n > 1u { s = min(u32(primary_sample(strategy_dim()) * f32(n)), n - 1u); }
     let t = segments + 1u - s;
-    // s = 1 connects to a new light sample: no light subpath to trace. (One call site of
-    // trace_subpath: a kernel compiles each inlined copy of the walk.)
-    var complete = true;
-    for (var side = 0u; side < select(1u, 2u, s >= 2u) && complete; side++) {
-        let wanted = select(t, s, side == 1u);
-        complete = trace_subpath(side, out.film, wanted) == wanted;
-    }
-    if complete {
+    // s = 1 connects to a new light sample: no light subpath to trace.
+    let wanted = vec2<u32>(t, select(0u, s, s >= 2u));
+    if all(trace_subpaths(out.film, wanted, false) == wanted) {
         let c = connect(s, t);
         if c.weight > 0.0 {
             out.radiance = c.value * (c.weight * f32(n));

@@ -97,6 +97,8 @@ pub struct Mlt {
     pub stats: MltStats,
     /// Mutations before the epoch in progress.
     epoch_start_mutations: u64,
+    /// The chain runs that restarts ended (diagnostics.rs).
+    chain_runs: diagnostics::ChainRuns,
 }
 
 /// The path lengths the chains are indexed by: every length up to max_depth (bidirectional), or
@@ -432,6 +434,7 @@ impl MltStart {
             lengths,
             stats,
             epoch_start_mutations: 0,
+            chain_runs: Default::default(),
             start: self,
         })
     }
@@ -609,6 +612,10 @@ impl Mlt {
     /// per-length estimates and the counts go on.
     fn restart(&mut self) -> GpuResult<()> {
         let clock = std::time::Instant::now();
+        if self.step_bindings.is_some() {
+            let threshold = self.stuck_threshold();
+            self.chain_runs.add(&self.chain_records()?, threshold);
+        }
         let mutations = self.epoch_mutations();
         let s = &mut self.start;
         let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);

@@ -516,6 +516,11 @@ fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
     assert_eq!(whole.stats.restarts, 2);
     assert_eq!(sliced.stats.restarts, 2);
     assert_eq!(whole.image().unwrap(), sliced.image().unwrap(), "the split changed the image");
+    // The diagnostics count the chain runs of all three epochs, not only the last one's (of one
+    // iteration: an effective sample size of one per chain).
+    let d = whole.diagnostics().unwrap();
+    assert_eq!(d.chain_runs, 3 * 256);
+    assert!(d.ess >= d.chain_runs as f64 && d.ess <= d.mutations as f64, "ess {} of {} mutations", d.ess, d.mutations);
 }
 
 #[test]

@@ -45,7 +45,7 @@ pub struct Diagnostics {
 /// and their acceptance rates weighted by their iterations (a run cut short by the end of a
 /// render weighs as little as it ran).
 #[derive(Clone, Debug)]
-pub struct ChainRuns {
+pub(super) struct ChainRuns {
     ess: f64,
     runs: u64,
     stuck: u64,
@@ -62,7 +62,7 @@ impl Default for ChainRuns {
 impl ChainRuns {
     /// Adds the runs of these chain records; a run is stuck once it rejected `threshold`
     /// proposals in a row.
-    pub fn add(&mut self, records: &[GpuChain], threshold: u32) {
+    pub(super) fn add(&mut self, records: &[GpuChain], threshold: u32) {
         for c in records.iter().filter(|c| c.iteration > 0) {
             self.ess += chain_ess(c);
             self.runs += 1;

@@ -131,12 +131,23 @@ fn lecture_1d_example_with_kelemen_small_steps() {
     check_1d(OneD { large_step: 0.3, uniform_small: false, chains: 16384, bootstrap: 1 << 16 }, "Kelemen mutations");
 }
 
-/// The estimate of the integral of f over [0, 1/4] from a run of `length` iterations: the sum of
-/// the first BINS/4 bins over BINS.
-fn quarter_estimate(mlt: &mut Mlt, length: u32) -> f64 {
-    mlt.iterate(length).unwrap();
-    let img = mlt.image().unwrap();
-    (0..BINS as usize / 4).map(|i| img.pixels[i][0] as f64).sum::<f64>() / BINS as f64
+/// The chain lengths of the start-up bias test.
+const BIAS_LENGTHS: [u32; 3] = [1, 2, 10];
+
+/// The estimates of the integral of f over [0, 1/4] (the sum of the first BINS/4 bins over BINS)
+/// after each of BIAS_LENGTHS iterations of one run: the image is the mean over the iterations
+/// so far, so its value after n iterations is a run of length n's.
+fn quarter_estimates(mlt: &mut Mlt) -> Vec<f64> {
+    let mut done = 0;
+    BIAS_LENGTHS
+        .iter()
+        .map(|&length| {
+            mlt.iterate(length - done).unwrap();
+            done = length;
+            let img = mlt.image().unwrap();
+            (0..BINS as usize / 4).map(|i| img.pixels[i][0] as f64).sum::<f64>() / BINS as f64
+        })
+        .collect()
 }
 
 #[test]
@@ -144,32 +155,33 @@ fn resampled_starts_remove_startup_bias_and_a_fixed_start_does_not() {
     let truth = integral(0.0, 0.25);
     let config = OneD { large_step: 0.1, uniform_small: true, chains: 512, bootstrap: 4096 };
     let seeds = 48;
-    for length in [1u32, 2, 10] {
-        let resampled: Vec<f64> = (0..seeds).map(|s| quarter_estimate(&mut config.start(s), length)).collect();
-        let (mean, err) = common::mean_and_error(resampled.into_iter());
+    let resampled: Vec<Vec<f64>> = (0..seeds).map(|s| quarter_estimates(&mut config.start(s))).collect();
+    // Every chain at x = 0.1 (inside the quarter), the same b: the splats stay near the start.
+    let fixed: Vec<Vec<f64>> = (0..seeds)
+        .map(|s| {
+            let mut mlt = config.start(s);
+            let x0 = 0.1f32;
+            let f = (x0 - 0.5) * (x0 - 0.5);
+            let n = config.chains as usize;
+            // A chain of the one path length the 1D target's bootstrap has (max depth 1).
+            let record =
+                GpuChain { film_x: x0, film_y: 0.5, lum: f, f: [f, f, f, 0.0], segments: 1, ..Default::default() };
+            let dims = mlt.state_dims as usize;
+            let samples: Vec<f32> = [vec![x0; n], vec![0.5; n * (dims - 1)]].concat();
+            mlt.set_chains(&vec![record; n], &samples).unwrap();
+            quarter_estimates(&mut mlt)
+        })
+        .collect();
+    // The lengths of one seed share its run, but each length's estimates are over independent
+    // seeds, so each check below is as if its runs were separate.
+    for (l, length) in BIAS_LENGTHS.iter().enumerate() {
+        let (mean, err) = common::mean_and_error(resampled.iter().map(|e| e[l]));
         // Three lengths: 4 standard errors keeps a false failure below 2e-4.
         assert!(
             (mean - truth).abs() <= 4.0 * err,
             "length {length}, resampled starts: {mean:.5} +- {err:.5}, truth {truth:.5}"
         );
-
-        // Every chain at x = 0.1 (inside the quarter), the same b: the splats stay near the start.
-        let fixed: Vec<f64> = (0..seeds)
-            .map(|s| {
-                let mut mlt = config.start(s);
-                let x0 = 0.1f32;
-                let f = (x0 - 0.5) * (x0 - 0.5);
-                let n = config.chains as usize;
-                // A chain of the one path length the 1D target's bootstrap has (max depth 1).
-                let record =
-                    GpuChain { film_x: x0, film_y: 0.5, lum: f, f: [f, f, f, 0.0], segments: 1, ..Default::default() };
-                let dims = mlt.state_dims as usize;
-                let samples: Vec<f32> = [vec![x0; n], vec![0.5; n * (dims - 1)]].concat();
-                mlt.set_chains(&vec![record; n], &samples).unwrap();
-                quarter_estimate(&mut mlt, length)
-            })
-            .collect();
-        let (fixed_mean, fixed_err) = common::mean_and_error(fixed.into_iter());
+        let (fixed_mean, fixed_err) = common::mean_and_error(fixed.iter().map(|e| e[l]));
         assert!(
             (fixed_mean - truth).abs() > 10.0 * fixed_err.max(err),
             "length {length}: a fixed start should be visibly biased: {fixed_mean:.5} +- {fixed_err:.5}, truth {truth:.5}"
@@ -261,7 +273,8 @@ fn metropolis_agrees_with_the_path_tracer_per_block_on_the_cornell_box() {
     let references: Vec<Image> = (1..5).map(pt).collect();
     let (r, ref_err) = common::mean_and_error(references.iter().map(|i| i.mean_luminance()));
     for sampler in [MltSampler::Bdpt, MltSampler::Path] {
-        let settings = || MltSettings { chains: 4096, bootstrap: 1 << 16, sampler, ..Default::default() };
+        // 32 bootstrap paths per pixel (see CHECK_BOOTSTRAP: enough on the Cornell box).
+        let settings = || MltSettings { chains: 4096, bootstrap: 1 << 15, sampler, ..Default::default() };
         let renders: Vec<(Image, Mlt)> =
             (0..8).map(|seed| mlt_render(&scene, w, h, 64, 10 + seed, settings())).collect();
         let mlt = &renders[0].1;
@@ -301,7 +314,9 @@ fn the_pooled_b_covers_the_truth_and_narrows() {
     let truth = 2.0 * (1.0 - 0.5f64.powi(8));
     let ctx = common::ctx();
     let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
-    let settings = MltSettings { chains: 256, bootstrap: 1 << 12, restart_iterations: 4, ..Default::default() };
+    // 2048 paths per bootstrap: the enclosure's luminance is light-tailed, so b's interval from
+    // a few thousand paths is near normal.
+    let settings = MltSettings { chains: 256, bootstrap: 1 << 11, restart_iterations: 4, ..Default::default() };
     let mut covered = 0;
     let mut narrowing = Vec::new();
     for seed in 0..100 {
@@ -366,10 +381,13 @@ fn bad_metropolis_settings_are_clear_errors() {
 /// The side of the images checked against bdpt, pixels.
 const CHECK_SIDE: u32 = 16;
 
-/// The bootstrap of the renders checked against bdpt at 16x16: 128 paths per pixel, as many as
-/// the references' samples (a bootstrap path costs about one bdpt sample, and at 64 mutations
-/// per pixel the bootstrap is most of a render's time).
-const CHECK_BOOTSTRAP: u32 = 1 << 15;
+/// The bootstrap of the renders checked against bdpt at 16x16: 64 paths per pixel. A bootstrap
+/// path costs about one bdpt sample, six mutations, so the bootstrap is most of a render's time.
+/// The per-block variance of 8 seeds' mean (relative, mean over blocks) was the same with 128
+/// paths per pixel within its own noise (Cornell box 1.17e-3 against 1.38e-3, caustic-sphere
+/// 2.0e-3 / 1.5e-3, door-ajar 6.0e-4 / 7.7e-4, spot-caustic 1.9e-4 / 1.4e-4) at half the time;
+/// with 32 it doubled on caustic-sphere.
+const CHECK_BOOTSTRAP: u32 = 1 << 14;
 
 /// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels at 64 mutations per pixel, 8 seeds
 /// of each: per block and in mean.
@@ -564,48 +582,17 @@ fn chains_of_one_iteration_agree_with_bdpt() {
 }
 
 #[test]
-fn the_largest_bootstrap_resamples_as_well_as_a_small_one() {
+fn the_largest_bootstrap_resamples_exactly() {
     // A 2^24-path bootstrap (the documented maximum) used to give a far worse image than 2^16:
     // its f32 prefix sum in one workgroup lost the running sum's low bits and hit lavapipe's
-    // loop limiter. Three segments keep the 16M bootstrap paths short, and the path sampler
-    // (whose bootstrap and resampling are the bidirectional one's, less the per-length sums)
-    // takes a quarter of a full bidirectional sample's time per path (16M of those took 250 s).
-    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
-    let (w, h, depth) = (16, 16, 3);
-    let (reference, _) =
-        PtRender { width: w, height: h, spp: 4096, per_pass: 256, max_depth: depth, ..Default::default() }.run(&scene);
-    let render = |bootstrap: u32, seed: u32| {
-        let settings = MltSettings { chains: 4096, bootstrap, sampler: MltSampler::Path, ..Default::default() };
-        let ctx = common::ctx();
-        let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
-        let fs = FrameSettings { width: w, height: h, max_depth: depth, rr_depth: 0, seed };
-        let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
-        let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
-        mlt.iterate(16).unwrap();
-        (mlt.image().unwrap(), mlt.b, mlt.b_error)
-    };
-    let (large, b_large, err_large) = render(1 << 24, 5);
-    // b from 16M paths is the better estimate; both must match the path tracer's mean.
-    let (pt_mean, pt_err) = common::mean_and_error(reference.pixels.iter().map(|p| vkmlt::film::luminance(*p)));
-    assert!((b_large - pt_mean).abs() <= 5.0 * (err_large.powi(2) + pt_err.powi(2)).sqrt(), "b {b_large} vs {pt_mean}");
-    // Per block of 4x4 pixels, against the reference: the large bootstrap's image is no worse
-    // than the small one's beyond noise. Single renders here spread over a factor 4 between
-    // seeds (0.9e-3 to 3.5e-3 in 9 renders of both sizes), so the bound is 4 times the mean of
-    // three small-bootstrap renders; the f32 GPU scan gave 2.5, a thousand times more.
-    let blocks = |img: &Image| -> Vec<f64> {
-        (0..16)
-            .map(|b| {
-                let (bx, by) = (b % 4 * 4, b / 4 * 4);
-                (0..16).map(|i| vkmlt::film::luminance(img.pixels[(by + i / 4) * w as usize + bx + i % 4])).sum::<f64>()
-                    / 16.0
-            })
-            .collect()
-    };
-    let error = |img: &Image| -> f64 {
-        blocks(img).iter().zip(blocks(&reference)).map(|(a, r)| (a - r).powi(2) / (r * r + 1e-4)).sum::<f64>() / 16.0
-    };
-    let e_small = [5, 6, 7].iter().map(|&seed| error(&render(1 << 16, seed).0)).sum::<f64>() / 3.0;
-    let e_large = error(&large);
-    eprintln!("per-block relMSE: bootstrap 2^16 {e_small:.3e} (mean of 3), 2^24 {e_large:.3e} (b {b_large:.5})");
-    assert!(e_large <= 4.0 * e_small, "2^24 bootstrap: per-block relMSE {e_large:.3e} against {e_small:.3e} at 2^16");
+    // loop limiter. The scan is now on the host (src/mlt/resample.rs checks its shares at 2^24);
+    // here the whole start at that size, 256 bootstrap dispatches, on the 1D target, whose
+    // density is known: b must be its integral and the chains must start in proportion to f.
+    let config = OneD { large_step: 0.1, uniform_small: true, chains: 16384, bootstrap: 1 << 24 };
+    let mlt = config.start(3);
+    let truth = integral(0.0, 1.0);
+    assert!((mlt.b - truth).abs() <= 5.0 * mlt.b_error, "b {} +- {} against {truth}", mlt.b, mlt.b_error);
+    let chi2 = chi_square(&mlt.chain_records().unwrap());
+    assert!(chi2 < CHI2_15_P001, "chain starts from 2^24 paths: chi-square {chi2:.1} >= {CHI2_15_P001}");
+    common::assert_no_validation_errors();
 }

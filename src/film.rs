@@ -97,17 +97,7 @@ impl Image {
                 bytes.push((srgb_encode(curve.apply(c * scale)) * 255.0 + 0.5) as u8);
             }
         }
-        write_atomically(path, |tmp| {
-            let file = std::fs::File::create(tmp)?;
-            let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
-            encoder.set_color(png::ColorType::Rgb);
-            encoder.set_depth(png::BitDepth::Eight);
-            encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-            let mut writer = encoder.write_header()?;
-            writer.write_image_data(&bytes)?;
-            writer.finish()?;
-            Ok(())
-        })
+        crate::output::write_rgb8_png(path, self.width, self.height, &bytes)
     }
 }
 

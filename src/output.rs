@@ -87,6 +87,22 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
     result.with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Writes 8-bit sRGB RGB pixels (`width` x `height`, rows top to bottom) as a PNG at `path`,
+/// whole or not at all.
+pub fn write_rgb8_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    write_atomically(path, |tmp| {
+        let file = std::fs::File::create(tmp)?;
+        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()?;
+        Ok(())
+    })
+}
+
 /// Removes `.NAME.PID.tmp` files in `dir` whose process no longer runs (Linux: no /proc/PID).
 /// Where /proc is missing nothing is removed: a live writer's file must never go.
 fn remove_stale_temporaries(dir: &Path, name: &str) {

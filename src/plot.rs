@@ -50,19 +50,17 @@ fn compact(v: f64) -> String {
 
 /// Draws the panels side by side into a PNG at `path` (written whole or not at all).
 pub fn write_png(path: &Path, panels: &[Panel]) -> Result<()> {
-    crate::output::write_atomically(path, |tmp| {
-        let tmp_png = tmp.with_extension("png");
-        let result = draw(&tmp_png, panels).and_then(|_| std::fs::rename(&tmp_png, tmp).map_err(anyhow::Error::from));
-        let _ = std::fs::remove_file(&tmp_png);
-        result
-    })
+    let (width, height) = (720 * panels.len() as u32, 540);
+    let mut rgb = vec![0u8; (width * height * 3) as usize];
+    draw(&mut rgb, (width, height), panels)?;
+    crate::output::write_rgb8_png(path, width, height, &rgb)
 }
 
-fn draw(path: &Path, panels: &[Panel]) -> Result<()> {
+fn draw(rgb: &mut [u8], size: (u32, u32), panels: &[Panel]) -> Result<()> {
     let err = |e: &dyn std::fmt::Display| {
         anyhow!("cannot draw the plot: {e} (text needs fontconfig and a font, e.g. Debian's fonts-dejavu-core)")
     };
-    let root = BitMapBackend::new(path, (720 * panels.len() as u32, 540)).into_drawing_area();
+    let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let areas = root.split_evenly((1, panels.len()));
     for (panel, area) in panels.iter().zip(&areas) {

@@ -386,7 +386,7 @@ const CHECK_SIDE: u32 = 16;
 /// The per-block variance of 8 seeds' mean (relative, mean over blocks) was the same with 128
 /// paths per pixel within its own noise (Cornell box 1.17e-3 against 1.38e-3, caustic-sphere
 /// 2.0e-3 / 1.5e-3, door-ajar 6.0e-4 / 7.7e-4, spot-caustic 1.9e-4 / 1.4e-4) at half the time;
-/// with 32 it doubled on caustic-sphere.
+/// with 32 it more than doubled on caustic-sphere (4.6e-3).
 const CHECK_BOOTSTRAP: u32 = 1 << 14;
 
 /// Multiplexed Metropolis against bdpt on `scene`, 16x16 pixels at 64 mutations per pixel, 8 seeds
@@ -586,7 +586,7 @@ fn the_largest_bootstrap_resamples_exactly() {
     // A 2^24-path bootstrap (the documented maximum) used to give a far worse image than 2^16:
     // its f32 prefix sum in one workgroup lost the running sum's low bits and hit lavapipe's
     // loop limiter. The scan is now on the host (src/mlt/resample.rs checks its shares at 2^24);
-    // here the whole start at that size, 256 bootstrap dispatches, on the 1D target, whose
+    // here the whole start at that size, its batched bootstrap dispatches, on the 1D target, whose
     // density is known: b must be its integral and the chains must start in proportion to f.
     let config = OneD { large_step: 0.1, uniform_small: true, chains: 16384, bootstrap: 1 << 24 };
     let mlt = config.start(3);

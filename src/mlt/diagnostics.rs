@@ -113,11 +113,21 @@ impl Mlt {
         STUCK_REJECTIONS.min(run.max(1))
     }
 
+    /// The chain records of the runs in progress; none before chains have run (a render
+    /// whose b is 0 or lies wholly in direct emission starts no chain).
+    pub(super) fn runs_in_progress(&self) -> GpuResult<Option<Vec<GpuChain>>> {
+        if self.step_bindings.is_none() || self.stats.iterations == 0 {
+            return Ok(None);
+        }
+        self.chain_records().map(Some)
+    }
+
     pub fn diagnostics(&self) -> GpuResult<Diagnostics> {
         // The runs that restarts ended, and those in progress.
+        let threshold = self.stuck_threshold();
         let mut runs = self.chain_runs.clone();
-        if self.stats.iterations > 0 && self.b > 0.0 {
-            runs.add(&self.chain_records()?, self.stuck_threshold());
+        if let Some(records) = self.runs_in_progress()? {
+            runs.add(&records, threshold);
         }
         let z = 1.96 * self.b_error;
         Ok(Diagnostics {
@@ -127,7 +137,7 @@ impl Mlt {
             acceptance_p95: runs.percentile(0.95),
             stuck_chains: runs.stuck,
             chain_runs: runs.runs,
-            stuck_threshold: self.stuck_threshold(),
+            stuck_threshold: threshold,
             b: self.b,
             b_ci95: (self.b - z, self.b + z),
             ess: runs.ess,

@@ -612,9 +612,9 @@ impl Mlt {
     /// per-length estimates and the counts go on.
     fn restart(&mut self) -> GpuResult<()> {
         let clock = std::time::Instant::now();
-        if self.step_bindings.is_some() {
+        if let Some(records) = self.runs_in_progress()? {
             let threshold = self.stuck_threshold();
-            self.chain_runs.add(&self.chain_records()?, threshold);
+            self.chain_runs.add(&records, threshold);
         }
         let mutations = self.epoch_mutations();
         let s = &mut self.start;

@@ -300,6 +300,9 @@ impl Method for Mlt {
             ("acceptance".into(), format!("{:.4}", s.acceptance())),
             ("b".into(), format!("{:.6e}", self.b)),
             ("b_standard_error".into(), format!("{:.3e}", self.b_error)),
+            ("bootstrap_paths".into(), self.bootstrap_paths().to_string()),
+            ("restart_every".into(), self.restart_iterations().to_string()),
+            ("restarts".into(), s.restarts.to_string()),
             ("bootstrap_seconds".into(), format!("{:.3}", s.bootstrap_seconds)),
             (
                 "direct_emission_samples_per_pixel".into(),

@@ -5,7 +5,7 @@ use super::common::{check_seconds, si, Budget, Driver, MltArgs, SceneArgs, Sessi
 use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use vkmlt::film::Image;
 use vkmlt::integrator::IntegratorKind;
 use vkmlt::metrics;
@@ -27,7 +27,8 @@ pub struct BenchArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,mlt")]
     pub integrators: Vec<IntegratorKind>,
     /// Seconds of wall time per integrator (set-up such as kernel compilation and the
-    /// bootstrap included).
+    /// bootstrap included; Metropolis fits its bootstrap and restarts to them as `render --time`
+    /// does).
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub time: f64,
     /// Moments at which the error is measured, log-spaced from time/64 to time.
@@ -97,7 +98,8 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     );
     for &kind in &args.integrators {
         let start = Instant::now();
-        let mut integrator = session.integrator(kind, &mlt)?;
+        let deadline = start + Duration::from_secs_f64(args.time);
+        let mut integrator = session.start_integrator(kind, &mlt, Some(deadline), &mut |_| {})?;
         let setup = start.elapsed().as_secs_f64();
         let mut driver = Driver::new();
         let mut skipped = 0;

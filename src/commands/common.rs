@@ -224,6 +224,7 @@ impl MltArgs {
             direct_emission: !self.direct_emission_by_chains,
             bootstrap_in_image: !self.bootstrap_not_in_image,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
+            restart_follows_bootstrap: self.restart_every.is_none(),
             state_depth: self.state_depth,
             time_mutation_size: self.time_mutation_size.0,
             ..Default::default()
@@ -334,7 +335,7 @@ impl Session {
     }
 
     pub fn integrator(&self, kind: IntegratorKind, mlt: &MltSettings) -> Result<Integrator> {
-        self.start_integrator(kind, mlt, &mut |_| {})
+        self.start_integrator(kind, mlt, None, &mut |_| {})
     }
 
     /// As [`Session::integrator`], saying each phase of the start as it begins (the bootstrap
@@ -343,6 +344,7 @@ impl Session {
         &self,
         kind: IntegratorKind,
         mlt: &MltSettings,
+        deadline: Option<Instant>,
         report: &mut dyn FnMut(Phase),
     ) -> Result<Integrator> {
         report(Phase::Compiling);
@@ -354,16 +356,35 @@ impl Session {
                 let mut start = MltStart::new(ctx, buffers, frame, features, mlt)?;
                 // Twenty pieces: a bootstrap is seconds long on a CPU device.
                 let piece = mlt.bootstrap.div_ceil(20).max(1);
+                let began = Instant::now();
+                let allowance = deadline.map(|d| settings::BOOTSTRAP_TIME_SHARE * seconds_until(d));
+                let mut pieces = 0;
                 while start.remaining() > 0 {
-                    report(Phase::Bootstrap(start.done as f64 / mlt.bootstrap as f64));
+                    report(Phase::Bootstrap(start.done as f64 / start.total() as f64));
+                    let clock = Instant::now();
                     start.bootstrap(piece)?;
+                    pieces += 1;
+                    // The second piece's rate sets how many paths fit the allowance (the first
+                    // piece's time includes the kernel's compile on lavapipe).
+                    if let (Some(allowance), 2) = (allowance, pieces) {
+                        let rate = piece as f64 / clock.elapsed().as_secs_f64().max(1e-6);
+                        let left = (allowance - began.elapsed().as_secs_f64()).max(0.0);
+                        start.cut_bootstrap((start.done as f64 + rate * left).min(u32::MAX as f64) as u32);
+                    }
                 }
                 report(Phase::Bootstrap(1.0));
                 report(Phase::StartingChains);
-                Integrator::new(start.finish()?)
+                let mut m = start.finish()?;
+                m.deadline = deadline;
+                Integrator::new(m)
             }
         })
     }
+}
+
+/// Seconds from now to `t` (0 once it has passed).
+pub fn seconds_until(t: Instant) -> f64 {
+    t.saturating_duration_since(Instant::now()).as_secs_f64()
 }
 
 /// Image size from the arguments and the camera: 512 pixels on the long side by default.

@@ -5,7 +5,7 @@ use super::progress::{Phase, Progress};
 use anyhow::{bail, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use vkmlt::film::ToneCurve;
 use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::mlt::MltSettings;
@@ -31,7 +31,8 @@ pub struct RenderArgs {
     #[arg(long, conflicts_with = "time", allow_negative_numbers = true)]
     pub mutations_per_pixel: Option<u32>,
     /// Render for this many seconds of wall time (loading, kernel compilation and the bootstrap
-    /// included) instead of a fixed sample count.
+    /// included) instead of a fixed sample count. Metropolis cuts its bootstrap to a quarter of
+    /// the time left when it starts, and skips a restart that could not end in time.
     #[arg(long, allow_negative_numbers = true)]
     pub time: Option<f64>,
     #[command(flatten)]
@@ -117,7 +118,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         session.frame.seed = shard.seed(session.frame.seed);
     }
     let (width, height) = (session.width, session.height);
-    let mut integrator = session.start_integrator(args.integrator, &mlt_settings, &mut |p| progress.phase(p))?;
+    let deadline = args.time.map(|t| start + Duration::from_secs_f64(t));
+    let mut integrator =
+        session.start_integrator(args.integrator, &mlt_settings, deadline, &mut |p| progress.phase(p))?;
     if let Some(pixel_integrator) = integrator.as_pixel_integrator_mut() {
         pixel_integrator.start_at_sample(first_sample as u32);
     }
@@ -193,11 +196,13 @@ pub fn run(args: RenderArgs) -> Result<()> {
             ),
             Some(m) => {
                 println!(
-                    "{prefix}{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstrap {:.2} s): \
-                     {rate} mutations/s, {rays} rays/s, {guarded} guarded",
+                    "{prefix}{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstraps of {} paths, \
+                     {} restarts: {:.2} s): {rate} mutations/s, {rays} rays/s, {guarded} guarded",
                     si(paths),
                     m.chain_count,
                     m.stats.iterations,
+                    si(m.bootstrap_paths() as f64),
+                    m.stats.restarts,
                     m.stats.bootstrap_seconds,
                 );
                 println!("{}", m.diagnostics()?.report());

@@ -81,6 +81,9 @@ pub struct Mlt {
     /// A restart is due before the next iteration runs (made then, so that a render that ends
     /// on a restart's iteration does not pay for a bootstrap it never uses).
     restart_due: bool,
+    /// A time-budgeted render's end: a restart whose bootstrap would not finish by then is
+    /// skipped (the chains go on instead), since its paths would never reach the image.
+    pub deadline: Option<Instant>,
     width: u32,
     height: u32,
     pub chain_count: u32,
@@ -359,6 +362,23 @@ impl MltStart {
         self.settings.bootstrap - self.done
     }
 
+    /// The bootstrap's size: the settings', or what `cut_bootstrap` left.
+    pub fn total(&self) -> u32 {
+        self.settings.bootstrap
+    }
+
+    /// Cuts the bootstrap (this one and the restarts') to `paths`, at least those already run
+    /// and at most its size, so that it fits a time budget; a default restart interval follows
+    /// the new size. b stays unbiased: the size comes from how fast the first paths ran, not from
+    /// what they found.
+    pub fn cut_bootstrap(&mut self, paths: u32) {
+        let s = &mut self.settings;
+        s.bootstrap = paths.clamp(self.done.max(1), s.bootstrap);
+        if s.restart_follows_bootstrap {
+            s.restart_iterations = settings::default_restart(s.bootstrap, s.chains);
+        }
+    }
+
     /// Runs up to `paths` more bootstrap paths (at least one while any remain).
     pub fn bootstrap(&mut self, paths: u32) -> GpuResult<()> {
         let start = Instant::now();
@@ -423,6 +443,7 @@ impl MltStart {
             step_bindings,
             chains_per_dispatch: self.slots,
             restart_due: false,
+            deadline: None,
             width: self.width,
             height: self.height,
             chain_count: self.settings.chains,
@@ -649,6 +670,21 @@ impl Mlt {
         Ok(())
     }
 
+    /// Whether a restart would end before the deadline, judged by the last bootstrap's time.
+    fn restart_fits(&self) -> bool {
+        let Some(deadline) = self.deadline else { return true };
+        let last = match self.stats.restarts {
+            0 => self.stats.bootstrap_seconds,
+            n => self.stats.restart_seconds / n as f64,
+        };
+        deadline.saturating_duration_since(Instant::now()).as_secs_f64() >= last
+    }
+
+    /// Paths of each bootstrap (the first and the restarts').
+    pub fn bootstrap_paths(&self) -> u32 {
+        self.start.total()
+    }
+
     /// Iterations between restarts (0: never).
     pub fn restart_iterations(&self) -> u32 {
         self.start.settings.restart_iterations
@@ -686,7 +722,9 @@ impl Mlt {
     fn dispatch(&mut self, iterations: u32, first: u32, count: u32) -> GpuResult<()> {
         if self.restart_due {
             self.restart_due = false;
-            self.restart()?;
+            if self.restart_fits() {
+                self.restart()?;
+            }
         }
         self.stats.mutations += iterations as u64 * count as u64;
         // Without light (b = 0) there is nothing to sample: the image stays black.

@@ -39,6 +39,13 @@ pub const DEFAULT_LARGE_STEP: f32 = 0.3;
 /// doubled (8.1e-3 to 1.5e-2), so 16.
 pub const RESTART_MUTATIONS_PER_BOOTSTRAP_PATH: u64 = 16;
 
+/// A time-budgeted render's first bootstrap takes at most this share of the time left when it
+/// starts (`MltStart::cut_bootstrap`): without a cap, a hard scene's default bootstrap outlasted
+/// the budget (glass-light at 64x64, `--time 20`: 65536 full bidirectional samples took 21-25 s,
+/// leaving the chains one iteration), and the first bootstrap only estimates b and starts the
+/// chains, it adds nothing to the image.
+pub const BOOTSTRAP_TIME_SHARE: f64 = 0.25;
+
 /// Iterations between restarts by default (see RESTART_MUTATIONS_PER_BOOTSTRAP_PATH).
 pub fn default_restart(bootstrap: u32, chains: u32) -> u32 {
     (RESTART_MUTATIONS_PER_BOOTSTRAP_PATH * bootstrap as u64).div_ceil(chains.max(1) as u64).min(u32::MAX as u64) as u32
@@ -111,6 +118,9 @@ pub struct MltSettings {
     /// Restart every chain from a fresh bootstrap after this many iterations (0: never), so a
     /// chain stuck on a rare bright start leaves it; every restart's bootstrap joins b.
     pub restart_iterations: u32,
+    /// Whether `restart_iterations` is the default for the bootstrap's size (`default_restart`),
+    /// and so follows the bootstrap when a time budget cuts it.
+    pub restart_follows_bootstrap: bool,
     /// Smallest and largest small step of the path's time in moving scenes, as fractions of the
     /// shutter interval (the seed lecture's exponential time mutation); None: small steps keep
     /// the time, which only large steps change.
@@ -143,6 +153,7 @@ impl Default for MltSettings {
             lens_step: DEFAULT_LENS_STEP,
             adaptive_acceptance: None,
             restart_iterations: 0,
+            restart_follows_bootstrap: false,
             time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
             direct_emission: true,
             bootstrap_in_image: true,

@@ -6,9 +6,10 @@ use crate::common::{self, PtRender};
 use glam::Vec3;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
+use std::time::Instant;
 use vkmlt::film::Image;
 use vkmlt::layout::GpuChain;
-use vkmlt::mlt::{Mlt, MltSampler, MltSettings};
+use vkmlt::mlt::{settings, Mlt, MltSampler, MltSettings, MltStart};
 use vkmlt::scene::{Scene, Triangle};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
 
@@ -539,6 +540,46 @@ fn restarts_keep_the_image_unbiased_and_independent_of_the_split() {
     let d = whole.diagnostics().unwrap();
     assert_eq!(d.chain_runs, 3 * 256);
     assert!(d.ess >= d.chain_runs as f64 && d.ess <= d.mutations as f64, "ess {} of {} mutations", d.ess, d.mutations);
+}
+
+#[test]
+fn a_cut_bootstrap_sets_the_restarts_and_a_deadline_skips_those_that_cannot_finish() {
+    // A time budget cuts the bootstrap once its first pieces have run (commands/common.rs
+    // start_integrator); here the cuts are made by hand.
+    let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
+    let ctx = common::ctx();
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let fs = FrameSettings { width: 8, height: 8, max_depth: 6, rr_depth: 3, seed: 4 };
+    let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
+    let (chains, bootstrap) = (256, 1 << 12);
+    let settings = MltSettings {
+        chains,
+        bootstrap,
+        restart_iterations: settings::default_restart(bootstrap, chains),
+        restart_follows_bootstrap: true,
+        ..Default::default()
+    };
+    let start = |deadline| {
+        let mut start = MltStart::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+        start.bootstrap(1024).unwrap();
+        start.cut_bootstrap(1 << 20);
+        assert_eq!(start.total(), bootstrap, "a cut never grows the bootstrap");
+        start.cut_bootstrap(2048);
+        assert_eq!(start.total(), 2048);
+        start.cut_bootstrap(100);
+        assert_eq!(start.total(), 1024, "a cut keeps the paths already run");
+        let mut mlt = start.finish().unwrap();
+        mlt.deadline = deadline;
+        // 16 mutations per bootstrap path: 1024 paths for 256 chains make 64 iterations.
+        assert_eq!((mlt.bootstrap_paths(), mlt.restart_iterations()), (1024, 64));
+        mlt.iterate(65).unwrap();
+        assert!(mlt.b > 0.0);
+        mlt
+    };
+    assert_eq!(start(None).stats.restarts, 1);
+    // A deadline already passed leaves no time for the restart's bootstrap: the chains go on.
+    let late = start(Some(Instant::now()));
+    assert_eq!((late.stats.restarts, late.stats.iterations), (0, 65));
 }
 
 #[test]

@@ -224,6 +224,7 @@ impl MltArgs {
             direct_emission: !self.direct_emission_by_chains,
             bootstrap_in_image: !self.bootstrap_not_in_image,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
+            bootstrap_follows_time: self.bootstrap.is_none(),
             restart_follows_bootstrap: self.restart_every.is_none(),
             state_depth: self.state_depth,
             time_mutation_size: self.time_mutation_size.0,
@@ -357,7 +358,9 @@ impl Session {
                 // Twenty pieces: a bootstrap is seconds long on a CPU device.
                 let piece = mlt.bootstrap.div_ceil(20).max(1);
                 let began = Instant::now();
-                let allowance = deadline.map(|d| settings::BOOTSTRAP_TIME_SHARE * seconds_until(d));
+                let allowance = deadline
+                    .filter(|_| mlt.bootstrap_follows_time)
+                    .map(|d| settings::BOOTSTRAP_TIME_SHARE * seconds_until(d));
                 let mut pieces = 0;
                 while start.remaining() > 0 {
                     report(Phase::Bootstrap(start.done as f64 / start.total() as f64));

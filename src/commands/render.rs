@@ -31,8 +31,8 @@ pub struct RenderArgs {
     #[arg(long, conflicts_with = "time", allow_negative_numbers = true)]
     pub mutations_per_pixel: Option<u32>,
     /// Render for this many seconds of wall time (loading, kernel compilation and the bootstrap
-    /// included) instead of a fixed sample count. Metropolis cuts its bootstrap to a quarter of
-    /// the time left when it starts, and skips a restart that could not end in time.
+    /// included) instead of a fixed sample count. Metropolis cuts its default bootstrap to a
+    /// quarter of the time left when it starts, and skips a restart that could not end in time.
     #[arg(long, allow_negative_numbers = true)]
     pub time: Option<f64>,
     #[command(flatten)]

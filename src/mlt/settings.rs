@@ -43,7 +43,10 @@ pub const RESTART_MUTATIONS_PER_BOOTSTRAP_PATH: u64 = 16;
 /// starts (`MltStart::cut_bootstrap`): without a cap, a hard scene's default bootstrap outlasted
 /// the budget (glass-light at 64x64, `--time 20`: 65536 full bidirectional samples took 21-25 s,
 /// leaving the chains one iteration), and the first bootstrap only estimates b and starts the
-/// chains, it adds nothing to the image.
+/// chains, it adds nothing to the image. door-ajar at 256x256, `--time 30`, seeds 1 and 2,
+/// relMSE against 2 x 150 s of pt: 3.1e-2 and 9.4e-2 uncut (262144 paths, 24-30 s), 1.58e-2 and
+/// 1.51e-2 with 163840 paths (about half the time), 1.35e-2 and 1.45e-2 at this share (79-85k
+/// paths), 1.37e-2 and 1.52e-2 with 32768.
 pub const BOOTSTRAP_TIME_SHARE: f64 = 0.25;
 
 /// Iterations between restarts by default (see RESTART_MUTATIONS_PER_BOOTSTRAP_PATH).
@@ -118,6 +121,8 @@ pub struct MltSettings {
     /// Restart every chain from a fresh bootstrap after this many iterations (0: never), so a
     /// chain stuck on a rare bright start leaves it; every restart's bootstrap joins b.
     pub restart_iterations: u32,
+    /// Whether a time budget may cut the bootstrap (its size is the default, not one asked for).
+    pub bootstrap_follows_time: bool,
     /// Whether `restart_iterations` is the default for the bootstrap's size (`default_restart`),
     /// and so follows the bootstrap when a time budget cuts it.
     pub restart_follows_bootstrap: bool,
@@ -153,6 +158,7 @@ impl Default for MltSettings {
             lens_step: DEFAULT_LENS_STEP,
             adaptive_acceptance: None,
             restart_iterations: 0,
+            bootstrap_follows_time: false,
             restart_follows_bootstrap: false,
             time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
             direct_emission: true,

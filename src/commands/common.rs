@@ -358,9 +358,7 @@ impl Session {
                 // Twenty pieces: a bootstrap is seconds long on a CPU device.
                 let piece = mlt.bootstrap.div_ceil(20).max(1);
                 let began = Instant::now();
-                let allowance = deadline
-                    .filter(|_| mlt.bootstrap_follows_time)
-                    .map(|d| settings::BOOTSTRAP_TIME_SHARE * seconds_until(d));
+                let allowance = deadline.map(|d| settings::BOOTSTRAP_TIME_SHARE * seconds_until(d));
                 let mut pieces = 0;
                 while start.remaining() > 0 {
                     report(Phase::Bootstrap(start.done as f64 / start.total() as f64));

@@ -367,12 +367,15 @@ impl MltStart {
         self.settings.bootstrap
     }
 
-    /// Cuts the bootstrap (this one and the restarts') to `paths`, at least those already run
-    /// and at most its size, so that it fits a time budget; a default restart interval follows
-    /// the new size. b stays unbiased: the size comes from how fast the first paths ran, not from
-    /// what they found.
+    /// Cuts a default bootstrap (this one and the restarts'; one asked for is kept) to `paths`,
+    /// at least those already run and at most its size, so that it fits a time budget; a
+    /// default restart interval follows the new size. b stays unbiased: the size comes from how
+    /// fast the first paths ran, not from what they found.
     pub fn cut_bootstrap(&mut self, paths: u32) {
         let s = &mut self.settings;
+        if !s.bootstrap_follows_time {
+            return;
+        }
         s.bootstrap = paths.clamp(self.done.max(1), s.bootstrap);
         if s.restart_follows_bootstrap {
             s.restart_iterations = settings::default_restart(s.bootstrap, s.chains);

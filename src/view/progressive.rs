@@ -15,6 +15,10 @@ use std::time::Instant;
 const FIRST_SLICE_PATHS: u64 = 1024;
 /// Weight of the newest slice in the rate estimate.
 const RATE_SMOOTHING: f64 = 0.2;
+/// Seconds a Metropolis start may bootstrap behind the black image before the chains show: a
+/// default bootstrap is cut to what fits (a 512x512 image's million paths took about a minute
+/// on lavapipe); the restarts' bootstraps then narrow b as the render runs.
+const VIEW_BOOTSTRAP_SECONDS: f64 = 3.0;
 
 pub struct Progressive {
     ctx: Arc<Context>,
@@ -37,6 +41,8 @@ pub struct Progressive {
     pending: Option<(MltStart, RenderSettings, f64)>,
     /// Bootstrap paths per second, smoothed.
     bootstrap_per_second: f64,
+    /// Slices the pending start has bootstrapped.
+    bootstrap_slices: u32,
 }
 
 impl Progressive {
@@ -79,6 +85,7 @@ impl Progressive {
             generation: 0,
             pending,
             bootstrap_per_second: 0.0,
+            bootstrap_slices: 0,
         })
     }
 
@@ -106,6 +113,7 @@ impl Progressive {
             IntegratorKind::Mlt => {
                 let start = MltStart::new(&self.ctx, &self.scene, &frame, &self.features, &mlt)?;
                 self.pending = Some((start, settings, started.elapsed().as_secs_f64()));
+                self.bootstrap_slices = 0;
             }
         }
         Ok(())
@@ -163,6 +171,13 @@ impl Progressive {
         let dt = t.elapsed().as_secs_f64().max(1e-6);
         *spent += dt;
         self.bootstrap_per_second = paths as f64 / dt;
+        self.bootstrap_slices += 1;
+        // From the second slice's rate (the first compiles the kernel on lavapipe), as a time
+        // budget cuts `render`'s bootstrap (commands/common.rs).
+        if self.bootstrap_slices == 2 {
+            let left = (VIEW_BOOTSTRAP_SECONDS - *spent).max(0.0);
+            start.cut_bootstrap((start.done as f64 + self.bootstrap_per_second * left).min(u32::MAX as f64) as u32);
+        }
         if start.remaining() == 0 {
             let (start, settings, spent) = self.pending.take().unwrap();
             let t = Instant::now();

@@ -556,9 +556,15 @@ fn a_cut_bootstrap_sets_the_restarts_and_a_deadline_skips_those_that_cannot_fini
         chains,
         bootstrap,
         restart_iterations: settings::default_restart(bootstrap, chains),
+        bootstrap_follows_time: true,
         restart_follows_bootstrap: true,
         ..Default::default()
     };
+    // A bootstrap asked for is never cut.
+    let asked = MltSettings { bootstrap_follows_time: false, ..settings.clone() };
+    let mut kept = MltStart::new(&ctx, &buffers, &frame, &buffers.features, &asked).unwrap();
+    kept.cut_bootstrap(2048);
+    assert_eq!(kept.total(), bootstrap);
     let start = |deadline| {
         let mut start = MltStart::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
         start.bootstrap(1024).unwrap();

@@ -519,8 +519,18 @@ impl MltStart {
         self.params.write_mapped(&bytes)
     }
 
-    /// Adds the epoch's bootstrap film to the chains' film and clears it (MODE_FOLD).
-    fn fold_bootstrap_film(&mut self) -> GpuResult<()> {
+    /// Adds the epoch's bootstrap film, times `weight` (the fraction of the epoch's mutations
+    /// run, see `Mlt::bootstrap_film`), to the chains' film and clears it: on the GPU where the
+    /// epoch ran as planned (MODE_FOLD), else on the host.
+    fn fold_bootstrap_film(&mut self, weight: f64) -> GpuResult<()> {
+        if weight != 1.0 {
+            let mut words: Vec<[u32; crate::film::FILM_WORDS]> = bytemuck::cast_slice(&self.film.download()?).to_vec();
+            let (first, pixels) = (self.gpu_params.bootstrap_first_pixel as usize, (self.width * self.height) as usize);
+            let (chains, bootstrap) = words.split_at_mut(first);
+            crate::shard::add_scaled_words(&mut chains[..pixels], &bootstrap[..pixels], weight);
+            bootstrap[..pixels].fill([0; crate::film::FILM_WORDS]);
+            return self.film.upload(bytemuck::cast_slice(&words));
+        }
         self.make_bindings()?;
         let bindings = self.bindings.as_ref().unwrap();
         let pixels = self.width * self.height;
@@ -641,10 +651,11 @@ impl Mlt {
             self.chain_runs.add(&records, threshold);
         }
         let mutations = self.epoch_mutations();
+        let fold = self.bootstrap_film().map(|(_, weight)| weight);
         let s = &mut self.start;
         let (rays, guarded, seconds) = (s.rays, s.guarded, s.seconds);
-        if s.gpu_params.bootstrap_scale > 0.0 {
-            s.fold_bootstrap_film()?;
+        if let Some(weight) = fold {
+            s.fold_bootstrap_film(weight)?;
         }
         s.gpu_params.epoch += 1;
         if s.settings.renders_bootstrap() {
@@ -817,14 +828,15 @@ impl Mlt {
 
     /// The epoch's bootstrap film, where it joins the image: its first pixel in the film, and
     /// its weight in the image so far (the fraction of the epoch's mutations done; its splats
-    /// are scaled as a whole epoch's, see lengths.rs).
+    /// are scaled as a whole epoch's, see lengths.rs). Above 1 where the epoch ran past its
+    /// restart (one skipped by the deadline): the chains' part has those mutations too.
     pub fn bootstrap_film(&self) -> Option<(u32, f64)> {
         let s = &self.start;
         if s.gpu_params.bootstrap_scale <= 0.0 {
             return None;
         }
         let done = (self.stats.mutations - self.epoch_start_mutations) as f64 / self.epoch_mutations() as f64;
-        Some((s.gpu_params.bootstrap_first_pixel, done.min(1.0)))
+        Some((s.gpu_params.bootstrap_first_pixel, done))
     }
 
     /// Direct emission's samples per pixel so far; None where the chains take those paths.

@@ -618,6 +618,34 @@ fn restarts_bootstraps_join_the_image_without_bias() {
 }
 
 #[test]
+fn an_epoch_past_a_skipped_restart_weighs_its_bootstrap_by_the_mutations_it_ran() {
+    // As above, restarts every 4 iterations; the one after iteration 4 runs, then a deadline
+    // already passed skips the others, so the second epoch runs 14 iterations, 3.5 times its
+    // plan, and its bootstrap film counts 3.5 times (counted once, caustic-sphere's image at
+    // 256x256 and 30 s was 6.5% darker than its b). Then a restart by hand, and half an epoch.
+    let settings = MltSettings { chains: 1024, bootstrap: 4096, restart_iterations: 4, ..Default::default() };
+    let render = |scene: &Scene, seed| {
+        let ctx = common::ctx();
+        let buffers = SceneBuffers::upload(&ctx, scene).unwrap();
+        let (max_depth, rr_depth) = (scene_gpu::DEFAULT_MAX_DEPTH, scene_gpu::DEFAULT_RR_DEPTH);
+        let fs = FrameSettings { width: CHECK_SIDE, height: CHECK_SIDE, max_depth, rr_depth, seed };
+        let frame = scene_gpu::gpu_frame(scene, &buffers, &fs);
+        let mut mlt = Mlt::new(&ctx, &buffers, &frame, &buffers.features, &settings).unwrap();
+        mlt.iterate(6).unwrap();
+        mlt.deadline = Some(Instant::now());
+        mlt.iterate(12).unwrap();
+        assert_eq!(mlt.stats.restarts, 1);
+        assert_eq!(mlt.bootstrap_film().map(|(_, weight)| weight), Some(3.5));
+        // A restart now folds that film into the chains' with the same weight.
+        mlt.restart_now().unwrap();
+        mlt.iterate(2).unwrap();
+        assert_eq!(mlt.bootstrap_film().map(|(_, weight)| weight), Some(0.5));
+        mlt.image().unwrap()
+    };
+    check_renders_against_bdpt("cornell-box", render, "an epoch past a skipped restart");
+}
+
+#[test]
 fn chains_of_one_iteration_agree_with_bdpt() {
     // A chain start replays its bootstrap path's strategy alone (mlt_start.wgsl): its F must be
     // that strategy's value in the full sample, or an image made mostly of starts is biased.

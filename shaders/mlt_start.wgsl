@@ -22,11 +22,13 @@
 // Direct emission (mode 2, mlt.direct_emission, bidirectional sampler): paths of one segment
 // (an emitter the camera sees) are a function of the film position alone, which samples
 // stratified per pixel resolve quickly, while chains given them spend most of their mutations
-// there (56% of the chains on the Cornell box, whose light holds half of b). So no chain starts
-// on them (the bootstrap leaves them out of I), and this mode renders them: sample
-// pass_info.sample of each pixel in the dispatch, a camera ray stratified in the pixel, its value
-// added to the film's second half (pixels .. 2 pixels), which the host divides by the samples
-// per pixel.
+// there (56% of the chains on the Cornell box, whose light holds half of b); paths of two
+// segments (direct lighting) are nearly as easy for a bidirectional sample and hold much of
+// b. So no chain starts on the paths of at most mlt.direct_emission segments (the bootstrap
+// leaves them out of I), and this mode renders them: sample pass_info.sample of each pixel in
+// the dispatch, a full bidirectional sample of those lengths from a camera ray stratified in the
+// pixel, its values added to the film's second part (pixels .. 2 pixels; a light vertex seen
+// by the camera where it projects), which the host divides by the samples per pixel.
 
 #import mlt
 
@@ -50,6 +52,7 @@ const MODE_FOLD: u32 = 3u;
 @group(0) @binding(8) var<storage, read_write> resampling: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
 @group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
+// counters (direct emission): [0] and [1] the rays traced, 64-bit.
 // counters (bootstrap): [0] rays traced, [1] paths dropped by the guard (NaN, infinite or
 // negative radiance, or a full sample cut short); then per path length k, from 2 +
 // TALLY_WORDS k: the full samples' sum of the length's luminance times tally_scale (64-bit,
@@ -90,11 +93,13 @@ fn primary_sample(dim: u32) -> f32 {
 }
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
-    // Direct emission renders the paths of one segment (s = 0, t = 2), and only those.
-    if mlt.direct_emission != 0u && s + t == 2u {
+    // Direct emission renders the paths of at most mlt.direct_emission segments, and only those;
+    // a light vertex seen by the camera (t = 1) lands where it projects.
+    if s + t - 1u <= mlt.direct_emission {
         let v = value * mlt.tally_scale;
         if pass_info.mode == MODE_DIRECT && all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
-            film_splat(frame.width * frame.height + direct_pixel, v, 0.5);
+            let pixel = select(direct_pixel, film_pixel(film_position), t == 1u);
+            film_splat(frame.width * frame.height + pixel, v, 0.5);
         }
         return;
     }
@@ -208,14 +213,19 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         // Direct emission: the same sampler, on the paths of one segment; a chain start: on its
         // bootstrap path's strategy alone.
         var strategies = StrategyFilter(-1, -1, false);
-        var segments = select(frame.max_depth, 1u, direct);
+        var segments = select(frame.max_depth, mlt.direct_emission, direct);
         if !bootstrap && !direct {
             let chosen = resampling[pass_info.strategies + path];
             strategies = StrategyFilter(i32(chosen & 0xffffu), i32(chosen >> 16u), false);
             segments = max((chosen & 0xffffu) + (chosen >> 16u), 2u) - 1u;
         }
         let full = sample_bdpt(strategies, segments);
-        if direct { return; }
+        if direct {
+            // Rays as a 64-bit count (counters [0] and [1]): a run of direct samples is long.
+            let old = atomicAdd(&counters[0], full.rays);
+            if old > 0xffffffffu - full.rays { atomicAdd(&counters[1], 1u); }
+            return;
+        }
         if bootstrap {
             // A sample cut short (see BdptSample) has recorded part of its lengths.
             finish_bootstrap(i, full.complete, total, full.rays);

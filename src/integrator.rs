@@ -308,6 +308,7 @@ impl Method for Mlt {
                 "direct_emission_samples_per_pixel".into(),
                 self.direct_samples().map_or("none (chains)".into(), |n| n.to_string()),
             ),
+            ("direct_depth".into(), self.direct_depth().to_string()),
             ("bootstrap_in_image".into(), self.bootstrap_in_image().to_string()),
             ("bytes_per_chain".into(), self.bytes_per_chain().to_string()),
         ];

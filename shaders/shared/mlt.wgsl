@@ -45,7 +45,7 @@ struct MltParams {
     epoch: u32,               // restarts so far: each has its own bootstrap and chain keys
     time_hi: f32,             // largest small step of the path's time (moving scenes); 0: kept
     time_log_ratio: f32,      // ln(time_hi / smallest time step)
-    direct_emission: u32,     // 1: paths of one segment are rendered apart (mlt_start.wgsl MODE_DIRECT)
+    direct_emission: u32,     // paths of at most this many segments are rendered apart (mlt_start.wgsl MODE_DIRECT); 0: none
     bootstrap_scale: f32,     // > 0: this epoch's bootstrap joins the image (mlt_start.wgsl), its splats' factor
     bootstrap_first_pixel: u32, // where the bootstrap's part of the film starts
     // Per path length (index `segments`; 0 for the path sampler's chains, which have every

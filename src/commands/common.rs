@@ -165,6 +165,11 @@ pub struct MltArgs {
     /// other length, instead of rendering them with stratified samples per pixel (bdpt sampler).
     #[arg(long)]
     pub direct_emission_by_chains: bool,
+    /// Paths of at most this many segments are rendered apart from the chains with stratified
+    /// bidirectional samples per pixel (1: emitters seen directly; 2: also direct lighting), so
+    /// the chains spend their mutations on the longer paths (bdpt sampler).
+    #[arg(long, default_value_t = settings::DEFAULT_DIRECT_DEPTH, value_parser = clap::value_parser!(u32).range(1..))]
+    pub direct_depth: u32,
     /// Restarts' bootstraps only estimate b and start the chains, instead of also joining the
     /// image as a sampler beside the chains (weighted by the balance heuristic).
     #[arg(long)]
@@ -222,6 +227,7 @@ impl MltArgs {
             lens_step: self.lens_step,
             large_weighting: !self.no_large_step_weighting,
             direct_emission: !self.direct_emission_by_chains,
+            direct_depth: self.direct_depth,
             bootstrap_in_image: !self.bootstrap_not_in_image,
             restart_iterations: self.restart_every.unwrap_or_else(|| settings::default_restart(bootstrap, chains)),
             bootstrap_follows_time: self.bootstrap.is_none(),

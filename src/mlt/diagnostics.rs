@@ -150,7 +150,7 @@ impl Mlt {
                 .enumerate()
                 .map(|(k, &b)| (k, self.lengths.lengths[k].chains, b, self.lengths.lengths[k].small_scale))
                 // Length 1 with direct emission: rendered apart, with no chains.
-                .filter(|l| l.1 > 0 || (l.0 == 1 && self.lengths.direct_emission))
+                .filter(|l| l.1 > 0 || (l.0 >= 1 && l.0 <= self.lengths.direct_depth))
                 .collect(),
             missing_share: self.lengths.missing_share(),
         })

@@ -141,8 +141,9 @@ pub struct Lengths {
     large_step: f64,
     large_weighting: bool,
     target_acceptance: Option<f64>,
-    /// Whether length 1 (emitters seen directly) is rendered apart and no chain takes it.
-    pub direct_emission: bool,
+    /// Lengths 1 to this (emitters seen directly, direct lighting) are rendered apart and no
+    /// chain takes them; 0: none.
+    pub direct_depth: usize,
     /// The largest factor that keeps the small steps below half the unit interval.
     max_scale: f64,
     refreshes: u32,
@@ -171,7 +172,7 @@ impl Lengths {
             large_step: settings.large_step as f64,
             large_weighting: settings.large_weighting,
             target_acceptance: settings.adaptive_acceptance.map(f64::from),
-            direct_emission: false,
+            direct_depth: 0,
             max_scale: (0.5 / settings.mutation_size.1 as f64).min(SCALE_RANGE.1),
             refreshes: 0,
             bootstrap_density: vec![0.0; count],
@@ -288,7 +289,7 @@ impl Lengths {
         // alone has the length this epoch.
         let rendered = |k: usize| {
             self.lengths[k].chains > 0
-                || (k == 1 && self.direct_emission)
+                || (k >= 1 && k <= self.direct_depth)
                 || self.bootstrap_density[k] >= BOOTSTRAP_ALONE
         };
         let missing = (0..self.lengths.len()).filter(|&k| !rendered(k)).fold(0.0, |m, k| m + self.estimate(k).0);

@@ -230,7 +230,7 @@ impl MltStart {
             epoch: 0,
             time_hi,
             time_log_ratio: (time_hi / time_lo).ln(),
-            direct_emission: direct as u32,
+            direct_emission: if direct { settings.direct_depth.clamp(1, frame.max_depth) } else { 0 },
             bootstrap_scale: 0.0,
             bootstrap_first_pixel: (pixels * (1 + direct as u64)) as u32,
         };
@@ -419,7 +419,7 @@ impl MltStart {
         let ctx = self.ctx.clone();
         let contrib = self.contributions()?;
         let mut lengths = Lengths::new(length_count(self.settings.sampler, self.max_depth), &self.settings);
-        lengths.direct_emission = self.direct_emission();
+        lengths.direct_depth = self.gpu_params.direct_emission as usize;
         self.add_bootstrap(&contrib, &mut lengths);
         let b = lengths.b0;
         let step = ctx.kernel("mlt_step", &self.constants)?;
@@ -492,6 +492,8 @@ impl MltStart {
         let pixels = self.width * self.height;
         let t =
             self.ctx.run_timed(&format!("direct emission samples {}..{samples}", self.direct_samples), 2, |rec| {
+                rec.fill(&self.counters, 0);
+                rec.barrier();
                 rec.timestamp();
                 for sample in self.direct_samples..samples {
                     let mut first = 0;
@@ -507,7 +509,8 @@ impl MltStart {
                 rec.timestamp();
             })?;
         self.gpu.direct += t.iter().sum::<f64>();
-        self.rays += (samples - self.direct_samples) as u64 * pixels as u64;
+        let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download_range(0, 8)?).to_vec();
+        self.rays += c[0] as u64 | (c[1] as u64) << 32;
         self.direct_samples = samples;
         Ok(())
     }
@@ -789,7 +792,9 @@ impl Mlt {
     /// share of b in emitters seen directly (see DIRECT_SAMPLES_PER_MUTATION).
     fn direct_samples_to_mutations(&mut self) -> GpuResult<()> {
         let per_pixel = self.stats.mutations as f64 / self.pixels() as f64;
-        let share = self.lengths.per_length_b().get(1).map_or(0.0, |b1| b1 / self.b.max(f64::MIN_POSITIVE));
+        let depth = self.start.gpu_params.direct_emission as usize;
+        let direct_b: f64 = self.lengths.per_length_b().iter().skip(1).take(depth).sum();
+        let share = direct_b / self.b.max(f64::MIN_POSITIVE);
         let samples = (per_pixel * share * settings::DIRECT_SAMPLES_PER_MUTATION).ceil().min(u32::MAX as f64) as u32;
         let (rays, seconds) = (self.start.rays, self.start.gpu.direct);
         self.start.direct_samples_to(samples)?;
@@ -837,6 +842,11 @@ impl Mlt {
         }
         let done = (self.stats.mutations - self.epoch_start_mutations) as f64 / self.epoch_mutations() as f64;
         Some((s.gpu_params.bootstrap_first_pixel, done))
+    }
+
+    /// The longest paths (segments) direct emission renders apart from the chains; 0: none.
+    pub fn direct_depth(&self) -> u32 {
+        self.start.gpu_params.direct_emission
     }
 
     /// Direct emission's samples per pixel so far; None where the chains take those paths.

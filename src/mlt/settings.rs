@@ -58,13 +58,24 @@ pub const DEFAULT_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 64.0);
 pub const DEFAULT_TIME_MUTATION_SIZE: (f32, f32) = (1.0 / 1024.0, 1.0 / 16.0);
 /// Small steps of the film position, in pixels.
 pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
+/// Paths of at most this many segments are rendered apart from the chains (`direct_depth`), as
+/// Mitsuba's PSSMLT does with direct illumination (`separateDirect`). 256x256, 30 s, seed 1
+/// (and 2), relMSE against 2 x 100-150 s references: the Cornell box 1.42e-2 (1.56e-2) with
+/// 1, 8.9e-3 (1.02e-2) with 2, 6.6e-3 with 3; caustic-sphere outside the glass sphere (whose
+/// caustics seen through it are stuck chains' and vary 5x between seeds) 6.1e-2 (5.3e-2) with
+/// 1, 2.4e-2 (2.2e-2) with 2; door-ajar, lit through the door, 1.03e-2 with 1, 1.15e-2 with 2.
+/// Three makes the Cornell box a path tracer's scene; two keeps every caustic with the chains.
+pub const DEFAULT_DIRECT_DEPTH: u32 = 2;
 /// Direct emission (`MltSettings::direct_emission`): its samples per pixel are this times the
-/// mutations per pixel the chains would have spent on emitters seen directly (the mutations
-/// per pixel times b_1 / b), and at least DIRECT_SAMPLES_FIRST from the start. Their rays cost
+/// mutations per pixel the chains would have spent on the paths it renders (the mutations per
+/// pixel times (b_1 + .. + b_depth) / b), and at least DIRECT_SAMPLES_FIRST from the start.
+/// Measured with emitters seen directly alone (depth 1): Their rays cost
 /// far less than a mutation's, and where no emitter is seen they cost almost nothing (at 128x128
 /// and 128 mutations per pixel: the Cornell box's relMSE 1.21e-2 with chains, 5.8e-3 with half a
 /// sample per mutation for 7% of the time, about what 1.0 here gives; door-ajar's light is out
-/// of view, and half a sample per mutation cost it 13% of its mutations for nothing).
+/// of view, and half a sample per mutation cost it 13% of its mutations for nothing). At depth 2
+/// half a sample per mutation measured within the seeds' noise of one (Cornell box 8.0e-3,
+/// door-ajar 1.25e-2, caustic-sphere outside the sphere 2.2e-2, as above).
 pub const DIRECT_SAMPLES_PER_MUTATION: f64 = 1.0;
 pub const DIRECT_SAMPLES_FIRST: u32 = 1;
 /// Restarts' bootstraps in the image (`MltSettings::bootstrap_in_image`): the factor on the
@@ -130,10 +141,14 @@ pub struct MltSettings {
     /// shutter interval (the seed lecture's exponential time mutation); None: small steps keep
     /// the time, which only large steps change.
     pub time_mutation_size: Option<(f32, f32)>,
-    /// Bidirectional sampler: emitters seen directly (paths of one segment) are rendered with
-    /// samples stratified per pixel, and the chains sample the longer paths (shaders/mlt_start.wgsl
-    /// MODE_DIRECT); false: chains take them as any other length.
+    /// Bidirectional sampler: the paths of at most `direct_depth` segments (emitters seen
+    /// directly, direct lighting) are rendered with full bidirectional samples stratified per
+    /// pixel, and the chains sample the longer paths (shaders/mlt_start.wgsl MODE_DIRECT); false:
+    /// chains take them as any other length.
     pub direct_emission: bool,
+    /// With `direct_emission`, the paths of at most this many segments are rendered apart
+    /// (1: emitters seen directly; 2: also direct lighting).
+    pub direct_depth: u32,
     /// From the second epoch on (with restarts), each restart's bootstrap is also a sampler of
     /// the image beside the chains, weighted by the balance heuristic (src/mlt/lengths.rs
     /// `Lengths::begin_epoch`); false: bootstraps only estimate b and start the chains.
@@ -162,6 +177,7 @@ impl Default for MltSettings {
             restart_follows_bootstrap: false,
             time_mutation_size: Some(DEFAULT_TIME_MUTATION_SIZE),
             direct_emission: true,
+            direct_depth: DEFAULT_DIRECT_DEPTH,
             bootstrap_in_image: true,
             kernel_constants: Vec::new(),
         }

@@ -468,26 +468,31 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
         direct_emission,
         ..Default::default()
     };
-    // Paths of one segment only: no chain starts, and direct emission alone makes the image,
-    // per block as the path tracer's (8 seeds of each; the light fills some of the 4x4 blocks).
+    // Paths of at most one, then two segments (the default direct depth): no chain starts, and
+    // direct emission alone makes the image, per block as the path tracer's (8 seeds of each;
+    // the light fills some of the 4x4 blocks; at two segments light vertices seen by the camera
+    // land in other pixels).
     let (w, h) = (16, 16);
-    let pt = |seed| PtRender { width: w, height: h, spp: 64, max_depth: 1, seed, ..Default::default() }.run(&scene).0;
-    let references: Vec<Image> = (1..9).map(pt).collect();
-    let renders: Vec<(Image, Mlt)> =
-        (0..8).map(|seed| mlt_render_to_depth(&scene, (w, h, 1), 128, 30 + seed, settings(true))).collect();
-    for (_, mlt) in &renders {
-        assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on a path of one segment");
-        assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
+    for depth in 1..=settings::DEFAULT_DIRECT_DEPTH {
+        let pt = |seed| PtRender { width: w, height: h, spp: 64, max_depth: depth, seed, ..Default::default() };
+        let references: Vec<Image> = (1..9).map(|seed| pt(seed).run(&scene).0).collect();
+        let renders: Vec<(Image, Mlt)> =
+            (0..8).map(|seed| mlt_render_to_depth(&scene, (w, h, depth), 128, 30 + seed, settings(true))).collect();
+        for (_, mlt) in &renders {
+            assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on a path of {depth} segments");
+            assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
+        }
+        let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
+        let (mean_z2, max_z) = block_agreement(&images, &references, 4);
+        assert_blocks_agree(mean_z2, max_z, &format!("cornell-box, {depth} segments, direct emission"));
     }
-    let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
-    let (mean_z2, max_z) = block_agreement(&images, &references, 4);
-    assert_blocks_agree(mean_z2, max_z, "cornell-box, one segment, direct emission");
-    // Every length: with direct emission no chain has one segment; without it, chains take the
-    // light as any other length, and the image agrees with bdpt either way (the default is
-    // checked on every scene above).
+    // Every length: with direct emission no chain has one or two segments; without it, chains
+    // take the light as any other length, and the image agrees with bdpt either way (the default
+    // is checked on every scene above).
     let (_, direct) = mlt_render(&scene, w, h, 4, 1, settings(true));
     let (_, chains) = mlt_render(&scene, w, h, 4, 1, settings(false));
-    assert_eq!(direct.lengths.lengths[1].chains, 0);
+    assert_eq!((direct.lengths.lengths[1].chains, direct.lengths.lengths[2].chains), (0, 0));
+    assert!(direct.lengths.lengths[3].chains > 0);
     assert!(chains.lengths.lengths[1].chains > 0, "the light is seen: some chains should have one segment");
     check_against_bdpt("cornell-box", || settings(false), "direct emission by chains");
 }

@@ -1,6 +1,6 @@
-// Starting Metropolis chains, the emitters seen directly and the bootstrap's film, in four passes
-// of one kernel (one compile instead of several: the passes share the samplers, which are most of
-// the code).
+// Starting Metropolis chains, the short paths rendered apart and the bootstrap's film, in four
+// passes of one kernel (one compile instead of several: the passes share the samplers, which are
+// most of the code).
 //
 // Bootstrap (mode 0): independent paths of the chains' target; each keeps only its scalar
 // contribution I = luminance(F). Its random stream is its index, so chains can replay it.

@@ -6,8 +6,8 @@
 // true: the Metropolis film (fixed point, film.wgsl); false: per pixel vec4<f32> sums of
 // `samples` samples (path tracer, bdpt).
 override FIXED_POINT_FILM: bool = false;
-// A fixed-point film at binding 2 is added: bdpt's light-tracing splats, or Metropolis' emitters
-// seen directly.
+// A fixed-point film at binding 2 is added: bdpt's light-tracing splats, or Metropolis' direct
+// emission (the short paths rendered apart from the chains).
 override LIGHT_SPLATS: bool = false;
 
 struct Display {

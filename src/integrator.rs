@@ -56,8 +56,8 @@ pub struct FilmView<'a> {
     /// Float films: samples every pixel has; pixels below `sweep_pixels` have one more.
     pub samples: u32,
     pub sweep_pixels: u32,
-    /// A fixed-point film added to the first: bdpt's light-tracing splats, Metropolis' emitters
-    /// seen directly.
+    /// A fixed-point film added to the first: bdpt's light-tracing splats, Metropolis' direct
+    /// emission (the short paths rendered apart from the chains).
     pub splats: Option<SplatView<'a>>,
 }
 

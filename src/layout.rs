@@ -384,7 +384,7 @@ pub struct DisplayParams {
     pub height: u32,
     /// Metropolis: film units to pixel values.
     pub film_scale: f32,
-    /// The added fixed-point film (bdpt's splats, Metropolis' emitters seen directly): film
+    /// The added fixed-point film (bdpt's splats, Metropolis' direct emission): film
     /// units to pixel values, and where its pixels start in its buffer.
     pub splat_scale: f32,
     pub splat_first_pixel: u32,

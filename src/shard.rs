@@ -101,8 +101,8 @@ pub struct Splats {
     pub value_scale: f32,
 }
 
-/// Metropolis on the bidirectional sampler: the emitters seen directly, rendered apart from the
-/// chains (a fixed-point film), and the scale to pixel values.
+/// Metropolis on the bidirectional sampler: direct emission (the short paths rendered apart from
+/// the chains, a fixed-point film), and the scale to pixel values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectFilm {
     pub words: Vec<[u32; FILM_WORDS]>,
@@ -115,7 +115,7 @@ pub enum PartialFilm {
     /// pt, bdpt: per pixel the float sums of `samples` samples, and bdpt's splats.
     Samples { sums: Vec<[f32; 3]>, samples: u32, splats: Option<Splats> },
     /// mlt: the fixed-point splat film, its scale to pixel values, the mutations behind it, and
-    /// the emitters seen directly where the chains leave them out.
+    /// direct emission where the chains leave the short paths to it.
     Chains { words: Vec<[u32; FILM_WORDS]>, scale: f64, mutations: u64, direct: Option<DirectFilm> },
 }
 

@@ -149,8 +149,8 @@ impl Mlt {
                 .iter()
                 .enumerate()
                 .map(|(k, &b)| (k, self.lengths.lengths[k].chains, b, self.lengths.lengths[k].small_scale))
-                // Length 1 with direct emission: rendered apart, with no chains.
-                .filter(|l| l.1 > 0 || (l.0 >= 1 && l.0 <= self.lengths.direct_depth))
+                // The lengths direct emission renders apart, with no chains.
+                .filter(|l| l.1 > 0 || (1..=self.lengths.direct_depth).contains(&l.0))
                 .collect(),
             missing_share: self.lengths.missing_share(),
         })

@@ -289,7 +289,7 @@ impl Lengths {
         // alone has the length this epoch.
         let rendered = |k: usize| {
             self.lengths[k].chains > 0
-                || (k >= 1 && k <= self.direct_depth)
+                || (1..=self.direct_depth).contains(&k)
                 || self.bootstrap_density[k] >= BOOTSTRAP_ALONE
         };
         let missing = (0..self.lengths.len()).filter(|&k| !rendered(k)).fold(0.0, |m, k| m + self.estimate(k).0);

@@ -235,7 +235,7 @@ impl MltStart {
             bootstrap_first_pixel: (pixels * (1 + direct as u64)) as u32,
         };
         let frame_buf = scene.frame_buffer(ctx, frame)?;
-        // The chains' film, then the emitters seen directly (MODE_DIRECT), then the epoch's
+        // The chains' film, then direct emission's short paths (MODE_DIRECT), then the epoch's
         // bootstrap (lengths.rs).
         let film_pixels = pixels * (1 + direct as u64 + settings.renders_bootstrap() as u64);
         let film = Buffer::new(ctx, BufferDesc::gpu_only("mlt film", film_pixels * 24))?;
@@ -427,7 +427,7 @@ impl MltStart {
         if b > 0.0 {
             self.gpu_params.lum_scale = (1.0 / b) as f32;
             self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
-            // Without chains (all of b in emitters seen directly) direct emission is the image.
+            // Without chains (all of b in the paths rendered apart) direct emission is the image.
             if self.start_chains(&contrib, &mut lengths)? {
                 step_bindings = Some(Bindings::from_available(&ctx, &step, &self.named())?);
             }
@@ -477,7 +477,7 @@ impl MltStart {
         Ok(bytemuck::cast_slice::<u8, f32>(&words)[..self.settings.bootstrap as usize].to_vec())
     }
 
-    /// Whether direct emission renders the emitters seen directly (mlt_start.wgsl MODE_DIRECT).
+    /// Whether direct emission renders the short paths apart (mlt_start.wgsl MODE_DIRECT).
     fn direct_emission(&self) -> bool {
         self.gpu_params.direct_emission != 0
     }
@@ -789,7 +789,7 @@ impl Mlt {
     }
 
     /// Direct emission: samples per pixel in proportion to the mutations so far and to the
-    /// share of b in emitters seen directly (see DIRECT_SAMPLES_PER_MUTATION).
+    /// share of b in the paths it renders (see DIRECT_SAMPLES_PER_MUTATION).
     fn direct_samples_to_mutations(&mut self) -> GpuResult<()> {
         let per_pixel = self.stats.mutations as f64 / self.pixels() as f64;
         let depth = self.start.gpu_params.direct_emission as usize;
@@ -814,7 +814,7 @@ impl Mlt {
         }
     }
 
-    /// Scale from the fixed-point sums of the emitters seen directly to pixel values (the sums
+    /// Scale from the fixed-point sums of direct emission to pixel values (the sums
     /// of the samples, in units of 1 / tally_scale); None where the chains take those paths.
     pub fn direct_scale(&self) -> Option<f64> {
         let unit = 1.0 / self.start.gpu_params.tally_scale as f64;
@@ -860,13 +860,13 @@ impl Mlt {
     }
 
     /// The fixed-point film (per pixel and channel a 64-bit sum as two u32 words), on the GPU:
-    /// the chains' pixels, then with `direct_scale` as many of the emitters seen directly, then
+    /// the chains' pixels, then with `direct_scale` as many of direct emission, then
     /// with `bootstrap_film` the epoch's bootstrap.
     pub fn film(&self) -> &Buffer {
         &self.start.film
     }
 
-    /// The image so far: splat sums * b_0 * pixels / mutations, plus the emitters seen directly.
+    /// The image so far: splat sums * b_0 * pixels / mutations, plus direct emission.
     pub fn image(&self) -> GpuResult<Image> {
         Ok(self.partial_film()?.image(self.width, self.height))
     }

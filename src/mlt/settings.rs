@@ -69,8 +69,8 @@ pub const DEFAULT_DIRECT_DEPTH: u32 = 2;
 /// Direct emission (`MltSettings::direct_emission`): its samples per pixel are this times the
 /// mutations per pixel the chains would have spent on the paths it renders (the mutations per
 /// pixel times (b_1 + .. + b_depth) / b), and at least DIRECT_SAMPLES_FIRST from the start.
-/// Measured with emitters seen directly alone (depth 1): Their rays cost
-/// far less than a mutation's, and where no emitter is seen they cost almost nothing (at 128x128
+/// Measured with emitters seen directly alone (depth 1): their rays cost far less than a
+/// mutation's, and where no emitter is seen they cost almost nothing (at 128x128
 /// and 128 mutations per pixel: the Cornell box's relMSE 1.21e-2 with chains, 5.8e-3 with half a
 /// sample per mutation for 7% of the time, about what 1.0 here gives; door-ajar's light is out
 /// of view, and half a sample per mutation cost it 13% of its mutations for nothing). At depth 2
@@ -256,7 +256,7 @@ impl MltSettings {
         self.kernel_constants.iter().any(|&(k, v)| (k == "TARGET_1D" || k == "TARGET_TIME_1D") && v != 0.0)
     }
 
-    /// Whether the emitters seen directly are rendered apart from the chains (`direct_emission`).
+    /// Whether the short paths are rendered apart from the chains (`direct_emission`).
     pub fn renders_direct_emission(&self) -> bool {
         self.direct_emission && self.sampler == MltSampler::Bdpt && !self.target_1d()
     }

@@ -11,7 +11,7 @@ pub use vkmlt::format::si;
 use vkmlt::gpu::{Context, DeviceChoice};
 use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::layout::GpuFrame;
-use vkmlt::mlt::{settings, MltSettings, MltStart};
+use vkmlt::mlt::{seconds_until, settings, MltSettings, MltStart};
 use vkmlt::scene::features::Features;
 use vkmlt::scene::{self, motion, LoadOptions, Scene};
 use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
@@ -375,8 +375,7 @@ impl Session {
                     // piece's time includes the kernel's compile on lavapipe).
                     if let (Some(allowance), 2) = (allowance, pieces) {
                         let rate = piece as f64 / clock.elapsed().as_secs_f64().max(1e-6);
-                        let left = (allowance - began.elapsed().as_secs_f64()).max(0.0);
-                        start.cut_bootstrap((start.done as f64 + rate * left).min(u32::MAX as f64) as u32);
+                        start.cut_bootstrap_to_time(rate, allowance - began.elapsed().as_secs_f64());
                     }
                 }
                 report(Phase::Bootstrap(1.0));
@@ -387,11 +386,6 @@ impl Session {
             }
         })
     }
-}
-
-/// Seconds from now to `t` (0 once it has passed).
-pub fn seconds_until(t: Instant) -> f64 {
-    t.saturating_duration_since(Instant::now()).as_secs_f64()
 }
 
 /// Image size from the arguments and the camera: 512 pixels on the long side by default.

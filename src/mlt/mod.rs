@@ -382,6 +382,13 @@ impl MltStart {
         }
     }
 
+    /// Cuts a default bootstrap (as `cut_bootstrap`) to the paths done and what `seconds` more
+    /// fit at `paths_per_second`.
+    pub fn cut_bootstrap_to_time(&mut self, paths_per_second: f64, seconds: f64) {
+        let paths = self.done as f64 + paths_per_second * seconds.max(0.0);
+        self.cut_bootstrap(paths.min(u32::MAX as f64) as u32);
+    }
+
     /// Runs up to `paths` more bootstrap paths (at least one while any remain).
     pub fn bootstrap(&mut self, paths: u32) -> GpuResult<()> {
         let start = Instant::now();
@@ -694,7 +701,7 @@ impl Mlt {
             0 => self.stats.bootstrap_seconds,
             n => self.stats.restart_seconds / n as f64,
         };
-        deadline.saturating_duration_since(Instant::now()).as_secs_f64() >= last
+        seconds_until(deadline) >= last
     }
 
     /// Paths of each bootstrap (the first and the restarts').
@@ -792,8 +799,7 @@ impl Mlt {
     /// share of b in the paths it renders (see DIRECT_SAMPLES_PER_MUTATION).
     fn direct_samples_to_mutations(&mut self) -> GpuResult<()> {
         let per_pixel = self.stats.mutations as f64 / self.pixels() as f64;
-        let depth = self.start.gpu_params.direct_emission as usize;
-        let direct_b: f64 = self.lengths.per_length_b().iter().skip(1).take(depth).sum();
+        let direct_b: f64 = self.lengths.per_length_b().iter().skip(1).take(self.direct_depth() as usize).sum();
         let share = direct_b / self.b.max(f64::MIN_POSITIVE);
         let samples = (per_pixel * share * settings::DIRECT_SAMPLES_PER_MUTATION).ceil().min(u32::MAX as f64) as u32;
         let (rays, seconds) = (self.start.rays, self.start.gpu.direct);
@@ -924,4 +930,9 @@ impl Mlt {
     pub fn chain_records(&self) -> GpuResult<Vec<GpuChain>> {
         Ok(bytemuck::cast_slice(&self.start.chains.download()?).to_vec())
     }
+}
+
+/// Seconds from now to `t` (0 once it has passed).
+pub fn seconds_until(t: Instant) -> f64 {
+    t.saturating_duration_since(Instant::now()).as_secs_f64()
 }

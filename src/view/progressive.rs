@@ -175,8 +175,7 @@ impl Progressive {
         // From the second slice's rate (the first compiles the kernel on lavapipe), as a time
         // budget cuts `render`'s bootstrap (commands/common.rs).
         if self.bootstrap_slices == 2 {
-            let left = (VIEW_BOOTSTRAP_SECONDS - *spent).max(0.0);
-            start.cut_bootstrap((start.done as f64 + self.bootstrap_per_second * left).min(u32::MAX as f64) as u32);
+            start.cut_bootstrap_to_time(self.bootstrap_per_second, VIEW_BOOTSTRAP_SECONDS - *spent);
         }
         if start.remaining() == 0 {
             let (start, settings, spent) = self.pending.take().unwrap();

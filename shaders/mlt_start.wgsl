@@ -23,12 +23,19 @@
 // (an emitter the camera sees) are a function of the film position alone, which samples
 // stratified per pixel resolve quickly, while chains given them spend most of their mutations
 // there (56% of the chains on the Cornell box, whose light holds half of b); paths of two
-// segments (direct lighting) are nearly as easy for a bidirectional sample and hold much of
+// segments (direct lighting) are nearly as easy for an independent sample and hold much of
 // b. So no chain starts on the paths of at most mlt.direct_emission segments (the bootstrap
 // leaves them out of I), and this mode renders them: sample pass_info.sample of each pixel in
-// the dispatch, a full bidirectional sample of those lengths from a camera ray stratified in the
-// pixel, its values added to the film's second part (pixels .. 2 pixels; a light vertex seen
-// by the camera where it projects), which the host divides by the samples per pixel.
+// the dispatch, from a camera ray stratified in the pixel, added to the film's second part
+// (pixels .. 2 pixels), which the host divides by the samples per pixel. Up to
+// PATH_DIRECT_DEPTH segments a path-traced sample (light sampling and BSDF sampling under MIS)
+// makes every such path a bidirectional one can: a light vertex seen by the camera (t = 1)
+// ends a path of two segments only on a surface the light can be sampled from; it was 2.7x
+// faster and less noisy per sample (Cornell box at depth 2, 128x128, 67 per pixel: relMSE
+// 5.3e-4 at 485k samples/s against 7.2e-4 at 182k). Longer paths include caustics (light,
+// specular, diffuse, camera), which only light tracing makes from a point light: those get a
+// full bidirectional sample of their lengths (a light vertex seen by the camera splats where it
+// projects).
 
 #import mlt
 
@@ -62,13 +69,16 @@ const SALT_TALLY: u32 = 0x7a11e5edu;
 const SALT_RESERVOIR: u32 = 0x2e5e2f0au;
 const SALT_STRATEGY: u32 = 0x57a7e6f1u;
 const SALT_DIRECT: u32 = 0xd1ec7e3du;
+// Direct emission of at most this many segments is path-traced (see the top of this file).
+const PATH_DIRECT_DEPTH: u32 = 2u;
 
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> pass_info: Pass;
 
 var<private> stream_key: u32;
-// Direct emission: the pixel of the sample being run.
+// Direct emission: the pixel of the sample being run, and whether the path sampler runs it.
 var<private> direct_pixel: u32;
+var<private> direct_path: bool;
 // Bootstrap: the luminance of every strategy so far.
 var<private> total: f32;
 // Chain starts: the strategy number, once chosen (< 0: the bootstrap stream's own), and the
@@ -84,10 +94,13 @@ var<private> chosen_value: vec3<f32>;
 fn primary_sample(dim: u32) -> f32 {
     if dim == strategy_dim() && strategy_value >= 0.0 { return strategy_value; }
     let u = stream_value(stream_key, dim);
-    // Direct emission: the film confined to the sample's pixel, as in the path tracer.
+    // Direct emission: the film confined to the sample's pixel, as in the path tracer (the path
+    // sampler's film dimensions are 0 and 1).
     if pass_info.mode == MODE_DIRECT {
-        if dim == film_dim(0u) { return (f32(direct_pixel % frame.width) + u) / f32(frame.width); }
-        if dim == film_dim(1u) { return (f32(direct_pixel / frame.width) + u) / f32(frame.height); }
+        let film_x = select(film_dim(0u), 0u, direct_path);
+        let film_y = select(film_dim(1u), 1u, direct_path);
+        if dim == film_x { return (f32(direct_pixel % frame.width) + u) / f32(frame.width); }
+        if dim == film_y { return (f32(direct_pixel / frame.width) + u) / f32(frame.height); }
     }
     return u;
 }
@@ -161,6 +174,12 @@ fn fold(i: u32) {
     }
 }
 
+// Direct emission's rays as a 64-bit count (counters [0] and [1]): a run of direct samples is long.
+fn add_direct_rays(rays: u32) {
+    let old = atomicAdd(&counters[0], rays);
+    if old > 0xffffffffu - rays { atomicAdd(&counters[1], 1u); }
+}
+
 // Chain c's start from the path p of `segments` segments its bootstrap path gave.
 fn finish_chain(c: u32, p: PathSample, segments: u32) {
     var lum = luminance(p.radiance);
@@ -190,18 +209,28 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     vertex_base = slot * 2u * light_base();
     if !vertices_fit() { return; }
     var path = i;
+    strategy_value = -1.0;
     if direct {
         // Sample pass_info.sample of pixel i.
         if !BIDIRECTIONAL || test_target() || i >= frame.width * frame.height { return; }
         direct_pixel = i;
         stream_key = pcg_hash(pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_DIRECT)) ^ pcg_hash(pass_info.sample));
+        direct_path = mlt.direct_emission <= PATH_DIRECT_DEPTH;
+        if direct_path {
+            let p = sample_path(mlt.direct_emission);
+            let v = p.radiance * mlt.tally_scale;
+            if all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
+                film_splat(frame.width * frame.height + i, v, 0.5);
+            }
+            add_direct_rays(p.rays);
+            return;
+        }
     } else {
         if !bootstrap && i >= mlt.chains { return; }
         // The bootstrap path this invocation runs: its own, or the one its chain starts from.
         if !bootstrap { path = resampling[i]; }
         stream_key = bootstrap_key(path);
     }
-    strategy_value = -1.0;
     // One call of each sampler, whichever the pass: the kernel holds each once.
     if BIDIRECTIONAL && !test_target() {
         total = 0.0;
@@ -221,9 +250,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         }
         let full = sample_bdpt(strategies, segments);
         if direct {
-            // Rays as a 64-bit count (counters [0] and [1]): a run of direct samples is long.
-            let old = atomicAdd(&counters[0], full.rays);
-            if old > 0xffffffffu - full.rays { atomicAdd(&counters[1], 1u); }
+            add_direct_rays(full.rays);
             return;
         }
         if bootstrap {

@@ -181,7 +181,7 @@ fn evaluate(segments: u32) -> PathSample {
         let p = sample_strategy(segments);
         return PathSample(p.film, p.radiance, p.rays);
     }
-    return sample_path();
+    return sample_path(frame.max_depth);
 }
 
 // TARGET_TIME_1D's function of time: a pulse 0.02 wide at 0.4 on a floor of 0.02, so half its

@@ -27,7 +27,8 @@ fn vertex_dim(vertex: u32, j: u32) -> u32 {
 }
 
 
-fn sample_path() -> PathSample {
+// A path of at most `max_segments` (<= frame.max_depth) segments.
+fn sample_path(max_segments: u32) -> PathSample {
     if time_dims() > 0u { set_path_time(primary_sample(CAMERA_DIMS)); }
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
     var origin = camera_position();
@@ -38,7 +39,7 @@ fn sample_path() -> PathSample {
     var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
     var absorption = vec3<f32>(0.0);   // of the volume the path is in, 1/m (0: air)
     // `depth` counts segments: the one traced in this iteration is segment `depth`.
-    for (var depth = 1u; depth <= frame.max_depth; depth++) {
+    for (var depth = 1u; depth <= max_segments; depth++) {
         let hit = intersect(origin, dir, 3.0e38, false);
         rays++;
         if hit.triangle == NO_HIT { break; }
@@ -60,7 +61,7 @@ fn sample_path() -> PathSample {
                 radiance += beta * le * select(mis_weight(prev_pdf, light_pdf), 1.0, prev_pdf < 0.0);
             }
         }
-        if depth == frame.max_depth { break; }
+        if depth == max_segments { break; }
 
         let f = frame_around(s.ns);
         let wo = to_local(f, wo_world);

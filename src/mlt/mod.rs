@@ -7,9 +7,10 @@
 //! ordered by length -> iterations (mutate, trace, accept, splat), with the per-length weights
 //! of lengths.rs refreshed as large steps refine b, and restarts from fresh bootstraps.
 //! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
-//! (lengths.rs states the estimator), plus, on the bidirectional sampler, the emitters seen
-//! directly, which the chains leave out: their own stratified samples per pixel
-//! (shaders/mlt_start.wgsl MODE_DIRECT), as many as the chains would have spent there.
+//! (lengths.rs states the estimator), plus, on the bidirectional sampler, the short paths
+//! (emitters seen directly, direct lighting), which the chains leave out: their own stratified
+//! samples per pixel (shaders/mlt_start.wgsl MODE_DIRECT), as many as the chains would have
+//! spent there.
 
 pub mod diagnostics;
 pub mod lengths;

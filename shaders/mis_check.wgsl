@@ -101,12 +101,15 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     for (var s = 0u; s <= k; s++) {
         let tt = k + 1u - s;
         // Which strategies can make this path: a connection between two vertices that do not
-        // scatter by a delta lobe; s = 0 only onto an area light; t = 1 through the pinhole.
+        // scatter by a delta lobe; s = 0 only onto an area light; t = 1 through the pinhole, at
+        // more than two segments (bdpt.wgsl light_tracing_left_out).
         var possible: bool;
         if s == 0u {
             possible = ls.kind == LIGHT_AREA;
         } else if s == 1u {
             possible = true;
+        } else if light_tracing_left_out(s, tt) {
+            possible = false;
         } else {
             possible = light_vertex(s - 1u).delta == 0u && (tt == 1u || camera_vertex(tt - 1u).delta == 0u);
         }

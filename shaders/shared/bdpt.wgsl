@@ -369,6 +369,16 @@ fn ray_start(v: Vertex, toward: vec3<f32>) -> vec3<f32> {
     return offset_origin(pe[0], pe[1], v.ng, toward);
 }
 
+// Light tracing (t = 1) of the paths of two segments is left out of the weighted strategies:
+// light sampling (s = 1) makes every such path it does (the light vertex is on a surface the
+// light can be sampled from), without the noise of splats that land in random pixels. On the
+// Cornell box (256x256, 30 s, depth 8) bdpt's relMSE went from 3.89e-3 (3.83e-3) to 3.22e-3
+// (2.97e-3); leaving light tracing out wherever the path's vertex 2 is not a delta lobe was
+// worse, 4.80e-3 (4.78e-3): at more segments it lights dark corners best.
+fn light_tracing_left_out(s: u32, t: u32) -> bool {
+    return s == 2u && t == 1u;
+}
+
 fn remap0(x: f32) -> f32 {
     return select(1.0, x, x > 0.0 && x < 3.0e38);
 }
@@ -378,6 +388,7 @@ fn remap0(x: f32) -> f32 {
 // them are given, and the camera end's forward density (the arrays hold the subpaths as sampled).
 fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
     if s + t == 2u { return 1.0; }
+    if light_tracing_left_out(s, t) { return 0.0; }
     // The loops read the three fields they need, not whole vertices, and each vertex's delta
     // flag once (as the vertex before one, then as the vertex itself): 13% of bdpt's time on the
     // Cornell box went to these weights.
@@ -397,7 +408,7 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
         }
         ri *= remap0(rev) / remap0(fwd);
         let delta_before = path_vertices[camera + i - 1u].delta != 0u;
-        if !delta_here && !delta_before { sum += ri * ri; }
+        if !delta_here && !delta_before && !light_tracing_left_out(s + t - i, i) { sum += ri * ri; }
         delta_here = delta_before;
     }
     // Light side: the strategies with fewer light vertices.
@@ -584,6 +595,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         for (var s = first_s; s <= min(k, counts[1]); s++) {
             let t = k + 1u - s;
             if s == 1u && t == 1u { continue; }
+            if light_tracing_left_out(s, t) && !strategies.unweighted { continue; }
             if strategies.only_s >= 0 && u32(strategies.only_s) != s { continue; }
             if strategies.only_t >= 0 && u32(strategies.only_t) != t { continue; }
             let c = connect(s, t);
@@ -600,8 +612,8 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
 
 // Multiplexed Metropolis (Hachisuka, Kaplanyan and Dachsbacher 2014, as pbrt's MLTIntegrator):
 // one strategy of a path of `segments` segments, picked by the strategy dimension among the
-// n = segments + 1 that make such a path (one, s = 0, for a single segment: s = t = 1 cannot
-// see a pinhole), only the subpaths it needs, its MIS-weighted contribution times n. The
+// n = strategy_count(segments) weighted ones, s = 0 .. n - 1, only the subpaths it needs, its
+// MIS-weighted contribution times n. The
 // subpaths are prefixes of sample_bdpt's for the same primary samples (the same Russian
 // roulette), so its value is n times that strategy's in sample_bdpt.
 struct StrategySample {
@@ -610,8 +622,10 @@ struct StrategySample {
     rays: u32,
 }
 
-// The strategy count of multiplexed paths of `segments` segments.
+// The strategy count of multiplexed paths of `segments` segments: s = 0 .. segments, less
+// s = t = 1 (no pinhole is seen) and light tracing of two segments (`light_tracing_left_out`).
 fn strategy_count(segments: u32) -> u32 {
+    if segments == 2u { return 2u; }
     return select(1u, segments + 1u, segments > 1u);
 }
 

@@ -109,10 +109,8 @@ fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
     // Direct emission renders the paths of at most mlt.direct_emission segments, and only those;
     // a light vertex seen by the camera (t = 1) lands where it projects.
     if s + t - 1u <= mlt.direct_emission {
-        let v = value * mlt.tally_scale;
-        if pass_info.mode == MODE_DIRECT && all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
-            let pixel = select(direct_pixel, film_pixel(film_position), t == 1u);
-            film_splat(frame.width * frame.height + pixel, v, 0.5);
+        if pass_info.mode == MODE_DIRECT {
+            direct_splat(select(direct_pixel, film_pixel(film_position), t == 1u), value);
         }
         return;
     }
@@ -174,6 +172,15 @@ fn fold(i: u32) {
     }
 }
 
+// Adds a direct emission sample's value to the film's second part (pixels .. 2 pixels), unless
+// it is negative or not finite.
+fn direct_splat(pixel: u32, value: vec3<f32>) {
+    let v = value * mlt.tally_scale;
+    if all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
+        film_splat(frame.width * frame.height + pixel, v, 0.5);
+    }
+}
+
 // Direct emission's rays as a 64-bit count (counters [0] and [1]): a run of direct samples is long.
 fn add_direct_rays(rays: u32) {
     let old = atomicAdd(&counters[0], rays);
@@ -218,10 +225,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         direct_path = mlt.direct_emission <= PATH_DIRECT_DEPTH;
         if direct_path {
             let p = sample_path(mlt.direct_emission);
-            let v = p.radiance * mlt.tally_scale;
-            if all(v >= vec3<f32>(0.0)) && all(v <= vec3<f32>(3.0e38)) {
-                film_splat(frame.width * frame.height + i, v, 0.5);
-            }
+            direct_splat(i, p.radiance);
             add_direct_rays(p.rays);
             return;
         }

@@ -1,8 +1,8 @@
 // The bidirectional path sampler (Veach 1997 ch. 10, as pbrt's BDPT): a camera subpath and a
 // light subpath from primary samples (the streams of samples.wgsl), every connection strategy
-// (s light vertices, t camera vertices) of every length up to frame.max_depth segments, each
-// weighted by the power heuristic over all strategies that can make its path, from forward and
-// reverse densities (per unit area) stored per vertex.
+// (s light vertices, t camera vertices) of every length up to frame.max_depth segments (but
+// `light_tracing_left_out`), each weighted by the power heuristic over all strategies that can
+// make its path, from forward and reverse densities (per unit area) stored per vertex.
 //
 // The kernel defines `primary_sample(dim)`, `record_strategy(s, t, film, value)`, which receives
 // each weighted strategy's value and where it lands (the t = 1 strategy lands anywhere on the
@@ -623,10 +623,10 @@ struct StrategySample {
 }
 
 // The strategy count of multiplexed paths of `segments` segments: s = 0 .. segments, less
-// s = t = 1 (no pinhole is seen) and light tracing of two segments (`light_tracing_left_out`).
+// s = t = 1 (no pinhole is seen) and light tracing where it is left out (the last, s = segments).
 fn strategy_count(segments: u32) -> u32 {
-    if segments == 2u { return 2u; }
-    return select(1u, segments + 1u, segments > 1u);
+    if segments <= 1u { return 1u; }
+    return segments + 1u - select(0u, 1u, light_tracing_left_out(segments, 1u));
 }
 
 fn sample_strategy(segments: u32) -> StrategySample {

@@ -496,8 +496,8 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
     assert!(chains.lengths.lengths[1].chains > 0, "the light is seen: some chains should have one segment");
     check_against_bdpt("cornell-box", || settings(false), "direct emission by chains");
     // Up to two segments the direct samples are path-traced; deeper ones are full bidirectional
-    // samples (metropolis kernel PATH_DIRECT_DEPTH), since a path tracer misses caustics from a
-    // point light: spot-caustic's (spot light, glass sphere, floor, camera: four segments).
+    // samples (shaders/mlt_start.wgsl PATH_DIRECT_DEPTH), since a path tracer misses caustics
+    // from a point light: spot-caustic's (spot light, glass sphere, wall, camera: four segments).
     let deep = || MltSettings { direct_depth: 4, ..settings(true) };
     check_against_bdpt("spot-caustic", deep, "direct emission to four segments");
 }

@@ -154,7 +154,7 @@ impl PathTracer {
         if let Some(sp) = &splats {
             named.extend([("splat_film", &sp.film), ("path_vertices", &sp.vertices)]);
         }
-        let bindings = Bindings::from_available(ctx, &kernel, &named)?;
+        let bindings = Bindings::with_images(ctx, &kernel, &named, &scene.images())?;
         ctx.run(&format!("clear {name} film"), |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);

@@ -1,7 +1,7 @@
 //! A scene on the GPU: BVH, triangles, shading data, materials and the light table, in the
 //! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
 
-use crate::gpu::{Buffer, Context, GpuError, GpuResult};
+use crate::gpu::{Buffer, Context, DataImage, DataLayout, GpuError, GpuResult, ImageBinding};
 use crate::layout::{
     pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuInstance, GpuLight, GpuMaterial, GpuPunctual, GpuShading,
     GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
@@ -18,9 +18,9 @@ use std::sync::Arc;
 const MIN_ALPHA: f32 = 1e-3;
 
 /// The paged arrays (shaders/shared/scene.wgsl): their page bindings by name, as the WGSL
-/// declares them, and the override that holds their page size. Their counts fit lavapipe's 32
-/// storage bindings per kernel beside the kernels' own; on lavapipe (128 MiB per binding) they
-/// hold 12.5M triangles (6 pages of 2^21).
+/// declares them, and the override that holds their page size. The traversal's data (nodes and
+/// triangles) are images instead (gpu::DataImage); shading and texture coordinates, read once
+/// per hit, stay in buffers, paged to lift the 128 MiB one binding holds on lavapipe.
 struct PagedArray {
     names: &'static [&'static str],
     page_bits_override: &'static str,
@@ -32,21 +32,6 @@ fn page_bits(size: usize, page_bytes: u64) -> u32 {
     (page_bytes / size as u64).max(1).ilog2().min(31)
 }
 
-impl PagedArray {
-    /// The most elements of `size` bytes it holds in pages of at most `page_bytes`.
-    fn capacity(&self, size: usize, page_bytes: u64) -> u64 {
-        (self.names.len() as u64) << page_bits(size, page_bytes)
-    }
-}
-
-const NODES: PagedArray = PagedArray {
-    names: &["bvh_nodes", "bvh_nodes_1", "bvh_nodes_2", "bvh_nodes_3"],
-    page_bits_override: "NODE_PAGE_BITS",
-};
-const TRIANGLES: PagedArray = PagedArray {
-    names: &["triangles", "triangles_1", "triangles_2", "triangles_3", "triangles_4", "triangles_5"],
-    page_bits_override: "TRIANGLE_PAGE_BITS",
-};
 const SHADING: PagedArray =
     PagedArray { names: &["shading", "shading_1", "shading_2", "shading_3"], page_bits_override: "SHADING_PAGE_BITS" };
 const UVS: PagedArray = PagedArray {
@@ -95,10 +80,35 @@ impl Paged {
     }
 }
 
+/// Where a scene's data go: pages of at most `page_bytes` for the paged buffers, and the data
+/// images' layout. Tests choose small ones to read across pages and layers.
+#[derive(Clone, Copy, Debug)]
+pub struct StorageLayout {
+    pub page_bytes: u64,
+    pub data: DataLayout,
+}
+
+impl StorageLayout {
+    /// The largest pages and layers the device allows.
+    pub fn for_device(ctx: &Context) -> Self {
+        StorageLayout { page_bytes: max_page_bytes(ctx), data: DataLayout::for_device(&ctx.info.data_image) }
+    }
+}
+
+/// Texels per BVH node (32 bytes).
+const NODE_TEXELS: u64 = (std::mem::size_of::<BvhNode>() / 16) as u64;
+
+/// The two images the traversal reads, by the names of shaders/shared/scene.wgsl.
+const NODE_IMAGE: &str = "bvh_nodes";
+const TRIANGLE_IMAGE: &str = "triangles";
+
 pub struct SceneBuffers {
-    pub nodes: Paged,
-    pub triangles: Paged,
+    /// BVH nodes, two texels each.
+    pub nodes: DataImage,
+    /// Triangle positions, three texels each.
+    pub triangles: DataImage,
     pub shading: Paged,
+    data_layout: DataLayout,
     pub materials: Buffer,
     pub lights: Buffer,
     pub punctual: Buffer,
@@ -196,12 +206,12 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
 /// A moving scene's BVH: the topology of the scene at mid-shutter, with the triangles that move
 /// (`moves`) apart from the others, and its nodes once per time segment, refitted to bound the
 /// triangles over that segment; with the number of segments (`Motion::bvh_time_segments`, fewer
-/// where the nodes would not fit their pages beside `other_nodes`).
+/// where `node_capacity` would not hold them beside `other_nodes`).
 fn moving_bvh(
     scene: &Scene,
     motion: &Motion,
     moves: &[bool],
-    page_bytes: u64,
+    node_capacity: u64,
     other_nodes: u64,
 ) -> (Bvh, Vec<BvhNode>, u32) {
     let middle: Vec<_> = scene
@@ -211,7 +221,7 @@ fn moving_bvh(
         .map(|(i, t)| crate::scene::Triangle { p: motion.vertices_at(i, 0.5), ..*t })
         .collect();
     let bvh = bvh::build_split(&middle, moves);
-    let capacity = NODES.capacity(std::mem::size_of::<BvhNode>(), page_bytes).saturating_sub(other_nodes);
+    let capacity = node_capacity.saturating_sub(other_nodes);
     let fit = capacity / bvh.nodes.len() as u64;
     let segments = (motion.bvh_time_segments() as u64).min(fit).max(1) as u32;
     let span = |s: u32| s as f32 / segments as f32;
@@ -223,11 +233,12 @@ impl SceneBuffers {
     /// Builds the BVH and uploads everything; shared, since every integrator bound to these
     /// buffers keeps them alive.
     pub fn upload(ctx: &Arc<Context>, scene: &Scene) -> GpuResult<Arc<Self>> {
-        Self::upload_paged(ctx, scene, max_page_bytes(ctx))
+        Self::upload_in(ctx, scene, StorageLayout::for_device(ctx))
     }
 
-    /// As `upload`, with pages of at most `page_bytes` bytes (tests use small pages).
-    pub fn upload_paged(ctx: &Arc<Context>, scene: &Scene, page_bytes: u64) -> GpuResult<Arc<Self>> {
+    /// As `upload`, in `layout` (tests use small pages and layers).
+    pub fn upload_in(ctx: &Arc<Context>, scene: &Scene, layout: StorageLayout) -> GpuResult<Arc<Self>> {
+        let page_bytes = layout.page_bytes;
         // Each motion key's triangles follow the first's: element k N + i is triangle i at key k.
         let keys: Vec<&[crate::scene::Triangle]> = match &scene.motion {
             Some(m) => m.keys.iter().map(|k| &k.triangles[..]).collect(),
@@ -265,7 +276,8 @@ impl SceneBuffers {
         let (bvh, time_nodes, bvh_time_segments) = match &scene.motion {
             None => (bvh::build(&scene.triangles), None, 1),
             Some(m) => {
-                let (bvh, nodes, segments) = moving_bvh(scene, m, &moves, page_bytes, two_level_nodes);
+                let node_capacity = layout.data.capacity(&ctx.info.data_image) / NODE_TEXELS;
+                let (bvh, nodes, segments) = moving_bvh(scene, m, &moves, node_capacity, two_level_nodes);
                 (bvh, Some(nodes), segments)
             }
         };
@@ -369,9 +381,10 @@ impl SceneBuffers {
         }
         let table = if table.is_empty() { vec![GpuLight::default()] } else { table };
         Ok(Arc::new(SceneBuffers {
-            nodes: Paged::upload(ctx, &NODES, &nodes, page_bytes)?,
-            triangles: Paged::upload(ctx, &TRIANGLES, &tris, page_bytes)?,
+            nodes: DataImage::upload(ctx, "BVH nodes", bytemuck::cast_slice(&nodes), layout.data)?,
+            triangles: DataImage::upload(ctx, "triangles", bytemuck::cast_slice(&tris), layout.data)?,
             shading: Paged::upload(ctx, &SHADING, &shading, page_bytes)?,
+            data_layout: layout.data,
             materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
             lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
             punctual: Buffer::with_data(ctx, "punctual_lights", bytemuck::cast_slice(&punctual))?,
@@ -390,8 +403,8 @@ impl SceneBuffers {
     }
 
     /// The paged arrays.
-    fn paged(&self) -> [&Paged; 4] {
-        [&self.nodes, &self.triangles, &self.shading, &self.uvs]
+    fn paged(&self) -> [&Paged; 2] {
+        [&self.shading, &self.uvs]
     }
 
     /// GPU memory of the scene's buffers, bytes (the instance records, which each frame buffer
@@ -399,7 +412,11 @@ impl SceneBuffers {
     pub fn bytes(&self) -> u64 {
         let pages: u64 = self.paged().iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
         let single = [&self.materials, &self.lights, &self.punctual, &self.texture_refs, &self.texels];
-        pages + single.iter().map(|b| b.size()).sum::<u64>() + std::mem::size_of_val(self.instance_records()) as u64
+        let images = self.nodes.bytes() + self.triangles.bytes();
+        pages
+            + images
+            + single.iter().map(|b| b.size()).sum::<u64>()
+            + std::mem::size_of_val(self.instance_records()) as u64
     }
 
     /// The instance records the frame buffer's tail holds (one placeholder without instances:
@@ -448,26 +465,35 @@ impl SceneBuffers {
         all
     }
 
+    /// The scene's data images, by the names kernels give them.
+    pub fn images(&self) -> Vec<(&'static str, ImageBinding<'_>)> {
+        vec![(NODE_IMAGE, self.nodes.binding()), (TRIANGLE_IMAGE, self.triangles.binding())]
+    }
+
     /// The override constants of kernels over this scene: `features` (usually the scene's own)
-    /// and the page layout.
+    /// and the storage layout.
     pub fn constants(&self, features: &Features) -> Vec<(&'static str, f64)> {
         let mut constants = features.constants();
         constants.extend(page_constants(self.paged().map(|p| (p.array, p.page_bits, p.pages.len()))));
+        constants.push(("DATA_LAYER_ROW_BITS", self.data_layout.layer_row_bits as f64));
         constants
     }
 }
 
 /// The override constants of a page layout: each paged array with its page bits and page count.
-fn page_constants(arrays: [(&PagedArray, u32, usize); 4]) -> Vec<(&'static str, f64)> {
+fn page_constants(arrays: [(&PagedArray, u32, usize); 2]) -> Vec<(&'static str, f64)> {
     let mut constants: Vec<_> = arrays.iter().map(|(a, bits, _)| (a.page_bits_override, *bits as f64)).collect();
     constants.push(("SCENE_PAGES", arrays.iter().map(|(_, _, pages)| *pages).max().unwrap_or(1) as f64));
     constants
 }
 
-/// The page constants of kernels compiled without a scene: every array in its most pages of
-/// 2^page_bits elements (`vkmlt::gpu` tests build every kernel with them).
+/// The storage constants of kernels compiled without a scene: every array in its most pages of
+/// 2^page_bits elements, data layers of 2^page_bits rows (`vkmlt::gpu` tests build every kernel
+/// with them).
 pub fn all_page_constants(page_bits: u32) -> Vec<(&'static str, f64)> {
-    page_constants([&NODES, &TRIANGLES, &SHADING, &UVS].map(|a| (a, page_bits, a.names.len())))
+    let mut constants = page_constants([&SHADING, &UVS].map(|a| (a, page_bits, a.names.len())));
+    constants.push(("DATA_LAYER_ROW_BITS", page_bits as f64));
+    constants
 }
 
 /// The most bytes of one page: what one storage binding (and one allocation) holds.

@@ -1,5 +1,5 @@
 // The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7 and
-// 41-53 (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
+// 51-53 (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
 
 struct Frame {
     camera: CameraKey,         // the camera of a static scene (at shutter open in a moving one)
@@ -123,55 +123,48 @@ struct PunctualLight {
 @group(0) @binding(5) var<storage, read> lights: array<Light>;
 @group(0) @binding(7) var<storage, read> punctual_lights: array<PunctualLight>;
 
-// Arrays indexed by triangle or BVH node are paged: element i is element i mod 2^bits of page
-// i >> bits, each page its own binding, so that a scene is not limited to what one storage
-// binding holds (128 MiB on lavapipe). The page counts fit lavapipe's 32 storage bindings per
-// kernel: mlt_step binds exactly 32 (examples/kernel_costs.rs lists them), so a binding added
-// there costs a page. src/scene_gpu.rs chooses the page sizes and binds page 0 to the pages a
-// scene does not use.
-override NODE_PAGE_BITS: u32;       // 2^bits elements per page
-override TRIANGLE_PAGE_BITS: u32;
-override SHADING_PAGE_BITS: u32;
-override UV_PAGE_BITS: u32;
-override SCENE_PAGES: u32;          // the most pages any paged array of this scene has
+// The traversal's data, BVH nodes and triangles, are images (src/gpu/data_image.rs): lavapipe
+// gathers an image load across lanes where it loops over the lanes for a storage-buffer load.
+// Texel k is in row k >> DATA_ROW_BITS, rows in layers of 2^DATA_LAYER_ROW_BITS.
+const DATA_ROW_BITS: u32 = 12u;
+override DATA_LAYER_ROW_BITS: u32;
 
-// BVH nodes.
-@group(0) @binding(1) var<storage, read> bvh_nodes: array<BvhNode>;
-@group(0) @binding(41) var<storage, read> bvh_nodes_1: array<BvhNode>;
-@group(0) @binding(42) var<storage, read> bvh_nodes_2: array<BvhNode>;
-@group(0) @binding(43) var<storage, read> bvh_nodes_3: array<BvhNode>;
+@group(0) @binding(1) var bvh_nodes: texture_storage_2d_array<rgba32uint, read>;
+@group(0) @binding(2) var triangles: texture_storage_2d_array<rgba32uint, read>;
+
+// Where texel k is: column and row in xy, layer in z.
+fn data_texel(k: u32) -> vec3<u32> {
+    let row = k >> DATA_ROW_BITS;
+    return vec3<u32>(k & ((1u << DATA_ROW_BITS) - 1u), row & ((1u << DATA_LAYER_ROW_BITS) - 1u),
+                     row >> DATA_LAYER_ROW_BITS);
+}
 
 fn bvh_node(i: u32) -> BvhNode {
-    if SCENE_PAGES == 1u { return bvh_nodes[i]; }
-    let j = i & ((1u << NODE_PAGE_BITS) - 1u);
-    switch i >> NODE_PAGE_BITS {
-        case 0u: { return bvh_nodes[j]; }
-        case 1u: { return bvh_nodes_1[j]; }
-        case 2u: { return bvh_nodes_2[j]; }
-        default: { return bvh_nodes_3[j]; }
-    }
+    let a = data_texel(2u * i);
+    let b = data_texel(2u * i + 1u);
+    let lo = textureLoad(bvh_nodes, a.xy, a.z);
+    let hi = textureLoad(bvh_nodes, b.xy, b.z);
+    return BvhNode(bitcast<f32>(lo.x), bitcast<f32>(lo.y), bitcast<f32>(lo.z), lo.w,
+                   bitcast<f32>(hi.x), bitcast<f32>(hi.y), bitcast<f32>(hi.z), hi.w);
 }
-
-// Triangle positions.
-@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
-@group(0) @binding(45) var<storage, read> triangles_1: array<Triangle>;
-@group(0) @binding(46) var<storage, read> triangles_2: array<Triangle>;
-@group(0) @binding(47) var<storage, read> triangles_3: array<Triangle>;
-@group(0) @binding(48) var<storage, read> triangles_4: array<Triangle>;
-@group(0) @binding(49) var<storage, read> triangles_5: array<Triangle>;
 
 fn triangle_at(i: u32) -> Triangle {
-    if SCENE_PAGES == 1u { return triangles[i]; }
-    let j = i & ((1u << TRIANGLE_PAGE_BITS) - 1u);
-    switch i >> TRIANGLE_PAGE_BITS {
-        case 0u: { return triangles[j]; }
-        case 1u: { return triangles_1[j]; }
-        case 2u: { return triangles_2[j]; }
-        case 3u: { return triangles_3[j]; }
-        case 4u: { return triangles_4[j]; }
-        default: { return triangles_5[j]; }
-    }
+    let a = data_texel(3u * i);
+    let b = data_texel(3u * i + 1u);
+    let c = data_texel(3u * i + 2u);
+    return Triangle(bitcast<vec4<f32>>(textureLoad(triangles, a.xy, a.z)),
+                    bitcast<vec4<f32>>(textureLoad(triangles, b.xy, b.z)),
+                    bitcast<vec4<f32>>(textureLoad(triangles, c.xy, c.z)));
 }
+
+// Arrays read once per hit, shading and texture coordinates, are paged buffers: element i is
+// element i mod 2^bits of page i >> bits, each page its own binding, so that a scene is not
+// limited to what one storage binding holds (128 MiB on lavapipe). The page counts fit
+// lavapipe's 32 storage bindings per kernel (examples/kernel_costs.rs lists a kernel's).
+// src/scene_gpu.rs chooses the page sizes and binds page 0 to the pages a scene does not use.
+override SHADING_PAGE_BITS: u32;    // 2^bits elements per page
+override UV_PAGE_BITS: u32;
+override SCENE_PAGES: u32;          // the most pages any paged array of this scene has
 
 // What shading needs of each triangle.
 @group(0) @binding(3) var<storage, read> shading: array<Shading>;

@@ -25,7 +25,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
             println!("Vulkan devices:");
             for d in devices {
                 println!(
-                    "  {}: {} ({}, Vulkan {}.{}.{}, {}), storage binding {} MiB, device memory {} MiB",
+                    "  {}: {} ({}, Vulkan {}.{}.{}, {}), storage binding {} MiB, scene data image {} MiB, device memory {} MiB",
                     d.index,
                     d.name,
                     d.kind_name(),
@@ -34,6 +34,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
                     d.api_version.2,
                     d.driver,
                     d.max_storage_buffer_range >> 20,
+                    (vkmlt::gpu::DataLayout::for_device(&d.data_image).capacity(&d.data_image) * 16) >> 20,
                     d.device_local_bytes >> 20
                 );
             }

@@ -38,7 +38,7 @@ impl BufferDesc {
             location: MemoryLocation::CpuToGpu,
         }
     }
-    fn staging(name: &str, size: u64, location: MemoryLocation) -> Self {
+    pub(crate) fn staging(name: &str, size: u64, location: MemoryLocation) -> Self {
         BufferDesc {
             name: name.into(),
             size,

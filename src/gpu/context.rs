@@ -1,6 +1,7 @@
 //! The Vulkan instance, the chosen device with one compute queue, the memory allocator and the
 //! kernel cache. One `Context` serves a whole run (and a whole test binary).
 
+use super::data_image::{self, DataImageLimits};
 use super::error::{GpuError, GpuResult};
 use super::kernel::{KernelKey, KernelSlot};
 use ash::{ext, khr, vk};
@@ -34,6 +35,8 @@ pub struct DeviceInfo {
     pub max_workgroup_count: [u32; 3],
     /// Largest 2D image side, in pixels (a film larger than this cannot be shown or copied).
     pub max_image_dimension_2d: u32,
+    /// What one image of scene data (BVH nodes, triangles) may hold.
+    pub data_image: DataImageLimits,
     /// Nanoseconds per timestamp tick; 0 when the compute queue has no timestamps.
     pub timestamp_period_ns: f32,
     pub device_local_bytes: u64,
@@ -228,9 +231,33 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, f
         max_storage_buffers_per_kernel: props.limits.max_per_stage_descriptor_storage_buffers,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
+        data_image: data_image_limits(instance, pd),
         timestamp_period_ns: if has_timestamps { props.limits.timestamp_period } else { 0.0 },
         device_local_bytes,
         bounded_loops: driver.driver_id == vk::DriverId::MESA_LLVMPIPE,
+    }
+}
+
+/// The data images' format as storage images on `pd` (all zero if the device refuses it, which
+/// Vulkan does not allow: RGBA32UI storage images are required).
+fn data_image_limits(instance: &ash::Instance, pd: vk::PhysicalDevice) -> DataImageLimits {
+    let props = unsafe {
+        instance.get_physical_device_image_format_properties(
+            pd,
+            data_image::FORMAT,
+            vk::ImageType::TYPE_2D,
+            vk::ImageTiling::OPTIMAL,
+            vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_DST,
+            vk::ImageCreateFlags::empty(),
+        )
+    };
+    match props {
+        Ok(p) => DataImageLimits {
+            max_rows: p.max_extent.height,
+            max_layers: p.max_array_layers,
+            max_bytes: p.max_resource_size,
+        },
+        Err(_) => DataImageLimits::default(),
     }
 }
 

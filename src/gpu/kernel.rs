@@ -3,6 +3,7 @@
 
 use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;
+use super::data_image::DataImage;
 use super::error::{GpuError, GpuResult};
 use super::image::StorageImage;
 use super::shader::{self, BindingInfo, BindingKind};
@@ -54,7 +55,26 @@ fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
 #[derive(Clone, Copy)]
 enum Resource<'a> {
     Buffer(&'a Buffer),
-    Image(&'a StorageImage),
+    Image(ImageBinding<'a>),
+}
+
+/// A storage image as a kernel binds it: the viewer's display image or a scene data image.
+#[derive(Clone, Copy)]
+pub struct ImageBinding<'a> {
+    view: vk::ImageView,
+    _image: std::marker::PhantomData<&'a ()>,
+}
+
+impl StorageImage {
+    pub fn binding(&self) -> ImageBinding<'_> {
+        ImageBinding { view: self.storage_view, _image: std::marker::PhantomData }
+    }
+}
+
+impl DataImage {
+    pub fn binding(&self) -> ImageBinding<'_> {
+        ImageBinding { view: self.view, _image: std::marker::PhantomData }
+    }
 }
 
 /// A compile started by `Context::compile_ahead`; dropping it waits for the compile to end.
@@ -180,12 +200,13 @@ impl Bindings {
         Self::with_images(ctx, kernel, available, &[])
     }
 
-    /// As [`Bindings::from_available`], with storage images bound by name too.
+    /// As [`Bindings::from_available`], with storage images bound by name too (those the kernel
+    /// does not use are left out, as buffers are).
     pub fn with_images(
         ctx: &Arc<Context>,
         kernel: &Kernel,
         buffers: &[(&str, &Buffer)],
-        images: &[(&str, &StorageImage)],
+        images: &[(&str, ImageBinding)],
     ) -> GpuResult<Self> {
         let err = |message: String| GpuError::Binding { kernel: kernel.name.clone(), message };
         let params = match kernel.params_size {
@@ -195,7 +216,9 @@ impl Bindings {
         let mut resolved = Vec::new();
         for b in &kernel.bindings {
             let resource = match b.kind {
-                BindingKind::StorageImage => images.iter().find(|(n, _)| *n == b.name).map(|(_, i)| Resource::Image(i)),
+                BindingKind::StorageImage => {
+                    images.iter().find(|(n, _)| *n == b.name).map(|(_, i)| Resource::Image(*i))
+                }
                 BindingKind::DispatchParams => params.as_ref().map(Resource::Buffer),
                 _ => buffers.iter().find(|(n, _)| *n == b.name).map(|(_, buf)| Resource::Buffer(buf)),
             };
@@ -238,9 +261,9 @@ impl Bindings {
         let image_infos: Vec<[vk::DescriptorImageInfo; 1]> = resolved
             .iter()
             .map(|(_, r)| match r {
-                Resource::Image(image) => [vk::DescriptorImageInfo::default()
-                    .image_view(image.storage_view)
-                    .image_layout(vk::ImageLayout::GENERAL)],
+                Resource::Image(image) => {
+                    [vk::DescriptorImageInfo::default().image_view(image.view).image_layout(vk::ImageLayout::GENERAL)]
+                }
                 Resource::Buffer(_) => [vk::DescriptorImageInfo::default()],
             })
             .collect();

@@ -2,6 +2,7 @@
 
 mod buffer;
 mod context;
+mod data_image;
 mod error;
 mod image;
 mod kernel;
@@ -13,9 +14,10 @@ pub use buffer::{Buffer, BufferDesc};
 pub use context::{
     list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, WindowTarget, VALIDATION_ERRORS,
 };
+pub use data_image::{DataImage, DataImageLimits, DataLayout, DATA_ROW_BITS};
 pub use error::{GpuError, GpuResult};
 pub use image::{ImageUse, StorageImage};
-pub use kernel::{Bindings, CompileAhead, Kernel};
+pub use kernel::{Bindings, CompileAhead, ImageBinding, Kernel};
 pub use present::{FrameOutcome, Presenter};
 pub use submit::Recorder;
 

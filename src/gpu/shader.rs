@@ -112,7 +112,8 @@ pub const DISPATCH_PARAMS_BINDING: u32 = 31;
 pub enum BindingKind {
     StorageRead,
     StorageReadWrite,
-    /// A write-only `texture_storage_2d` (see `gpu::StorageImage`).
+    /// A storage image: the viewer's display image (`gpu::StorageImage`, written) or scene data
+    /// (`gpu::DataImage`, read).
     StorageImage,
     /// The per-dispatch parameters at `DISPATCH_PARAMS_BINDING`.
     DispatchParams,

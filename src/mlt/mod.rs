@@ -353,7 +353,7 @@ impl MltStart {
     /// Makes the start kernel's bindings once (they bind the buffers above).
     fn make_bindings(&mut self) -> GpuResult<()> {
         if self.bindings.is_none() {
-            self.bindings = Some(Bindings::from_available(&self.ctx, &self.kernel, &self.named())?);
+            self.bindings = Some(Bindings::with_images(&self.ctx, &self.kernel, &self.named(), &self.scene.images())?);
         }
         Ok(())
     }
@@ -437,7 +437,7 @@ impl MltStart {
             self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
             // Without chains (all of b in the paths rendered apart) direct emission is the image.
             if self.start_chains(&contrib, &mut lengths)? {
-                step_bindings = Some(Bindings::from_available(&ctx, &step, &self.named())?);
+                step_bindings = Some(Bindings::with_images(&ctx, &step, &self.named(), &self.scene.images())?);
             }
         }
         self.direct_samples_to(settings::DIRECT_SAMPLES_FIRST)?;

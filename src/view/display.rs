@@ -30,7 +30,7 @@ impl Display {
         let kernel = ctx.kernel("view_tonemap", &constants)?;
         // Without splats the binding is never read (LIGHT_SPLATS is off), but it is declared.
         let buffers = [("film", view.buffer), ("splats", view.splats.as_ref().map_or(view.buffer, |s| s.buffer))];
-        let bindings = Bindings::with_images(ctx, &kernel, &buffers, &[("image", image)])?;
+        let bindings = Bindings::with_images(ctx, &kernel, &buffers, &[("image", image.binding())])?;
         Ok((kernel, bindings))
     }
 

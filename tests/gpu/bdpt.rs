@@ -203,7 +203,7 @@ fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
     let results = Buffer::new(&ctx, BufferDesc::gpu_only("results", invocations as u64 * 16)).unwrap();
     let mut named = buffers.bindings();
     named.extend([("frame", &frame_buf), ("path_vertices", &vertices), ("results", &results)]);
-    let bindings = Bindings::from_available(&ctx, &kernel, &named).unwrap();
+    let bindings = Bindings::with_images(&ctx, &kernel, &named, &buffers.images()).unwrap();
     let groups = vkmlt::gpu::groups_for(invocations, 64, ctx.info.max_workgroup_count[0]);
     ctx.run("mis check", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();

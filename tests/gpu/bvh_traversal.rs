@@ -4,12 +4,12 @@
 use crate::common;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
-use vkmlt::gpu::{Bindings, Buffer, BufferDesc};
+use vkmlt::gpu::{Bindings, Buffer, BufferDesc, DataLayout};
 use vkmlt::scene::features::Features;
 use vkmlt::scene::instances::{Instance, Instancing, Mesh};
 use vkmlt::scene::motion::{Motion, MotionKey};
 use vkmlt::scene::{Scene, Triangle};
-use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers, StorageLayout};
 use vkmlt::two_level::DrawnTriangle;
 
 #[repr(C)]
@@ -165,10 +165,10 @@ fn edge_distance(o: Vec3, d: Vec3, t: &Triangle) -> f32 {
     crossing(o, d, t).map_or(0.0, |(_, b)| b.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min))
 }
 
-/// How a test traces: the scene's largest page in bytes (None: as the device allows) and the query.
+/// How a test traces: the scene's storage layout (None: as the device allows) and the query.
 #[derive(Clone, Copy, Default)]
 struct Query {
-    page_bytes: Option<u64>,
+    layout: Option<StorageLayout>,
     any_hit: bool,
 }
 
@@ -180,8 +180,8 @@ fn trace(tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], query: Query) -> Vec<Opt
 /// As `trace`, in a scene that may move, each ray at its time (a fraction of the shutter).
 fn trace_at(scene: &Scene, rays: &[(Vec3, Vec3, f32)], times: &[f32], query: Query) -> Vec<Option<(f32, usize)>> {
     let ctx = common::ctx();
-    let page_bytes = query.page_bytes.unwrap_or_else(|| scene_gpu::max_page_bytes(&ctx));
-    let buffers = SceneBuffers::upload_paged(&ctx, scene, page_bytes).unwrap();
+    let layout = query.layout.unwrap_or_else(|| StorageLayout::for_device(&ctx));
+    let buffers = SceneBuffers::upload_in(&ctx, scene, layout).unwrap();
     let features = Features::all_for(&buffers.features);
     let kernel = ctx.kernel("trace_rays", &buffers.constants(&features)).unwrap();
     let settings = FrameSettings { width: 1, height: 1, max_depth: 1, rr_depth: 0, seed: 0 };
@@ -201,7 +201,7 @@ fn trace_at(scene: &Scene, rays: &[(Vec3, Vec3, f32)], times: &[f32], query: Que
     let hit_buf = Buffer::new(&ctx, BufferDesc::gpu_only("hits", (rays.len() * 16) as u64)).unwrap();
     let mut named = buffers.bindings();
     named.extend([("frame", &frame_buf), ("rays", &ray_buf), ("hits", &hit_buf)]);
-    let bindings = Bindings::from_available(&ctx, &kernel, &named).unwrap();
+    let bindings = Bindings::with_images(&ctx, &kernel, &named, &buffers.images()).unwrap();
     let groups = vkmlt::gpu::groups_for(rays.len() as u32, 64, ctx.info.max_workgroup_count[0]);
     ctx.run("trace test rays", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();
@@ -317,24 +317,26 @@ fn check_any_hit(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], clos
 
 #[test]
 fn paged_scenes_trace_like_one_page() {
-    // Pages of 32 KiB: 2000 triangles in 4 pages of 512, their shading in 2 pages of 1024, their
-    // nodes (about 3300) in 4 pages of 1024.
+    // Pages of 32 KiB: 2000 triangles' shading in 2 pages of 1024; data layers of one row (4096
+    // texels): the triangles (3 texels each) in 2 layers, the nodes (about 3300, 2 each) in 2.
+    let small = StorageLayout { page_bytes: 32 << 10, data: DataLayout { layer_row_bits: 0 } };
     let mut rng = Rng(4);
     let tris = random_soup(&mut rng, 2000);
     let rays = soup_rays(&mut rng, 3000);
     for any_hit in [false, true] {
-        let one = trace(&tris, &rays, Query { page_bytes: None, any_hit });
-        let paged = trace(&tris, &rays, Query { page_bytes: Some(32 << 10), any_hit });
+        let one = trace(&tris, &rays, Query { layout: None, any_hit });
+        let paged = trace(&tris, &rays, Query { layout: Some(small), any_hit });
         let bits = |h: &Option<(f32, usize)>| h.map(|(t, k)| (t.to_bits(), k));
         let differ = one.iter().zip(&paged).filter(|(a, b)| bits(a) != bits(b)).count();
         assert_eq!(differ, 0, "any_hit {any_hit}: {differ} of {} rays differ between one page and many", rays.len());
     }
     let scene = common::scene_of(tris);
-    let buffers = SceneBuffers::upload_paged(&common::ctx(), &scene, 32 << 10).unwrap();
-    let pages = [&buffers.nodes, &buffers.triangles, &buffers.shading].map(|p| p.pages.len());
-    assert_eq!(pages, [4, 4, 2], "pages of nodes, triangles and shading");
-    // Pages of 4 KiB: the nodes would need about 8 pages of 128, the triangles 32 of 64.
-    let err = SceneBuffers::upload_paged(&common::ctx(), &scene, 4 << 10).err().expect("too many pages are refused");
+    let buffers = SceneBuffers::upload_in(&common::ctx(), &scene, small).unwrap();
+    let split = [buffers.nodes.layers() as usize, buffers.triangles.layers() as usize, buffers.shading.pages.len()];
+    assert_eq!(split, [2, 2, 2], "layers of nodes and triangles, pages of shading");
+    // Pages of 4 KiB: the shading would need 10 pages of 204.
+    let tiny = StorageLayout { page_bytes: 4 << 10, ..small };
+    let err = SceneBuffers::upload_in(&common::ctx(), &scene, tiny).err().expect("too many pages are refused");
     assert!(err.to_string().contains(" pages of ") && err.to_string().contains("at most"), "{err}");
 }
 

@@ -278,12 +278,13 @@ fn a_textured_scene_renders_the_same_with_the_all_features_kernel() {
 
 #[test]
 fn texture_coordinates_in_pages_of_one_triangle_read_as_in_one_page() {
-    use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers};
+    use vkmlt::scene_gpu::{self, FrameSettings, SceneBuffers, StorageLayout};
     let scene = Direct::new(checker(), 2, 2).write("tex-pages");
     let ctx = common::ctx();
     let fs = FrameSettings { width: SIDE, height: SIDE, max_depth: 3, rr_depth: 0, seed: 1 };
     let render = |page_bytes: u64| {
-        let buffers = SceneBuffers::upload_paged(&ctx, &scene, page_bytes).unwrap();
+        let layout = StorageLayout { page_bytes, ..StorageLayout::for_device(&ctx) };
+        let buffers = SceneBuffers::upload_in(&ctx, &scene, layout).unwrap();
         let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
         (vkmlt::pt::render(&ctx, &buffers, &frame, &buffers.features, 4, 4).unwrap().0, buffers.uvs.pages.len())
     };

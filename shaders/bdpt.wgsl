@@ -68,7 +68,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     pixel_xy = vec2<f32>(f32(pixel % frame.width), f32(pixel / frame.width));
     // This invocation's subpath vertices; the host sizes dispatches to the buffer.
     vertex_base = slot * 2u * light_base();
-    if vertex_base + 2u * light_base() > arrayLength(&path_vertices) { return; }
+    if vertex_base + 2u * light_base() > vertex_capacity() { return; }
     var sum = film[pixel].xyz;
     var rays = 0u;
     var dropped = 0u;

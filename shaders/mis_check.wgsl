@@ -21,15 +21,15 @@ fn primary_sample(dim: u32) -> f32 {
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {}
 fn record_length(segments: u32, luminance: f32) {}
 
-fn set_camera_vertex(i: u32, v: Vertex) { path_vertices[vertex_base + i] = v; }
-fn set_light_vertex(i: u32, v: Vertex) { path_vertices[vertex_base + light_base() + i] = v; }
+fn set_camera_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + i, v); }
+fn set_light_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + light_base() + i, v); }
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let slot = id.x + id.y * groups.x * 64u;
     if slot >= arrayLength(&results) { return; }
     vertex_base = slot * 2u * light_base();
-    if vertex_base + 2u * light_base() > arrayLength(&path_vertices) { return; }
+    if vertex_base + 2u * light_base() > vertex_capacity() { return; }
     results[slot] = vec4<f32>(0.0);
     sample_key = pcg_hash(frame.seed ^ pcg_hash(slot));
     let nc = trace_subpaths(start_path(), vec2<u32>(frame.max_depth + 1u, 0u), false).x;

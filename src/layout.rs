@@ -196,7 +196,10 @@ pub struct GpuFrame {
     /// the texture-coordinate array.
     pub mesh_triangles: u32,
     pub mesh_uvs: u32,
-    pub _pad: [u32; 2],
+    /// bdpt's subpath vertices the `path_vertices` image holds (0 without one): the kernels'
+    /// guard against a dispatch larger than its image.
+    pub vertex_capacity: u32,
+    pub _pad: u32,
     /// The camera at each motion key (scene::motion), read by kernels of moving scenes only.
     pub motion: [GpuCameraKey; crate::scene::motion::MAX_MOTION_KEYS],
 }

@@ -3,7 +3,7 @@
 //! into a fixed-point film).
 
 use crate::film::{Image, FILM_WORDS};
-use crate::gpu::{Bindings, Buffer, BufferDesc, Context, GpuError, GpuResult, Kernel};
+use crate::gpu::{Bindings, Buffer, BufferDesc, Context, DataImage, GpuError, GpuResult, Kernel, TEXEL_BYTES};
 use crate::layout::{BdptPass, GpuFrame, PtPass};
 use crate::scene::features::Features;
 use crate::scene_gpu::SceneBuffers;
@@ -48,7 +48,7 @@ impl StrategyFilter {
 struct Splats {
     film: Buffer,
     /// The subpath vertices of the invocations of one dispatch.
-    vertices: Buffer,
+    vertices: DataImage,
     /// Pixels per dispatch, so that their vertices fit `vertices`.
     pixels_per_dispatch: u32,
     /// Values are multiplied by this before the film's scale (about 1 / the brightest emitter).
@@ -96,15 +96,26 @@ pub const BDPT_VERTEX_BYTES: u64 = 80;
 const BDPT_VERTEX_MEMORY: (u64, u64) = (128 << 20, 512 << 20);
 
 /// The invocations (pixels, or Metropolis chains on the bidirectional sampler) one dispatch may
-/// run at this path length, and the vertex buffer's bytes.
-pub(crate) fn bdpt_dispatch_size(ctx: &Context, max_depth: u32, pixels: u64) -> (u32, u64) {
+/// run at this path length, and the vertex image's bytes.
+pub(crate) fn bdpt_dispatch_size(ctx: &Context, scene: &SceneBuffers, max_depth: u32, pixels: u64) -> (u32, u64) {
     let per_pixel = 2 * (max_depth as u64 + 1) * BDPT_VERTEX_BYTES;
     let budget =
         if ctx.info.kind == ash::vk::PhysicalDeviceType::CPU { BDPT_VERTEX_MEMORY.0 } else { BDPT_VERTEX_MEMORY.1 };
-    let limit = ctx.info.max_storage_buffer_range.min(budget);
+    let limit = (scene.data_layout().capacity(&ctx.info.data_image) * TEXEL_BYTES).min(budget);
     // Whole workgroups, at least one.
     let n = (limit / per_pixel / 64 * 64).clamp(64, pixels.div_ceil(64) * 64);
     (n as u32, n * per_pixel)
+}
+
+/// The subpath vertices of one dispatch: an image of `bytes` (shaders/shared/bdpt.wgsl), in the
+/// layout of the scene's data images (the kernels address all of them alike).
+pub(crate) fn vertex_image(ctx: &Arc<Context>, scene: &SceneBuffers, name: &str, bytes: u64) -> GpuResult<DataImage> {
+    DataImage::scratch(ctx, name, bytes.div_ceil(TEXEL_BYTES), scene.data_layout())
+}
+
+/// Subpath vertices `image` holds (GpuFrame::vertex_capacity).
+pub(crate) fn vertex_capacity(image: &DataImage) -> u32 {
+    (image.texels() * TEXEL_BYTES / BDPT_VERTEX_BYTES).min(u32::MAX as u64) as u32
 }
 
 impl PathTracer {
@@ -138,23 +149,27 @@ impl PathTracer {
         let splats = match sampler {
             PixelSampler::Path => None,
             PixelSampler::Bidirectional => {
-                let (pixels_per_dispatch, bytes) = bdpt_dispatch_size(ctx, frame.max_depth, pixels);
+                let (pixels_per_dispatch, bytes) = bdpt_dispatch_size(ctx, scene, frame.max_depth, pixels);
                 Some(Splats {
                     film: Buffer::new(ctx, BufferDesc::gpu_only("bdpt light splats", pixels * FILM_WORDS as u64 * 4))?,
-                    vertices: Buffer::new(ctx, BufferDesc::gpu_only("bdpt subpath vertices", bytes))?,
+                    vertices: vertex_image(ctx, scene, "bdpt subpath vertices", bytes)?,
                     pixels_per_dispatch,
                     scale: 1.0 / scene.splat_radiance,
                     light_paths: 0,
                 })
             }
         };
-        let frame_buf = scene.frame_buffer(ctx, frame)?;
+        let frame =
+            GpuFrame { vertex_capacity: splats.as_ref().map_or(0, |sp| vertex_capacity(&sp.vertices)), ..*frame };
+        let frame_buf = scene.frame_buffer(ctx, &frame)?;
         let mut named: Vec<(&str, &Buffer)> = scene.bindings();
         named.extend([("frame", &frame_buf), ("film", &film), ("counters", &counters)]);
         if let Some(sp) = &splats {
-            named.extend([("splat_film", &sp.film), ("path_vertices", &sp.vertices)]);
+            named.push(("splat_film", &sp.film));
         }
-        let bindings = Bindings::with_images(ctx, &kernel, &named, &scene.images())?;
+        let mut images = scene.images();
+        images.extend(splats.as_ref().map(|sp| ("path_vertices", sp.vertices.binding())));
+        let bindings = Bindings::with_images(ctx, &kernel, &named, &images)?;
         ctx.run(&format!("clear {name} film"), |rec| {
             rec.fill(&film, 0);
             rec.fill(&counters, 0);

@@ -465,6 +465,11 @@ impl SceneBuffers {
         all
     }
 
+    /// The layout the kernels over this scene address data images in.
+    pub fn data_layout(&self) -> DataLayout {
+        self.data_layout
+    }
+
     /// The scene's data images, by the names kernels give them.
     pub fn images(&self) -> Vec<(&'static str, ImageBinding<'_>)> {
         vec![(NODE_IMAGE, self.nodes.binding()), (TRIANGLE_IMAGE, self.triangles.binding())]
@@ -592,7 +597,8 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         tlas_root: buffers.bvh_time_segments * buffers.bvh.nodes.len() as u32,
         mesh_triangles: keys.len().max(1) as u32 * buffers.bvh.order.len() as u32,
         mesh_uvs: if scene.uvs.is_empty() { 0 } else { buffers.bvh.order.len() as u32 },
-        _pad: [0; 2],
+        vertex_capacity: 0,
+        _pad: 0,
         motion,
     }
 }

@@ -50,17 +50,56 @@ struct StrategyFilter {
     unweighted: bool,
 }
 
-// Both subpaths of each invocation, in a storage buffer (src/pt.rs sizes it): the camera's at
-// vertex_base + i, the light's at vertex_base + light_base() + i. (Private arrays indexed at run
-// time compile on lavapipe to code that grows with their length: minutes for 64-segment paths.)
-@group(0) @binding(17) var<storage, read_write> path_vertices: array<Vertex>;
+// Both subpaths of each invocation, in a data image (src/pt.rs sizes it; scene.wgsl
+// `data_texel`), five texels per vertex: the camera's at vertex_base + i, the light's at
+// vertex_base + light_base() + i. (Private arrays indexed at run time compile on lavapipe to
+// code that grows with their length: minutes for 64-segment paths. A storage buffer was 10-30%
+// slower: lavapipe loops over the lanes for each load from it.)
+@group(0) @binding(17) var path_vertices: texture_storage_2d_array<rgba32uint, read_write>;
+
+const VERTEX_TEXELS: u32 = 5u;
+// The texel of vertex j holding pdf_fwd, pdf_rev, delta: what the MIS weights read.
+const DENSITY_TEXEL: u32 = 4u;
+
+fn vertex_texel(j: u32, texel: u32) -> vec4<u32> {
+    let c = data_texel(VERTEX_TEXELS * j + texel);
+    return textureLoad(path_vertices, c.xy, c.z);
+}
+
+fn set_vertex_texel(j: u32, texel: u32, value: vec4<u32>) {
+    let c = data_texel(VERTEX_TEXELS * j + texel);
+    textureStore(path_vertices, c.xy, c.z, value);
+}
+
+fn vertex_at(j: u32) -> Vertex {
+    let a = vertex_texel(j, 0u);
+    let b = vertex_texel(j, 1u);
+    let c = vertex_texel(j, 2u);
+    let d = vertex_texel(j, 3u);
+    let e = vertex_texel(j, DENSITY_TEXEL);
+    return Vertex(bitcast<vec3<f32>>(a.xyz), a.w, bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
+                  bitcast<f32>(c.w), bitcast<vec3<f32>>(d.xyz), bitcast<f32>(d.w), bitcast<f32>(e.x),
+                  bitcast<f32>(e.y), e.z, e.w);
+}
+
+fn set_vertex(j: u32, v: Vertex) {
+    set_vertex_texel(j, 0u, vec4<u32>(bitcast<vec3<u32>>(v.position), v.kind));
+    set_vertex_texel(j, 1u, vec4<u32>(bitcast<vec3<u32>>(v.wo), v.triangle));
+    set_vertex_texel(j, 2u, vec4<u32>(bitcast<vec3<u32>>(v.beta), bitcast<u32>(v.b1)));
+    set_vertex_texel(j, 3u, vec4<u32>(bitcast<vec3<u32>>(v.ng), bitcast<u32>(v.b2)));
+    set_vertex_texel(j, DENSITY_TEXEL, vec4<u32>(bitcast<u32>(v.pdf_fwd), bitcast<u32>(v.pdf_rev), v.delta, 0u));
+}
+
+// Vertices the image holds. (Not from textureNumLayers: naga 31 writes it as
+// OpImageQuerySizeLod, which SPIR-V allows on sampled images only.)
+fn vertex_capacity() -> u32 { return frame.vertex_capacity; }
 
 var<private> vertex_base: u32;   // set by the kernel: invocation * 2 (max_depth + 1)
 var<private> bdpt_rays: u32;
 
 fn light_base() -> u32 { return frame.max_depth + 1u; }
-fn camera_vertex(i: u32) -> Vertex { return path_vertices[vertex_base + i]; }
-fn light_vertex(i: u32) -> Vertex { return path_vertices[vertex_base + light_base() + i]; }
+fn camera_vertex(i: u32) -> Vertex { return vertex_at(vertex_base + i); }
+fn light_vertex(i: u32) -> Vertex { return vertex_at(vertex_base + light_base() + i); }
 
 fn is_surface(v: Vertex) -> bool {
     return v.kind == VERTEX_SURFACE || v.kind == VERTEX_LIGHT + LIGHT_AREA;
@@ -230,7 +269,7 @@ fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
     v.pdf_rev = 0.0;
     v.delta = 0u;
     w.base = vertex_base + side * light_base();
-    path_vertices[w.base] = v;
+    set_vertex(w.base, v);
     w.prev = v;
     w.count = 1u;
     w.max_vertices = max_vertices;
@@ -264,7 +303,7 @@ fn walk_step(w_in: Walk) -> Walk {
     v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
     v.pdf_rev = 0.0;
     v.delta = 0u;
-    path_vertices[w.base + w.count] = v;
+    set_vertex(w.base + w.count, v);
     w.count++;
     if w.count >= w.max_vertices { return w; }
 
@@ -303,14 +342,16 @@ fn walk_step(w_in: Walk) -> Walk {
         v.delta = 1u;
         // pdf_fwd is still the density of the ray that found v: restated for a delta vertex.
         v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
-        path_vertices[w.base + index].delta = 1u;
-        path_vertices[w.base + index].pdf_fwd = v.pdf_fwd;
+        let e = vertex_texel(w.base + index, DENSITY_TEXEL);
+        set_vertex_texel(w.base + index, DENSITY_TEXEL, vec4<u32>(bitcast<u32>(v.pdf_fwd), e.y, 1u, e.w));
         w.pdf_fwd = 0.0;
     } else {
         w.pdf_fwd = bs.pdf;
         pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
     }
-    path_vertices[w.base + index - 1u].pdf_rev = to_area_density(pdf_rev, v, prev);
+    let before = vertex_texel(w.base + index - 1u, DENSITY_TEXEL);
+    let before_rev = to_area_density(pdf_rev, v, prev);
+    set_vertex_texel(w.base + index - 1u, DENSITY_TEXEL, vec4<u32>(before.x, bitcast<u32>(before_rev), before.zw));
     w.prev = v;
     w.origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
     w.dir = wi_world;
@@ -398,8 +439,9 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
     var ri = 1.0;
     var delta_here = false;   // vertex i's flag; the connection vertex t - 1 counts as not delta
     for (var i = t - 1u; i > 0u; i--) {
-        var rev = path_vertices[camera + i].pdf_rev;
-        var fwd = path_vertices[camera + i].pdf_fwd;
+        let densities = vertex_texel(camera + i, DENSITY_TEXEL);
+        var rev = bitcast<f32>(densities.y);
+        var fwd = bitcast<f32>(densities.x);
         if i == t - 1u {
             rev = pt_rev;
             fwd = pt_fwd;
@@ -407,7 +449,7 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
             rev = pt_minus_rev;
         }
         ri *= remap0(rev) / remap0(fwd);
-        let delta_before = path_vertices[camera + i - 1u].delta != 0u;
+        let delta_before = vertex_texel(camera + i - 1u, DENSITY_TEXEL).z != 0u;
         if !delta_here && !delta_before && !light_tracing_left_out(s + t - i, i) { sum += ri * ri; }
         delta_here = delta_before;
     }
@@ -417,14 +459,15 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
     delta_here = false;
     for (var k = 0u; k < s; k++) {
         let i = s - 1u - k;
-        var rev = path_vertices[light + i].pdf_rev;
+        let densities = vertex_texel(light + i, DENSITY_TEXEL);
+        var rev = bitcast<f32>(densities.y);
         if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
-        ri *= remap0(rev) / remap0(path_vertices[light + i].pdf_fwd);
+        ri *= remap0(rev) / remap0(bitcast<f32>(densities.x));
         var delta_before = false;
         if i > 0u {
-            delta_before = path_vertices[light + i - 1u].delta != 0u;
+            delta_before = vertex_texel(light + i - 1u, DENSITY_TEXEL).z != 0u;
         } else {
-            delta_before = is_delta_light_kind(path_vertices[light].kind);
+            delta_before = is_delta_light_kind(vertex_texel(light, 0u).w);
         }
         if !delta_here && !delta_before { sum += ri * ri; }
         delta_here = delta_before;
@@ -562,12 +605,12 @@ fn connect(s: u32, t: u32) -> Connection {
             // The arrays hold the light subpath's own emitter: the sampled one replaces it
             // while weighting.
             saved_light = light_vertex(0u);
-            path_vertices[vertex_base + light_base()] = b;
+            set_vertex(vertex_base + light_base(), b);
             swapped_light = true;
         }
     }
     c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev);
-    if swapped_light { path_vertices[vertex_base + light_base()] = saved_light; }
+    if swapped_light { set_vertex(vertex_base + light_base(), saved_light); }
     return c;
 }
 

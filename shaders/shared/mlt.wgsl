@@ -193,7 +193,7 @@ fn time_pulse(t: f32) -> f32 {
 // Whether this invocation's subpath vertices (vertex_base, set by the kernel) fit the buffer the
 // host sized for its dispatches; the path sampler uses none.
 fn vertices_fit() -> bool {
-    return !BIDIRECTIONAL || vertex_base + 2u * light_base() <= arrayLength(&path_vertices);
+    return !BIDIRECTIONAL || vertex_base + 2u * light_base() <= vertex_capacity();
 }
 
 // The stored dimensions a chain of `segments` segments reads (BIDIRECTIONAL: its length's; the

@@ -21,8 +21,8 @@ struct Frame {
     tlas_root: u32,            // the first node of the top-level BVH over the instances
     mesh_triangles: u32,       // where the instanced meshes' triangles start (and their shading)
     mesh_uvs: u32,             // where their texture coordinates start
-    _pad0: u32,
-    _pad1: u32,
+    vertex_capacity: u32,      // bdpt's subpath vertices the path_vertices image holds (bdpt.wgsl)
+    _pad: u32,
     motion: array<CameraKey, 16>,   // the camera at each motion key (src/scene/motion.rs
                                     // MAX_MOTION_KEYS); read by motion.wgsl
     instances: array<Instance>,     // instance_count per motion key, every key's in turn

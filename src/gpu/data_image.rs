@@ -1,5 +1,5 @@
-//! Read-only scene data (BVH nodes, triangles) in a 2D-array RGBA32UI storage image that kernels
-//! read with textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS,
+//! Data kernels read at addresses that differ between lanes, in a 2D-array RGBA32UI storage image
+//! (scene data: BVH nodes, triangles; scratch: bdpt's subpath vertices), read with textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS,
 //! in layers of 2^layer_row_bits rows (shaders/shared/scene.wgsl `data_texel`).
 //!
 //! Why an image: llvmpipe turns each storage-buffer load at an address that differs between
@@ -86,11 +86,12 @@ impl DataLayout {
     }
 }
 
-/// One data image, ready for kernels to read (layout GENERAL).
+/// One data image, ready for kernels (layout GENERAL).
 pub struct DataImage {
     raw: vk::Image,
     pub(crate) view: vk::ImageView,
     bytes: u64,
+    rows: u32,
     layers: u32,
     allocation: Option<Allocation>,
     ctx: Arc<Context>,
@@ -99,9 +100,23 @@ pub struct DataImage {
 impl DataImage {
     /// Uploads `texels` in `layout`; texels past their end read as zero.
     pub fn upload(ctx: &Arc<Context>, name: &str, texels: &[[u32; 4]], layout: DataLayout) -> GpuResult<Self> {
+        let image = Self::create(ctx, name, texels.len() as u64, layout)?;
+        image.fill(name, Some(texels))?;
+        Ok(image)
+    }
+
+    /// An image of at least `texels` that kernels write before they read it (bdpt's subpath
+    /// vertices); its contents start undefined.
+    pub fn scratch(ctx: &Arc<Context>, name: &str, texels: u64, layout: DataLayout) -> GpuResult<Self> {
+        let image = Self::create(ctx, name, texels, layout)?;
+        image.fill(name, None)?;
+        Ok(image)
+    }
+
+    fn create(ctx: &Arc<Context>, name: &str, texels: u64, layout: DataLayout) -> GpuResult<Self> {
         let limits = ctx.info.data_image;
-        layout.check(name, texels.len() as u64, &limits, &ctx.info.name)?;
-        let (rows, layers) = layout.extent(texels.len() as u64);
+        layout.check(name, texels, &limits, &ctx.info.name)?;
+        let (rows, layers) = layout.extent(texels);
         let width = 1u32 << DATA_ROW_BITS;
         let d = &ctx.device;
         let info = vk::ImageCreateInfo::default()
@@ -118,7 +133,7 @@ impl DataImage {
         let bytes = rows as u64 * layers as u64 * (TEXEL_BYTES << DATA_ROW_BITS);
         // From here on, Drop frees whatever was created.
         let mut image =
-            DataImage { raw, view: vk::ImageView::null(), bytes, layers, allocation: None, ctx: ctx.clone() };
+            DataImage { raw, view: vk::ImageView::null(), bytes, rows, layers, allocation: None, ctx: ctx.clone() };
         let requirements = unsafe { d.get_image_memory_requirements(raw) };
         let allocation = ctx
             .allocator
@@ -134,14 +149,12 @@ impl DataImage {
             .map_err(|source| GpuError::Allocation { name: name.into(), source })?;
         unsafe { d.bind_image_memory(raw, allocation.memory(), allocation.offset())? };
         image.allocation = Some(allocation);
-        let range = color_range().layer_count(layers);
         let view = vk::ImageViewCreateInfo::default()
             .image(raw)
             .view_type(vk::ImageViewType::TYPE_2D_ARRAY)
             .format(FORMAT)
-            .subresource_range(range);
+            .subresource_range(color_range().layer_count(layers));
         image.view = unsafe { d.create_image_view(&view, None)? };
-        image.fill(name, texels, rows, layers)?;
         ctx.set_name(raw, name);
         Ok(image)
     }
@@ -155,16 +168,27 @@ impl DataImage {
         self.layers
     }
 
-    /// Copies `texels` in through a staging buffer and leaves the image in layout GENERAL.
-    fn fill(&self, name: &str, texels: &[[u32; 4]], rows: u32, layers: u32) -> GpuResult<()> {
-        let mut padded = texels.to_vec();
-        padded.resize((rows as usize * layers as usize) << DATA_ROW_BITS, [0; 4]);
-        let data: &[u8] = bytemuck::cast_slice(&padded);
-        let mut staging = Buffer::new(
-            &self.ctx,
-            BufferDesc::staging(&format!("{name} (upload)"), data.len() as u64, MemoryLocation::CpuToGpu),
-        )?;
-        staging.write_mapped(data)?;
+    pub fn texels(&self) -> u64 {
+        ((self.rows as u64) * (self.layers as u64)) << DATA_ROW_BITS
+    }
+
+    /// Copies `texels` in through a staging buffer (None: leaves the contents undefined) and
+    /// leaves the image in layout GENERAL, for kernels.
+    fn fill(&self, name: &str, texels: Option<&[[u32; 4]]>) -> GpuResult<()> {
+        let (rows, layers) = (self.rows, self.layers);
+        let staging = match texels {
+            Some(texels) => {
+                let mut padded = texels.to_vec();
+                padded.resize((rows as usize * layers as usize) << DATA_ROW_BITS, [0; 4]);
+                let data: &[u8] = bytemuck::cast_slice(&padded);
+                let desc =
+                    BufferDesc::staging(&format!("{name} (upload)"), data.len() as u64, MemoryLocation::CpuToGpu);
+                let mut staging = Buffer::new(&self.ctx, desc)?;
+                staging.write_mapped(data)?;
+                Some(staging)
+            }
+            None => None,
+        };
         let d = &self.ctx.device;
         let range = color_range().layer_count(layers);
         let barrier = |old, new, src, dst| {
@@ -178,20 +202,28 @@ impl DataImage {
                 .image(self.raw)
                 .subresource_range(range)
         };
-        self.ctx.run(&format!("upload {name}"), |rec| {
+        self.ctx.run(&format!("prepare {name}"), |rec| {
             use vk::{AccessFlags as A, ImageLayout as L, PipelineStageFlags as S};
+            let none = vk::DependencyFlags::empty();
+            let access = A::SHADER_READ | A::SHADER_WRITE;
+            let Some(staging) = &staging else {
+                let to_use = barrier(L::UNDEFINED, L::GENERAL, A::empty(), access);
+                unsafe {
+                    d.cmd_pipeline_barrier(rec.cmd, S::TOP_OF_PIPE, S::COMPUTE_SHADER, none, &[], &[], &[to_use])
+                };
+                return;
+            };
             let region = vk::BufferImageCopy::default()
                 .image_subresource(
                     vk::ImageSubresourceLayers::default().aspect_mask(vk::ImageAspectFlags::COLOR).layer_count(layers),
                 )
                 .image_extent(vk::Extent3D { width: 1 << DATA_ROW_BITS, height: rows, depth: 1 });
             let to_copy = barrier(L::UNDEFINED, L::TRANSFER_DST_OPTIMAL, A::empty(), A::TRANSFER_WRITE);
-            let to_read = barrier(L::TRANSFER_DST_OPTIMAL, L::GENERAL, A::TRANSFER_WRITE, A::SHADER_READ);
-            let none = vk::DependencyFlags::empty();
+            let to_use = barrier(L::TRANSFER_DST_OPTIMAL, L::GENERAL, A::TRANSFER_WRITE, access);
             unsafe {
                 d.cmd_pipeline_barrier(rec.cmd, S::TOP_OF_PIPE, S::TRANSFER, none, &[], &[], &[to_copy]);
                 d.cmd_copy_buffer_to_image(rec.cmd, staging.raw, self.raw, L::TRANSFER_DST_OPTIMAL, &[region]);
-                d.cmd_pipeline_barrier(rec.cmd, S::TRANSFER, S::COMPUTE_SHADER, none, &[], &[], &[to_read]);
+                d.cmd_pipeline_barrier(rec.cmd, S::TRANSFER, S::COMPUTE_SHADER, none, &[], &[], &[to_use]);
             }
         })
     }

@@ -14,7 +14,7 @@ pub use buffer::{Buffer, BufferDesc};
 pub use context::{
     list_devices, validation_layer_available, Context, DeviceChoice, DeviceInfo, WindowTarget, VALIDATION_ERRORS,
 };
-pub use data_image::{DataImage, DataImageLimits, DataLayout, DATA_ROW_BITS};
+pub use data_image::{DataImage, DataImageLimits, DataLayout, DATA_ROW_BITS, TEXEL_BYTES};
 pub use error::{GpuError, GpuResult};
 pub use image::{ImageUse, StorageImage};
 pub use kernel::{Bindings, CompileAhead, ImageBinding, Kernel};

@@ -18,7 +18,10 @@ pub mod resample;
 pub mod settings;
 
 use crate::film::Image;
-use crate::gpu::{groups_for, Bindings, Buffer, BufferDesc, CompileAhead, Context, GpuError, GpuResult, Kernel};
+use crate::gpu::{
+    groups_for, Bindings, Buffer, BufferDesc, CompileAhead, Context, DataImage, GpuError, GpuResult, ImageBinding,
+    Kernel,
+};
 use crate::layout::{
     GpuChain, GpuFrame, GpuLengthWeights, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS,
     START_DIRECT, START_FOLD,
@@ -159,7 +162,7 @@ pub struct MltStart {
     gpu_params: GpuMltParams,
     /// The bidirectional sampler's subpath vertices (a placeholder for the path sampler), and
     /// the invocations one dispatch may run with them.
-    vertices: Buffer,
+    vertices: DataImage,
     slots: u32,
     scene: Arc<SceneBuffers>,
     width: u32,
@@ -235,7 +238,18 @@ impl MltStart {
             bootstrap_scale: 0.0,
             bootstrap_first_pixel: (pixels * (1 + direct as u64)) as u32,
         };
-        let frame_buf = scene.frame_buffer(ctx, frame)?;
+        let (slots, vertex_bytes) = match settings.sampler {
+            MltSampler::Bdpt => crate::pt::bdpt_dispatch_size(
+                ctx,
+                scene,
+                frame.max_depth,
+                (settings.chains as u64).max(BOOTSTRAP_BATCH as u64),
+            ),
+            MltSampler::Path => (u32::MAX, crate::pt::BDPT_VERTEX_BYTES),
+        };
+        let vertices = crate::pt::vertex_image(ctx, scene, "mlt subpath vertices", vertex_bytes)?;
+        let frame = GpuFrame { vertex_capacity: crate::pt::vertex_capacity(&vertices), ..*frame };
+        let frame_buf = scene.frame_buffer(ctx, &frame)?;
         // The chains' film, then direct emission's short paths (MODE_DIRECT), then the epoch's
         // bootstrap (lengths.rs).
         let film_pixels = pixels * (1 + direct as u64 + settings.renders_bootstrap() as u64);
@@ -248,15 +262,6 @@ impl MltStart {
         let params_size = (std::mem::size_of::<GpuMltParams>() + weights_bytes) as u64;
         let mut params_buf = Buffer::new(ctx, BufferDesc::constants("mlt params", params_size))?;
         params_buf.write_mapped(bytemuck::bytes_of(&params))?;
-        let (slots, vertex_bytes) = match settings.sampler {
-            MltSampler::Bdpt => crate::pt::bdpt_dispatch_size(
-                ctx,
-                frame.max_depth,
-                (settings.chains as u64).max(BOOTSTRAP_BATCH as u64),
-            ),
-            MltSampler::Path => (u32::MAX, crate::pt::BDPT_VERTEX_BYTES),
-        };
-        let vertices = Buffer::new(ctx, BufferDesc::gpu_only("mlt subpath vertices", vertex_bytes))?;
         let chains = Buffer::new(
             ctx,
             BufferDesc::gpu_only("chains", settings.chains as u64 * std::mem::size_of::<GpuChain>() as u64),
@@ -312,6 +317,13 @@ impl MltStart {
     }
 
     /// Every buffer a Metropolis kernel may bind, by its WGSL name.
+    /// The images the kernels bind: the scene's and the subpath vertices.
+    fn images(&self) -> Vec<(&str, ImageBinding<'_>)> {
+        let mut all = self.scene.images();
+        all.push(("path_vertices", self.vertices.binding()));
+        all
+    }
+
     fn named(&self) -> Vec<(&str, &Buffer)> {
         let mut all: Vec<(&str, &Buffer)> = self.scene.bindings();
         all.extend([
@@ -322,7 +334,6 @@ impl MltStart {
             ("splat_film", &self.film),
             ("chains", &self.chains),
             ("chain_u", &self.chain_u),
-            ("path_vertices", &self.vertices),
         ]);
         all
     }
@@ -353,7 +364,7 @@ impl MltStart {
     /// Makes the start kernel's bindings once (they bind the buffers above).
     fn make_bindings(&mut self) -> GpuResult<()> {
         if self.bindings.is_none() {
-            self.bindings = Some(Bindings::with_images(&self.ctx, &self.kernel, &self.named(), &self.scene.images())?);
+            self.bindings = Some(Bindings::with_images(&self.ctx, &self.kernel, &self.named(), &self.images())?);
         }
         Ok(())
     }
@@ -437,7 +448,7 @@ impl MltStart {
             self.params.write_mapped(bytemuck::bytes_of(&self.gpu_params))?;
             // Without chains (all of b in the paths rendered apart) direct emission is the image.
             if self.start_chains(&contrib, &mut lengths)? {
-                step_bindings = Some(Bindings::with_images(&ctx, &step, &self.named(), &self.scene.images())?);
+                step_bindings = Some(Bindings::with_images(&ctx, &step, &self.named(), &self.images())?);
             }
         }
         self.direct_samples_to(settings::DIRECT_SAMPLES_FIRST)?;

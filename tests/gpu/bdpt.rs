@@ -196,14 +196,18 @@ fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
     let fs = FrameSettings { width: 64, height: 64, max_depth, rr_depth: 3, seed: 9 };
     let frame = scene_gpu::gpu_frame(&scene, &buffers, &fs);
     let kernel = ctx.kernel("mis_check", &buffers.constants(&buffers.features)).unwrap();
-    let frame_buf = buffers.frame_buffer(&ctx, &frame).unwrap();
     // Vertex records of 80 bytes, 2 (max_depth + 1) per invocation (shaders/shared/bdpt.wgsl).
     let vertex_bytes = invocations as u64 * 2 * (max_depth as u64 + 1) * 80;
-    let vertices = Buffer::new(&ctx, BufferDesc::gpu_only("path_vertices", vertex_bytes)).unwrap();
+    let vertices =
+        vkmlt::gpu::DataImage::scratch(&ctx, "path_vertices", vertex_bytes / 16, buffers.data_layout()).unwrap();
+    let frame = vkmlt::layout::GpuFrame { vertex_capacity: (vertices.texels() / 5) as u32, ..frame };
+    let frame_buf = buffers.frame_buffer(&ctx, &frame).unwrap();
     let results = Buffer::new(&ctx, BufferDesc::gpu_only("results", invocations as u64 * 16)).unwrap();
     let mut named = buffers.bindings();
-    named.extend([("frame", &frame_buf), ("path_vertices", &vertices), ("results", &results)]);
-    let bindings = Bindings::with_images(&ctx, &kernel, &named, &buffers.images()).unwrap();
+    named.extend([("frame", &frame_buf), ("results", &results)]);
+    let mut images = buffers.images();
+    images.push(("path_vertices", vertices.binding()));
+    let bindings = Bindings::with_images(&ctx, &kernel, &named, &images).unwrap();
     let groups = vkmlt::gpu::groups_for(invocations, 64, ctx.info.max_workgroup_count[0]);
     ctx.run("mis check", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();

@@ -102,6 +102,7 @@ fn layout_matches_wgsl() {
             ("tlas_root", offset_of!(GpuFrame, tlas_root)),
             ("mesh_triangles", offset_of!(GpuFrame, mesh_triangles)),
             ("mesh_uvs", offset_of!(GpuFrame, mesh_uvs)),
+            ("vertex_capacity", offset_of!(GpuFrame, vertex_capacity)),
             ("instances", size_of::<GpuFrame>()),
             ("scene_extent", offset_of!(GpuFrame, scene_extent)),
             ("scene_center_x", offset_of!(GpuFrame, scene_center)),

@@ -37,7 +37,7 @@ pub struct GpuTriangle {
     pub p2: [f32; 4],
 }
 
-/// What shading needs of a triangle (20 bytes).
+/// What shading needs of a triangle (32 bytes: two texels of its data image).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuShading {
@@ -47,6 +47,7 @@ pub struct GpuShading {
     /// Probability per unit area (1/m²) that light sampling picks a point on this triangle:
     /// (its share of the emitted power) / area. 0 for triangles that do not emit.
     pub light_area_pdf: f32,
+    pub _pad: [u32; 3],
 }
 
 /// A unit vector in 32 bits: its octahedral projection (Meyer et al. 2010) as two 16-bit snorms,

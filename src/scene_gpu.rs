@@ -18,9 +18,9 @@ use std::sync::Arc;
 const MIN_ALPHA: f32 = 1e-3;
 
 /// The paged arrays (shaders/shared/scene.wgsl): their page bindings by name, as the WGSL
-/// declares them, and the override that holds their page size. The traversal's data (nodes and
-/// triangles) are images instead (gpu::DataImage); shading and texture coordinates, read once
-/// per hit, stay in buffers, paged to lift the 128 MiB one binding holds on lavapipe.
+/// declares them, and the override that holds their page size. Paged to lift the 128 MiB one
+/// binding holds on lavapipe; only the texture coordinates are paged buffers now, the rest of
+/// what is indexed by node or triangle are data images (gpu::DataImage).
 struct PagedArray {
     names: &'static [&'static str],
     page_bits_override: &'static str,
@@ -32,8 +32,6 @@ fn page_bits(size: usize, page_bytes: u64) -> u32 {
     (page_bytes / size as u64).max(1).ilog2().min(31)
 }
 
-const SHADING: PagedArray =
-    PagedArray { names: &["shading", "shading_1", "shading_2", "shading_3"], page_bits_override: "SHADING_PAGE_BITS" };
 const UVS: PagedArray = PagedArray {
     names: &["triangle_uvs", "triangle_uvs_1", "triangle_uvs_2", "triangle_uvs_3"],
     page_bits_override: "UV_PAGE_BITS",
@@ -98,18 +96,22 @@ impl StorageLayout {
 /// Texels per BVH node (32 bytes).
 const NODE_TEXELS: u64 = (std::mem::size_of::<BvhNode>() / 16) as u64;
 
-/// The two images the traversal reads, by the names of shaders/shared/scene.wgsl.
+/// The scene's data images, by the names of shaders/shared/scene.wgsl.
 const NODE_IMAGE: &str = "bvh_nodes";
 const TRIANGLE_IMAGE: &str = "triangles";
+const SHADING_IMAGE: &str = "shading";
+const MATERIAL_IMAGE: &str = "materials";
 
 pub struct SceneBuffers {
     /// BVH nodes, two texels each.
     pub nodes: DataImage,
     /// Triangle positions, three texels each.
     pub triangles: DataImage,
-    pub shading: Paged,
+    /// Triangles' normals, materials and light-sampling densities, two texels each.
+    pub shading: DataImage,
+    /// Seven texels each.
+    pub materials: DataImage,
     data_layout: DataLayout,
-    pub materials: Buffer,
     pub lights: Buffer,
     pub punctual: Buffer,
     /// Texture coordinates per triangle (a one-entry placeholder without textures).
@@ -309,6 +311,7 @@ impl SceneBuffers {
                     n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face() })),
                     material: tri.material,
                     light_area_pdf: if pick[k] > 0.0 && area > 0.0 { (pick[k] / area) as f32 } else { 0.0 },
+                    _pad: [0; 3],
                 });
             }
         }
@@ -383,9 +386,9 @@ impl SceneBuffers {
         Ok(Arc::new(SceneBuffers {
             nodes: DataImage::upload(ctx, "BVH nodes", bytemuck::cast_slice(&nodes), layout.data)?,
             triangles: DataImage::upload(ctx, "triangles", bytemuck::cast_slice(&tris), layout.data)?,
-            shading: Paged::upload(ctx, &SHADING, &shading, page_bytes)?,
+            shading: DataImage::upload(ctx, "shading", bytemuck::cast_slice(&shading), layout.data)?,
+            materials: DataImage::upload(ctx, "materials", bytemuck::cast_slice(&materials), layout.data)?,
             data_layout: layout.data,
-            materials: Buffer::with_data(ctx, "materials", bytemuck::cast_slice(&materials))?,
             lights: Buffer::with_data(ctx, "lights", bytemuck::cast_slice(&table))?,
             punctual: Buffer::with_data(ctx, "punctual_lights", bytemuck::cast_slice(&punctual))?,
             uvs: Paged::upload(ctx, &UVS, &uvs, page_bytes)?,
@@ -403,16 +406,17 @@ impl SceneBuffers {
     }
 
     /// The paged arrays.
-    fn paged(&self) -> [&Paged; 2] {
-        [&self.shading, &self.uvs]
+    fn paged(&self) -> [&Paged; 1] {
+        [&self.uvs]
     }
 
     /// GPU memory of the scene's buffers, bytes (the instance records, which each frame buffer
     /// holds, counted once).
     pub fn bytes(&self) -> u64 {
         let pages: u64 = self.paged().iter().flat_map(|p| &p.pages).map(Buffer::size).sum();
-        let single = [&self.materials, &self.lights, &self.punctual, &self.texture_refs, &self.texels];
-        let images = self.nodes.bytes() + self.triangles.bytes();
+        let single = [&self.lights, &self.punctual, &self.texture_refs, &self.texels];
+        let images: u64 =
+            [&self.nodes, &self.triangles, &self.shading, &self.materials].iter().map(|i| i.bytes()).sum();
         pages
             + images
             + single.iter().map(|b| b.size()).sum::<u64>()
@@ -453,7 +457,6 @@ impl SceneBuffers {
     /// The scene's bindings, by the names kernels give them.
     pub fn bindings(&self) -> Vec<(&'static str, &Buffer)> {
         let mut all = vec![
-            ("materials", &self.materials),
             ("lights", &self.lights),
             ("punctual_lights", &self.punctual),
             ("texture_refs", &self.texture_refs),
@@ -472,7 +475,12 @@ impl SceneBuffers {
 
     /// The scene's data images, by the names kernels give them.
     pub fn images(&self) -> Vec<(&'static str, ImageBinding<'_>)> {
-        vec![(NODE_IMAGE, self.nodes.binding()), (TRIANGLE_IMAGE, self.triangles.binding())]
+        vec![
+            (NODE_IMAGE, self.nodes.binding()),
+            (TRIANGLE_IMAGE, self.triangles.binding()),
+            (SHADING_IMAGE, self.shading.binding()),
+            (MATERIAL_IMAGE, self.materials.binding()),
+        ]
     }
 
     /// The override constants of kernels over this scene: `features` (usually the scene's own)
@@ -486,7 +494,7 @@ impl SceneBuffers {
 }
 
 /// The override constants of a page layout: each paged array with its page bits and page count.
-fn page_constants(arrays: [(&PagedArray, u32, usize); 2]) -> Vec<(&'static str, f64)> {
+fn page_constants(arrays: [(&PagedArray, u32, usize); 1]) -> Vec<(&'static str, f64)> {
     let mut constants: Vec<_> = arrays.iter().map(|(a, bits, _)| (a.page_bits_override, *bits as f64)).collect();
     constants.push(("SCENE_PAGES", arrays.iter().map(|(_, _, pages)| *pages).max().unwrap_or(1) as f64));
     constants
@@ -496,7 +504,7 @@ fn page_constants(arrays: [(&PagedArray, u32, usize); 2]) -> Vec<(&'static str, 
 /// 2^page_bits elements, data layers of 2^page_bits rows (`vkmlt::gpu` tests build every kernel
 /// with them).
 pub fn all_page_constants(page_bits: u32) -> Vec<(&'static str, f64)> {
-    let mut constants = page_constants([&SHADING, &UVS].map(|a| (a, page_bits, a.names.len())));
+    let mut constants = page_constants([&UVS].map(|a| (a, page_bits, a.names.len())));
     constants.push(("DATA_LAYER_ROW_BITS", page_bits as f64));
     constants
 }

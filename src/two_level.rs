@@ -84,6 +84,7 @@ pub fn build(scene: &Scene, flat_triangles: u32) -> TwoLevel {
                 n: tri.n.map(|n| pack_normal(if n.length_squared() > 0.0 { n } else { face })),
                 material: tri.material,
                 light_area_pdf: 0.0,
+                _pad: [0; 3],
             });
             if !mesh.uvs.is_empty() {
                 uvs.push(GpuTriangleUv { uv: mesh.uvs[t as usize] });

@@ -163,7 +163,7 @@ fn delta_density_per_area(p: f32, source: Vertex, to: Vertex) -> f32 {
 // tracks it), elsewhere there is none.
 fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
     if !USE_TRANSMISSION || !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
-    let m = materials[shading_of(v.triangle).material];
+    let m = material_record(shading_of(v.triangle).material);
     if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
     return exp(-m.absorption.xyz * dist);
 }
@@ -398,7 +398,7 @@ fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
         if !USE_PUNCTUAL { return 0.0; }
         return punctual_emission_pdf(punctual_now(v.triangle & ~PUNCTUAL_BIT), toward);
     }
-    let double_sided = materials[shading_of(v.triangle).material].double_sided != 0u;
+    let double_sided = material_record(shading_of(v.triangle).material).double_sided != 0u;
     return area_emission_pdf(double_sided, v.ng, toward);
 }
 

@@ -1,5 +1,5 @@
-// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7 and
-// 51-53 (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
+// The scene as every kernel sees it: the structs of src/layout.rs and their bindings 0-7
+// (textures.wgsl adds 13-15 and 55-57; mlt.wgsl has 6). Kernels add their own bindings 8-12.
 
 struct Frame {
     camera: CameraKey,         // the camera of a static scene (at shutter open in a moving one)
@@ -69,6 +69,9 @@ struct Shading {
     n2: u32,
     material: u32,
     light_area_pdf: f32,       // light-sampling probability per m² on this triangle; 0: not a light
+    _pad0: u32,                // to two texels of the shading image
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // A unit vector from its octahedral encoding in two 16-bit snorms (src/layout.rs, pack_normal).
@@ -119,12 +122,12 @@ struct PunctualLight {
 }
 
 @group(0) @binding(0) var<storage, read> frame: Frame;
-@group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<storage, read> lights: array<Light>;
 @group(0) @binding(7) var<storage, read> punctual_lights: array<PunctualLight>;
 
-// The traversal's data, BVH nodes and triangles, are images (src/gpu/data_image.rs): lavapipe
-// gathers an image load across lanes where it loops over the lanes for a storage-buffer load.
+// BVH nodes, triangles, their shading and the materials are images (src/gpu/data_image.rs):
+// lavapipe gathers an image load across lanes where it loops over the lanes for a storage-buffer
+// load.
 // Texel k is in row k >> DATA_ROW_BITS, rows in layers of 2^DATA_LAYER_ROW_BITS.
 const DATA_ROW_BITS: u32 = 12u;
 override DATA_LAYER_ROW_BITS: u32;
@@ -157,28 +160,40 @@ fn triangle_at(i: u32) -> Triangle {
                     bitcast<vec4<f32>>(textureLoad(triangles, c.xy, c.z)));
 }
 
-// Arrays read once per hit, shading and texture coordinates, are paged buffers: element i is
-// element i mod 2^bits of page i >> bits, each page its own binding, so that a scene is not
-// limited to what one storage binding holds (128 MiB on lavapipe). The page counts fit
-// lavapipe's 32 storage bindings per kernel (examples/kernel_costs.rs lists a kernel's).
-// src/scene_gpu.rs chooses the page sizes and binds page 0 to the pages a scene does not use.
-override SHADING_PAGE_BITS: u32;    // 2^bits elements per page
-override UV_PAGE_BITS: u32;
+// Texture coordinates (textures.wgsl) are a paged buffer: element i is element i mod 2^bits of
+// page i >> bits, each page its own binding, so that a scene is not limited to what one storage
+// binding holds (128 MiB on lavapipe). src/scene_gpu.rs chooses the page size and binds page 0 to
+// the pages a scene does not use.
+override UV_PAGE_BITS: u32;         // 2^bits elements per page
 override SCENE_PAGES: u32;          // the most pages any paged array of this scene has
 
-// What shading needs of each triangle.
-@group(0) @binding(3) var<storage, read> shading: array<Shading>;
-@group(0) @binding(51) var<storage, read> shading_1: array<Shading>;
-@group(0) @binding(52) var<storage, read> shading_2: array<Shading>;
-@group(0) @binding(53) var<storage, read> shading_3: array<Shading>;
+// What shading needs of each triangle, two texels each.
+@group(0) @binding(3) var shading: texture_storage_2d_array<rgba32uint, read>;
 
 fn shading_at(i: u32) -> Shading {
-    if SCENE_PAGES == 1u { return shading[i]; }
-    let j = i & ((1u << SHADING_PAGE_BITS) - 1u);
-    switch i >> SHADING_PAGE_BITS {
-        case 0u: { return shading[j]; }
-        case 1u: { return shading_1[j]; }
-        case 2u: { return shading_2[j]; }
-        default: { return shading_3[j]; }
-    }
+    let a = data_texel(2u * i);
+    let b = data_texel(2u * i + 1u);
+    let x = textureLoad(shading, a.xy, a.z);
+    let y = textureLoad(shading, b.xy, b.z);
+    return Shading(x.x, x.y, x.z, x.w, bitcast<f32>(y.x), y.y, y.z, y.w);
+}
+
+// The materials, seven texels each.
+@group(0) @binding(4) var materials: texture_storage_2d_array<rgba32uint, read>;
+
+const MATERIAL_TEXELS: u32 = 7u;
+
+fn material_texel(id: u32, k: u32) -> vec4<u32> {
+    let c = data_texel(MATERIAL_TEXELS * id + k);
+    return textureLoad(materials, c.xy, c.z);
+}
+
+fn material_record(id: u32) -> Material {
+    let t3 = material_texel(id, 3u);
+    let t4 = material_texel(id, 4u);
+    let t6 = material_texel(id, 6u);
+    return Material(bitcast<vec4<f32>>(material_texel(id, 0u)), bitcast<vec4<f32>>(material_texel(id, 1u)),
+        bitcast<vec4<f32>>(material_texel(id, 2u)), bitcast<f32>(t3.x), bitcast<f32>(t3.y), bitcast<f32>(t3.z),
+        bitcast<f32>(t3.w), t4.x, bitcast<f32>(t4.y), bitcast<f32>(t4.z), t4.w,
+        bitcast<vec4<f32>>(material_texel(id, 5u)), t6.x, t6.y, t6.z, t6.w);
 }

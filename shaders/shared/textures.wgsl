@@ -76,7 +76,7 @@ fn sample_texture(index: u32, uv: vec4<f32>, srgb: bool) -> vec3<f32> {
 
 // Material `id` at barycentrics (b1, b2) of `triangle`, its textures applied.
 fn material_at(id: u32, triangle: u32, b1: f32, b2: f32) -> Material {
-    var m = materials[id];
+    var m = material_record(id);
     if !USE_TEXTURES { return m; }
     let any = m.base_color_texture != NO_TEXTURE || m.metallic_roughness_texture != NO_TEXTURE
         || m.emissive_texture != NO_TEXTURE;

@@ -274,7 +274,8 @@ impl Session {
         }
         let (width, height) = image_size(args.width, args.height, scene.camera.aspect)?;
         let ctx = open_device(&DeviceChoice::from_arg_or_env(args.device.as_deref()))?;
-        let buffers = SceneBuffers::upload(&ctx, &scene).context("cannot upload the scene to the GPU")?;
+        let buffers = SceneBuffers::upload(&ctx, &scene)
+            .with_context(|| format!("cannot upload {} to the GPU", args.scene.display()))?;
         let settings = FrameSettings {
             width,
             height,

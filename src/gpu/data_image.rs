@@ -1,6 +1,7 @@
-//! Data kernels read at addresses that differ between lanes, in a 2D-array RGBA32UI storage image
-//! (scene data: BVH nodes, triangles; scratch: bdpt's subpath vertices), read with textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS,
-//! in layers of 2^layer_row_bits rows (shaders/shared/scene.wgsl `data_texel`).
+//! Data that kernels read at addresses that differ between lanes (scene data: BVH nodes and
+//! triangles; scratch: bdpt's subpath vertices), in a 2D-array RGBA32UI storage image read with
+//! textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS, in layers
+//! of 2^layer_row_bits rows (shaders/shared/scene.wgsl `data_texel`).
 //!
 //! Why an image: llvmpipe turns each storage-buffer load at an address that differs between
 //! lanes into a loop over the lanes, while an image load is one gather. The BVH traversal reads
@@ -11,9 +12,9 @@
 use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
-use super::image::color_range;
+use super::image::{bind_memory, color_range};
 use ash::vk;
-use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::vulkan::Allocation;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
@@ -68,8 +69,8 @@ impl DataLayout {
         let bytes = (rows as u64) * (layers as u64) * (TEXEL_BYTES << DATA_ROW_BITS);
         let refuse = |what: String| {
             Err(GpuError::Limit(format!(
-                "the scene's {name} take {texels} texels of {TEXEL_BYTES} bytes ({layers} layers of {rows} rows \
-                 of {} texels); {device} allows {what}",
+                "{name}: {texels} texels of {TEXEL_BYTES} bytes ({layers} layers of {rows} rows of {} \
+                 texels); {device} allows {what}",
                 1u32 << DATA_ROW_BITS
             )))
         };
@@ -134,21 +135,7 @@ impl DataImage {
         // From here on, Drop frees whatever was created.
         let mut image =
             DataImage { raw, view: vk::ImageView::null(), bytes, rows, layers, allocation: None, ctx: ctx.clone() };
-        let requirements = unsafe { d.get_image_memory_requirements(raw) };
-        let allocation = ctx
-            .allocator
-            .lock()
-            .unwrap()
-            .allocate(&AllocationCreateDesc {
-                name,
-                requirements,
-                location: MemoryLocation::GpuOnly,
-                linear: false,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            })
-            .map_err(|source| GpuError::Allocation { name: name.into(), source })?;
-        unsafe { d.bind_image_memory(raw, allocation.memory(), allocation.offset())? };
-        image.allocation = Some(allocation);
+        image.allocation = Some(bind_memory(ctx, name, raw)?);
         let view = vk::ImageViewCreateInfo::default()
             .image(raw)
             .view_type(vk::ImageViewType::TYPE_2D_ARRAY)

@@ -69,21 +69,7 @@ impl StorageImage {
             ctx: ctx.clone(),
         };
         // From here on, Drop frees whatever was created.
-        let requirements = unsafe { d.get_image_memory_requirements(raw) };
-        let allocation = ctx
-            .allocator
-            .lock()
-            .unwrap()
-            .allocate(&AllocationCreateDesc {
-                name,
-                requirements,
-                location: MemoryLocation::GpuOnly,
-                linear: false,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            })
-            .map_err(|source| GpuError::Allocation { name: name.into(), source })?;
-        unsafe { d.bind_image_memory(raw, allocation.memory(), allocation.offset())? };
-        image.allocation = Some(allocation);
+        image.allocation = Some(bind_memory(ctx, name, raw)?);
         // Each view is limited to its use: sRGB formats are not storage formats.
         let view = |format, usage| {
             let mut usage = vk::ImageViewUsageCreateInfo::default().usage(usage);
@@ -143,6 +129,25 @@ impl StorageImage {
         })?;
         staging.read_mapped()
     }
+}
+
+/// Device memory for `raw`, bound to it.
+pub(crate) fn bind_memory(ctx: &Context, name: &str, raw: vk::Image) -> GpuResult<Allocation> {
+    let requirements = unsafe { ctx.device.get_image_memory_requirements(raw) };
+    let allocation = ctx
+        .allocator
+        .lock()
+        .unwrap()
+        .allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location: MemoryLocation::GpuOnly,
+            linear: false,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        })
+        .map_err(|source| GpuError::Allocation { name: name.into(), source })?;
+    unsafe { ctx.device.bind_image_memory(raw, allocation.memory(), allocation.offset())? };
+    Ok(allocation)
 }
 
 pub(crate) fn color_range() -> vk::ImageSubresourceRange {

@@ -317,8 +317,8 @@ fn check_any_hit(name: &str, tris: &[Triangle], rays: &[(Vec3, Vec3, f32)], clos
 
 #[test]
 fn paged_scenes_trace_like_one_page() {
-    // Pages of 32 KiB: 2000 triangles' shading in 2 pages of 1024; data layers of one row (4096
-    // texels): the triangles (3 texels each) in 2 layers, the nodes (about 3300, 2 each) in 2.
+    // Data layers of one row (4096 texels): 2000 triangles (3 texels each) in 2 layers, their
+    // nodes (about 3300, 2 each) in 2, their shading (2 each) in 1.
     let small = StorageLayout { page_bytes: 32 << 10, data: DataLayout { layer_row_bits: 0 } };
     let mut rng = Rng(4);
     let tris = random_soup(&mut rng, 2000);
@@ -330,11 +330,12 @@ fn paged_scenes_trace_like_one_page() {
         let differ = one.iter().zip(&paged).filter(|(a, b)| bits(a) != bits(b)).count();
         assert_eq!(differ, 0, "any_hit {any_hit}: {differ} of {} rays differ between one page and many", rays.len());
     }
-    let scene = common::scene_of(tris);
+    let mut scene = common::scene_of(tris);
     let buffers = SceneBuffers::upload_in(&common::ctx(), &scene, small).unwrap();
-    let split = [buffers.nodes.layers() as usize, buffers.triangles.layers() as usize, buffers.shading.pages.len()];
-    assert_eq!(split, [2, 2, 2], "layers of nodes and triangles, pages of shading");
-    // Pages of 4 KiB: the shading would need 10 pages of 204.
+    let layers = [&buffers.nodes, &buffers.triangles, &buffers.shading].map(|i| i.layers());
+    assert_eq!(layers, [2, 2, 1], "layers of nodes, triangles and shading");
+    // Texture coordinates in pages of 4 KiB would need 32 pages of 64.
+    scene.uvs = vec![Default::default(); scene.triangles.len()];
     let tiny = StorageLayout { page_bytes: 4 << 10, ..small };
     let err = SceneBuffers::upload_in(&common::ctx(), &scene, tiny).err().expect("too many pages are refused");
     assert!(err.to_string().contains(" pages of ") && err.to_string().contains("at most"), "{err}");

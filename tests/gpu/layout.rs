@@ -171,6 +171,9 @@ fn layout_matches_wgsl() {
             ("n2", offset_of!(GpuShading, n) + 8),
             ("material", offset_of!(GpuShading, material)),
             ("light_area_pdf", offset_of!(GpuShading, light_area_pdf)),
+            ("_pad0", offset_of!(GpuShading, _pad)),
+            ("_pad1", offset_of!(GpuShading, _pad) + 4),
+            ("_pad2", offset_of!(GpuShading, _pad) + 8),
         ],
     );
     check(

@@ -29,12 +29,12 @@ fn renders(scene: &Scene, layout: StorageLayout) -> Vec<Image> {
 fn a_paged_scene_renders_bit_for_bit_like_one_page() {
     let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
     let ctx = common::ctx();
-    // Pages of 128 KiB: the shading of its 9030 triangles in 2 pages; data layers of one row
-    // (4096 texels): the triangles in 7 layers, the nodes in at least 2.
+    // Data layers of one row (4096 texels): its 9030 triangles in 7 layers, their shading in 5,
+    // the nodes in at least 2.
     let small = StorageLayout { page_bytes: 128 << 10, data: DataLayout { layer_row_bits: 0 } };
     let paged = SceneBuffers::upload_in(&ctx, &scene, small).unwrap();
-    let split = [paged.nodes.layers() as usize, paged.triangles.layers() as usize, paged.shading.pages.len()];
-    assert!(split.iter().all(|&n| n >= 2), "layers of nodes and triangles, pages of shading: {split:?}");
+    let layers = [&paged.nodes, &paged.triangles, &paged.shading].map(|i| i.layers());
+    assert!(layers.iter().all(|&n| n >= 2), "layers of nodes, triangles and shading: {layers:?}");
     let one = renders(&scene, StorageLayout::for_device(&ctx));
     let many = renders(&scene, small);
     for ((a, b), name) in one.iter().zip(&many).zip(["pt", "bdpt"]) {

@@ -20,7 +20,7 @@ for n in $counts; do
     info=$("$bin" info "$mesh")
     triangles=$(sed -n 's/^  triangles: \([0-9]*\).*/\1/p' <<<"$info")
     build=$(sed -n 's/.*built in \([0-9.]*\) s.*/\1/p' <<<"$info")
-    bytes=$(sed -n 's/^  GPU scene: .*(\([0-9.]*\) bytes\/triangle.*/\1/p' <<<"$info")
+    bytes=$(sed -n 's/^  GPU scene: .*(\([0-9.]*\) bytes\/drawn triangle.*/\1/p' <<<"$info")
     start=$(date +%s.%N)
     log=$("$bin" render "$mesh" --width "$size" --height "$size" --spp "$spp" -o "$dir/out.exr" 2>/dev/null)
     end=$(date +%s.%N)

@@ -35,7 +35,7 @@ pub struct DeviceInfo {
     pub max_workgroup_count: [u32; 3],
     /// Largest 2D image side, in pixels (a film larger than this cannot be shown or copied).
     pub max_image_dimension_2d: u32,
-    /// What one image of scene data (BVH nodes, triangles) may hold.
+    /// What one data image (`gpu::DataImage`) may hold.
     pub data_image: DataImageLimits,
     /// Nanoseconds per timestamp tick; 0 when the compute queue has no timestamps.
     pub timestamp_period_ns: f32,

@@ -1,13 +1,13 @@
-//! Data that kernels read at addresses that differ between lanes (scene data: BVH nodes and
-//! triangles; scratch: bdpt's subpath vertices), in a 2D-array RGBA32UI storage image read with
-//! textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS, in layers
+//! Data that kernels read at addresses that differ between lanes (the scene's BVH nodes,
+//! triangles, shading records and materials; bdpt's subpath vertices, written too), in a 2D-array
+//! RGBA32UI storage image read with textureLoad: texel k is at column k mod 2^DATA_ROW_BITS of row k >> DATA_ROW_BITS, in layers
 //! of 2^layer_row_bits rows (shaders/shared/scene.wgsl `data_texel`).
 //!
 //! Why an image: llvmpipe turns each storage-buffer load at an address that differs between
 //! lanes into a loop over the lanes, while an image load is one gather. The BVH traversal reads
-//! its nodes and triangles at such addresses, and with them in images the path tracer ran 2.7x
-//! as fast on lavapipe (Cornell box, bit-identical images). Layers also lift the 128 MiB that
-//! one storage binding holds there.
+//! its nodes and triangles at such addresses: with them in images the path tracer ran 3.3x as
+//! fast on lavapipe (Cornell box, bit-identical images), and 10-15% more with shading and
+//! materials. Layers also lift the 128 MiB that one storage binding holds there.
 
 use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;

@@ -58,7 +58,7 @@ enum Resource<'a> {
     Image(ImageBinding<'a>),
 }
 
-/// A storage image as a kernel binds it: the viewer's display image or a scene data image.
+/// A storage image as a kernel binds it: the viewer's display image or a data image.
 #[derive(Clone, Copy)]
 pub struct ImageBinding<'a> {
     view: vk::ImageView,

@@ -112,8 +112,8 @@ pub const DISPATCH_PARAMS_BINDING: u32 = 31;
 pub enum BindingKind {
     StorageRead,
     StorageReadWrite,
-    /// A storage image: the viewer's display image (`gpu::StorageImage`, written) or scene data
-    /// (`gpu::DataImage`, read).
+    /// A storage image: the viewer's display image (`gpu::StorageImage`, written) or data
+    /// (`gpu::DataImage`, read, or read and written).
     StorageImage,
     /// The per-dispatch parameters at `DISPATCH_PARAMS_BINDING`.
     DispatchParams,

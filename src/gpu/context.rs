@@ -32,6 +32,8 @@ pub struct DeviceInfo {
     pub max_allocation_size: u64,
     /// Most storage buffers one kernel may bind (32 on lavapipe).
     pub max_storage_buffers_per_kernel: u32,
+    /// Most storage images one kernel may bind (Vulkan guarantees 4; bdpt's kernels bind 5).
+    pub max_storage_images_per_kernel: u32,
     pub max_workgroup_count: [u32; 3],
     /// Largest 2D image side, in pixels (a film larger than this cannot be shown or copied).
     pub max_image_dimension_2d: u32,
@@ -229,6 +231,7 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize, f
         max_storage_buffer_range: props.limits.max_storage_buffer_range as u64,
         max_allocation_size: maint3.max_memory_allocation_size,
         max_storage_buffers_per_kernel: props.limits.max_per_stage_descriptor_storage_buffers,
+        max_storage_images_per_kernel: props.limits.max_per_stage_descriptor_storage_images,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
         data_image: data_image_limits(instance, pd),

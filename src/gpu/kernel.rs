@@ -123,12 +123,18 @@ impl Context {
     }
 
     fn create_pipeline(&self, name: &str, compiled: shader::CompiledKernel) -> GpuResult<Kernel> {
-        let storage = compiled.bindings.iter().filter(|b| b.kind != BindingKind::StorageImage).count();
-        if storage > self.info.max_storage_buffers_per_kernel as usize {
-            return Err(GpuError::Limit(format!(
-                "kernel '{name}' binds {storage} storage buffers; {} allows {} per kernel",
-                self.info.name, self.info.max_storage_buffers_per_kernel
-            )));
+        let images = compiled.bindings.iter().filter(|b| b.kind == BindingKind::StorageImage).count();
+        let storage = compiled.bindings.len() - images;
+        for (count, what, limit) in [
+            (storage, "storage buffers", self.info.max_storage_buffers_per_kernel),
+            (images, "storage images", self.info.max_storage_images_per_kernel),
+        ] {
+            if count > limit as usize {
+                return Err(GpuError::Limit(format!(
+                    "kernel '{name}' binds {count} {what}; {} allows {limit} per kernel",
+                    self.info.name
+                )));
+            }
         }
         let d = &self.device;
         let set_bindings: Vec<_> = compiled

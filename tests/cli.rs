@@ -231,15 +231,16 @@ fn checkpoints_write_whole_images_during_the_render() {
 }
 
 /// A 16x16 path-traced reference of the Cornell box (256 spp).
-fn small_reference(dir: &Path) -> std::path::PathBuf {
+fn small_reference(dir: &Path, spp: u32) -> std::path::PathBuf {
     let reference = dir.join("reference.exr");
+    let spp = spp.to_string();
     let o = vkmlt(&[
         "render",
         &cornell(),
         "-o",
         reference.to_str().unwrap(),
         "--spp",
-        "256",
+        &spp,
         "--width",
         "16",
         "--height",
@@ -264,7 +265,11 @@ fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 #[test]
 fn bench_writes_its_table_csv_and_plot() {
     let dir = common::temp_dir("cli-bench");
-    let reference = small_reference(&dir);
+    // pt reaches about 1500 samples per pixel a second at 16x16 on lavapipe: its rows (at 1/64,
+    // 1/16, 1/4 and all of --time) reach about 70, 1000, 5000 and 22000. Against 256 samples the
+    // later rows only measure the reference's own noise, and the error stopped falling; against
+    // 16384 it fell from 8.0e-3 to 1.0e-3, 1.4e-4 and 1.1e-4.
+    let reference = small_reference(&dir, 16384);
     let (csv, plot) = (dir.join("bench.csv"), dir.join("bench.png"));
     let o = vkmlt(&[
         "bench",
@@ -354,7 +359,7 @@ fn bench_throughput_writes_rates_per_integrator() {
 #[test]
 fn scale_reports_each_chain_count() {
     let dir = common::temp_dir("cli-scale");
-    let reference = small_reference(&dir);
+    let reference = small_reference(&dir, 256);
     let csv = dir.join("scale.csv");
     let o = vkmlt(&[
         "scale",
@@ -390,7 +395,7 @@ fn scale_reports_each_chain_count() {
 #[test]
 fn a_reference_of_another_size_is_a_clear_error() {
     let dir = common::temp_dir("cli-bench-size");
-    let reference = small_reference(&dir);
+    let reference = small_reference(&dir, 256);
     let o = vkmlt(&[
         "bench",
         &cornell(),

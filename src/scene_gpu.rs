@@ -1,7 +1,7 @@
 //! A scene on the GPU: BVH, triangles, shading data, materials and the light table, in the
 //! layouts of src/layout.rs, bound by the names of shaders/shared/scene.wgsl.
 
-use crate::gpu::{Buffer, Context, DataImage, DataLayout, GpuError, GpuResult, ImageBinding};
+use crate::gpu::{Buffer, Context, DataImage, DataLayout, GpuError, GpuResult, ImageBinding, TEXEL_BYTES};
 use crate::layout::{
     pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuInstance, GpuLight, GpuMaterial, GpuPunctual, GpuShading,
     GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
@@ -94,7 +94,7 @@ impl StorageLayout {
 }
 
 /// Texels per BVH node (32 bytes).
-const NODE_TEXELS: u64 = (std::mem::size_of::<BvhNode>() / 16) as u64;
+const NODE_TEXELS: u64 = std::mem::size_of::<BvhNode>() as u64 / TEXEL_BYTES;
 
 /// The scene's data images, by the names of shaders/shared/scene.wgsl.
 const NODE_IMAGE: &str = "bvh_nodes";

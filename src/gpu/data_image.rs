@@ -12,7 +12,7 @@
 use super::buffer::{Buffer, BufferDesc};
 use super::context::Context;
 use super::error::{GpuError, GpuResult};
-use super::image::{bind_memory, color_range};
+use super::image::{bind_memory, color_range, destroy};
 use ash::vk;
 use gpu_allocator::vulkan::Allocation;
 use gpu_allocator::MemoryLocation;
@@ -218,14 +218,8 @@ impl DataImage {
 
 impl Drop for DataImage {
     fn drop(&mut self) {
-        let d = &self.ctx.device;
-        unsafe {
-            d.destroy_image_view(self.view, None);
-            d.destroy_image(self.raw, None);
-        }
-        if let Some(a) = self.allocation.take() {
-            let _ = self.ctx.allocator.lock().unwrap().free(a);
-        }
+        unsafe { self.ctx.device.destroy_image_view(self.view, None) };
+        destroy(&self.ctx, self.raw, self.allocation.take());
     }
 }
 

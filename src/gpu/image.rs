@@ -150,6 +150,15 @@ pub(crate) fn bind_memory(ctx: &Context, name: &str, raw: vk::Image) -> GpuResul
     Ok(allocation)
 }
 
+/// Destroys `raw` (its views already destroyed) and frees its memory, the reverse of
+/// `bind_memory`.
+pub(crate) fn destroy(ctx: &Context, raw: vk::Image, allocation: Option<Allocation>) {
+    unsafe { ctx.device.destroy_image(raw, None) };
+    if let Some(a) = allocation {
+        let _ = ctx.allocator.lock().unwrap().free(a);
+    }
+}
+
 pub(crate) fn color_range() -> vk::ImageSubresourceRange {
     vk::ImageSubresourceRange::default().aspect_mask(vk::ImageAspectFlags::COLOR).level_count(1).layer_count(1)
 }
@@ -161,10 +170,7 @@ impl Drop for StorageImage {
             d.destroy_sampler(self.sampler, None);
             d.destroy_image_view(self.sampled_view, None);
             d.destroy_image_view(self.storage_view, None);
-            d.destroy_image(self.raw, None);
         }
-        if let Some(a) = self.allocation.take() {
-            let _ = self.ctx.allocator.lock().unwrap().free(a);
-        }
+        destroy(&self.ctx, self.raw, self.allocation.take());
     }
 }

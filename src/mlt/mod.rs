@@ -316,7 +316,6 @@ impl MltStart {
         })
     }
 
-    /// Every buffer a Metropolis kernel may bind, by its WGSL name.
     /// The images the kernels bind: the scene's and the subpath vertices.
     fn images(&self) -> Vec<(&str, ImageBinding<'_>)> {
         let mut all = self.scene.images();
@@ -324,6 +323,7 @@ impl MltStart {
         all
     }
 
+    /// Every buffer a Metropolis kernel may bind, by its WGSL name.
     fn named(&self) -> Vec<(&str, &Buffer)> {
         let mut all: Vec<(&str, &Buffer)> = self.scene.bindings();
         all.extend([

@@ -4,29 +4,26 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// A BVH node (32 bytes). Interior: the left child follows at index+1, the right child is at
-/// `offset`. Leaf: triangles `offset .. offset + count` of the reordered triangle arrays.
+/// A BVH node as the kernels read it (64 bytes, four texels): an interior node of the binary
+/// tree with both children's boxes, so that one fetch tests both (Aila and Laine 2009). A child
+/// is another pair, by its index within the tree (`count` 0), or a leaf (`count` is
+/// `PAIR_LEAF` | its triangles, `child` its first); sibling leaves' triangles are contiguous.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct BvhNode {
-    /// Lower corner of the bounds, meters.
-    pub min: [f32; 3],
-    /// Right child (interior) or first triangle (leaf).
-    pub offset: u32,
-    /// Upper corner of the bounds, meters.
-    pub max: [f32; 3],
-    /// Bits 0-1: split axis (interior). Bits 2-31: triangle count (0 for interior nodes).
-    pub count_axis: u32,
+pub struct BvhPair {
+    /// Lower corner of the left child's bounds, meters.
+    pub left_min: [f32; 3],
+    pub left: u32,
+    pub left_max: [f32; 3],
+    pub right: u32,
+    pub right_min: [f32; 3],
+    pub left_count: u32,
+    pub right_max: [f32; 3],
+    pub right_count: u32,
 }
 
-impl BvhNode {
-    pub fn count(&self) -> u32 {
-        self.count_axis >> 2
-    }
-    pub fn axis(&self) -> usize {
-        (self.count_axis & 3) as usize
-    }
-}
+/// The flag of a leaf child's count in a `BvhPair`.
+pub const PAIR_LEAF: u32 = 1 << 31;
 
 /// Triangle positions for intersection (48 bytes), world space, meters; w unused.
 #[repr(C)]
@@ -187,11 +184,12 @@ pub struct GpuFrame {
     pub scene_center: [f32; 3],
     /// BVH trees, one per time segment of a moving scene, each of `tree_nodes` nodes.
     pub bvh_time_segments: u32,
+    /// Pair nodes (`BvhPair`) per tree.
     pub tree_nodes: u32,
     /// Instances (0: none), and where their records are: the frame buffer's tail holds
     /// `GpuInstance`s after this struct, every key's in turn in a moving scene.
     pub instance_count: u32,
-    /// The node where the top-level BVH over the instances starts.
+    /// The pair where the top-level BVH over the instances starts.
     pub tlas_root: u32,
     /// Where the instanced meshes' triangles start in the triangle and shading arrays, and in
     /// the texture-coordinate array.

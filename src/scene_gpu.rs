@@ -3,10 +3,11 @@
 
 use crate::gpu::{Buffer, Context, DataImage, DataLayout, GpuError, GpuResult, ImageBinding, TEXEL_BYTES};
 use crate::layout::{
-    pack_normal, BvhNode, GpuCameraKey, GpuFrame, GpuInstance, GpuLight, GpuMaterial, GpuPunctual, GpuShading,
+    pack_normal, BvhPair, GpuCameraKey, GpuFrame, GpuInstance, GpuLight, GpuMaterial, GpuPunctual, GpuShading,
     GpuTextureRef, GpuTriangle, GpuTriangleUv, NO_TEXTURE, PUNCTUAL_BIT,
 };
 use crate::scene::bvh::{self, Bvh};
+use crate::scene::bvh_pairs::{pair_count, pairs};
 use crate::scene::motion::{Motion, MAX_MOTION_KEYS};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
 use crate::two_level::{self, DrawnTriangle, TwoLevel};
@@ -93,8 +94,8 @@ impl StorageLayout {
     }
 }
 
-/// Texels per BVH node (32 bytes).
-const NODE_TEXELS: u64 = std::mem::size_of::<BvhNode>() as u64 / TEXEL_BYTES;
+/// Texels per BVH pair node (64 bytes).
+const NODE_TEXELS: u64 = std::mem::size_of::<BvhPair>() as u64 / TEXEL_BYTES;
 
 /// The scene's data images, by the names of shaders/shared/scene.wgsl.
 const NODE_IMAGE: &str = "bvh_nodes";
@@ -103,7 +104,7 @@ const SHADING_IMAGE: &str = "shading";
 const MATERIAL_IMAGE: &str = "materials";
 
 pub struct SceneBuffers {
-    /// BVH nodes, two texels each.
+    /// BVH pair nodes (both children's boxes), four texels each.
     pub nodes: DataImage,
     /// Triangle positions, three texels each.
     pub triangles: DataImage,
@@ -215,7 +216,7 @@ fn moving_bvh(
     moves: &[bool],
     node_capacity: u64,
     other_nodes: u64,
-) -> (Bvh, Vec<BvhNode>, u32) {
+) -> (Bvh, Vec<BvhPair>, u32) {
     let middle: Vec<_> = scene
         .triangles
         .iter()
@@ -224,10 +225,11 @@ fn moving_bvh(
         .collect();
     let bvh = bvh::build_split(&middle, moves);
     let capacity = node_capacity.saturating_sub(other_nodes);
-    let fit = capacity / bvh.nodes.len() as u64;
+    let fit = capacity / pair_count(&bvh.nodes) as u64;
     let segments = (motion.bvh_time_segments() as u64).min(fit).max(1) as u32;
     let span = |s: u32| s as f32 / segments as f32;
-    let nodes = (0..segments).flat_map(|s| bvh::refit(&bvh, &motion.bounds_over(span(s), span(s + 1)))).collect();
+    let nodes =
+        (0..segments).flat_map(|s| pairs(&bvh::refit(&bvh, &motion.bounds_over(span(s), span(s + 1))))).collect();
     (bvh, nodes, segments)
 }
 
@@ -283,7 +285,7 @@ impl SceneBuffers {
                 (bvh, Some(nodes), segments)
             }
         };
-        let mut nodes = time_nodes.unwrap_or_else(|| bvh.nodes.clone());
+        let mut nodes = time_nodes.unwrap_or_else(|| pairs(&bvh.nodes));
         if let Some(two) = &mut two_level {
             two.place_after(nodes.len() as u32);
         }
@@ -600,9 +602,9 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         scene_extent: buffers.extent,
         scene_center: buffers.center,
         bvh_time_segments: buffers.bvh_time_segments,
-        tree_nodes: buffers.bvh.nodes.len() as u32,
+        tree_nodes: pair_count(&buffers.bvh.nodes) as u32,
         instance_count: buffers.two_level.as_ref().map_or(0, |t| t.instance_order.len() as u32),
-        tlas_root: buffers.bvh_time_segments * buffers.bvh.nodes.len() as u32,
+        tlas_root: buffers.bvh_time_segments * pair_count(&buffers.bvh.nodes) as u32,
         mesh_triangles: keys.len().max(1) as u32 * buffers.bvh.order.len() as u32,
         mesh_uvs: if scene.uvs.is_empty() { 0 } else { buffers.bvh.order.len() as u32 },
         vertex_capacity: 0,

@@ -2,15 +2,16 @@
 //! in its own space, a top-level BVH over the instances, and the instance records kernels read
 //! from the frame buffer's tail (shaders/shared/instances.wgsl).
 
-use crate::layout::{pack_normal, BvhNode, GpuInstance, GpuShading, GpuTriangle, GpuTriangleUv};
+use crate::layout::{pack_normal, BvhPair, GpuInstance, GpuShading, GpuTriangle, GpuTriangleUv};
 use crate::scene::bvh;
+use crate::scene::bvh_pairs::pairs;
 use crate::scene::instances::Instance;
 use crate::scene::Scene;
 use glam::{Mat4, Vec3};
 
 pub struct TwoLevel {
     /// The top-level BVH's nodes, then each mesh's BVH's (each tree numbers its own nodes).
-    pub nodes: Vec<BvhNode>,
+    pub nodes: Vec<BvhPair>,
     /// Every mesh's triangles in turn, each mesh's in the order of its BVH's leaves.
     pub triangles: Vec<GpuTriangle>,
     pub shading: Vec<GpuShading>,
@@ -67,7 +68,7 @@ pub fn build(scene: &Scene, flat_triangles: u32) -> TwoLevel {
         })
         .collect();
     let top = bvh::build_boxes(&boxes);
-    let mut nodes = top.nodes;
+    let mut nodes = pairs(&top.nodes);
     let (mut triangles, mut shading, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
     let (mut mesh_roots, mut mesh_firsts, mut mesh_orders) = (Vec::new(), Vec::new(), Vec::new());
     let v4 = |v: Vec3| [v.x, v.y, v.z, 0.0];
@@ -75,7 +76,7 @@ pub fn build(scene: &Scene, flat_triangles: u32) -> TwoLevel {
         let b = bvh::build(&mesh.triangles);
         mesh_roots.push(nodes.len() as u32);
         mesh_firsts.push(triangles.len() as u32);
-        nodes.extend(&b.nodes);
+        nodes.extend(pairs(&b.nodes));
         for &t in &b.order {
             let tri = &mesh.triangles[t as usize];
             triangles.push(GpuTriangle { p0: v4(tri.p[0]), p1: v4(tri.p[1]), p2: v4(tri.p[2]) });

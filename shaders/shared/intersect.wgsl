@@ -3,11 +3,12 @@
 
 #import instances
 
-// Deeper than scene::bvh::MAX_DEPTH (a layout test checks). 32 entries, not 64: a smaller
+// Pushes at most one pair per level above the leaves: as deep as scene::bvh::MAX_DEPTH
+// suffices (a layout test checks). 32 entries, not 64: a smaller
 // stack was 13% faster when it lived in the traversal function, where it was zeroed at every
 // call (see flat_stack); at module scope 32 and 64 measure the same.
 const BVH_STACK: u32 = 32u;
-// The top level's depth and a mesh tree's, with the entry that marks the return between them.
+// The top level's depth and a mesh tree's, with the entries where one enters the other.
 const INSTANCE_STACK: u32 = 64u;
 const NO_HIT: u32 = 0xffffffffu;
 
@@ -111,10 +112,10 @@ fn inverse_direction(d: vec3<f32>) -> vec3<f32> {
     return 1.0 / safe;
 }
 
-// Distance to the box along the ray, or a negative number when missed before t_max.
-fn hit_box(n: BvhNode, origin: vec3<f32>, inv_dir: vec3<f32>, t_max: f32) -> f32 {
-    let t0 = (vec3<f32>(n.min_x, n.min_y, n.min_z) - origin) * inv_dir;
-    let t1 = (vec3<f32>(n.max_x, n.max_y, n.max_z) - origin) * inv_dir;
+// Distance to the box (lo, hi) along the ray, or a negative number when missed before t_max.
+fn hit_box(lo: vec3<f32>, hi: vec3<f32>, origin: vec3<f32>, inv_dir: vec3<f32>, t_max: f32) -> f32 {
+    let t0 = (lo - origin) * inv_dir;
+    let t1 = (hi - origin) * inv_dir;
     let near = max(max(min(t0.x, t1.x), min(t0.y, t1.y)), max(min(t0.z, t1.z), 0.0));
     // Widened by 1 + 2 gamma(3) so rounding never culls a box the ray touches (pbrt-v4).
     let far = min(min(max(t0.x, t1.x), max(t0.y, t1.y)), min(max(t0.z, t1.z), t_max)) * 1.0000004;
@@ -133,13 +134,32 @@ fn tree_ray(origin: vec3<f32>, dir: vec3<f32>) -> TreeRay {
     return TreeRay(origin, shear_ray(origin, dir), inverse_direction(dir), dir < vec3<f32>(0.0));
 }
 
-// Of interior node `node` (n), the child to visit first (x: the one on the near side of the
-// split) and the one to push (y); children are numbered within their tree.
-fn near_far(node: u32, n: BvhNode, ray: TreeRay) -> vec2<u32> {
-    let axis = n.count_axis & 3u;
-    let d = ray.dir_negative;
-    let negative = select(select(d.x, d.y, axis == 1u), d.z, axis == 2u);
-    return select(vec2<u32>(node + 1u, n.offset), vec2<u32>(n.offset, node + 1u), negative);
+const NO_PAIR: u32 = 0xffffffffu;
+
+// What a ray does at a pair: the leaf triangles to test (`count` 0: none; siblings' ranges are
+// contiguous, so two leaves are one range), the pair to visit next and the one to push (NO_PAIR:
+// none), the nearer of two first.
+struct PairStep {
+    first: u32,
+    count: u32,
+    next: u32,
+    push: u32,
+}
+
+fn pair_step(p: BvhPair, ray: TreeRay, t_max: f32) -> PairStep {
+    let t_left = hit_box(p.left_min, p.left_max, ray.origin, ray.inv_dir, t_max);
+    let t_right = hit_box(p.right_min, p.right_max, ray.origin, ray.inv_dir, t_max);
+    let leaf_left = t_left >= 0.0 && p.left_count != 0u;
+    let leaf_right = t_right >= 0.0 && p.right_count != 0u;
+    var step: PairStep;
+    step.first = select(p.right, p.left, leaf_left);
+    step.count = select(0u, p.left_count & ~PAIR_LEAF, leaf_left) + select(0u, p.right_count & ~PAIR_LEAF, leaf_right);
+    let pair_left = t_left >= 0.0 && p.left_count == 0u;
+    let pair_right = t_right >= 0.0 && p.right_count == 0u;
+    let left_first = !pair_right || (pair_left && t_left <= t_right);
+    step.next = select(select(NO_PAIR, p.right, pair_right), p.left, pair_left && left_first);
+    step.push = select(NO_PAIR, select(p.left, p.right, left_first), pair_left && pair_right);
+    return step;
 }
 
 // The traversal stacks live at module scope, not in the functions: WGSL zero-initializes a
@@ -153,9 +173,9 @@ var<private> instance_stack: array<u32, INSTANCE_STACK>;
 fn traverse_flat(ray: TreeRay, any_hit: bool, best: ptr<function, Hit>) {
     var sp = 0u;
     var node = 0u;
-    var pop = false;   // whether the next node comes from the stack
+    var pop = false;   // whether the next pair comes from the stack
     loop {
-        // Down to the next leaf the ray meets, before any lane tests triangles ("while-while",
+        // Down to the next leaves the ray meets, before any lane tests triangles ("while-while",
         // Aila and Laine 2009): lanes at leaves wait for the others, then all test together.
         var first = 0u;
         var count = 0u;
@@ -165,19 +185,18 @@ fn traverse_flat(ray: TreeRay, any_hit: bool, best: ptr<function, Hit>) {
                 sp--;
                 node = flat_stack[sp];
             }
-            pop = true;
-            let n = bvh_node(tree_base() + node);
-            if hit_box(n, ray.origin, ray.inv_dir, (*best).t) < 0.0 { continue; }
-            count = n.count_axis >> 2u;
-            if count > 0u {
-                first = n.offset;
+            let step = pair_step(bvh_pair(tree_base() + node), ray, (*best).t);
+            if step.push != NO_PAIR {
+                flat_stack[sp] = step.push;
+                sp++;
+            }
+            pop = step.next == NO_PAIR;
+            node = step.next;
+            if step.count > 0u {
+                first = step.first;
+                count = step.count;
                 break;
             }
-            let next = near_far(node, n, ray);
-            flat_stack[sp] = next.y;
-            sp++;
-            node = next.x;
-            pop = false;
         }
         for (var i = 0u; i < count; i++) {
             hit_triangle(ray.sheared, flat_triangle_now(first + i), first + i, best);
@@ -186,8 +205,10 @@ fn traverse_flat(ray: TreeRay, any_hit: bool, best: ptr<function, Hit>) {
     }
 }
 
-// A stack entry that marks the return from a mesh's tree to the top level.
+// Instance stack entries besides pairs: the return from a mesh's tree to the top level, and an
+// instance still to enter (ENTER_INSTANCE | its index).
 const LEAVE_MESH: u32 = 0xffffffffu;
+const ENTER_INSTANCE: u32 = 0x80000000u;
 
 // Traverses the top-level BVH (one instance per leaf) and, in the same loop, the tree of each
 // instance it reaches with the ray taken to its mesh's space (an affine map keeps t: the
@@ -196,17 +217,18 @@ const LEAVE_MESH: u32 = 0xffffffffu;
 fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<function, Hit>) {
     var sp = 0u;
     var node = 0u;
-    var pop = false;   // whether the next node comes from the stack
+    var pop = false;   // whether the next pair comes from the stack
     var root = frame.tlas_root;
     var ray = world;
     var in_mesh = false;
     var storage = 0u;
     var ids = 0u;
     loop {
-        // Down to the next leaf of triangles the ray meets, as in traverse_flat.
+        // Down to the next leaves of triangles the ray meets, as in traverse_flat.
         var first = 0u;
         var count = 0u;
         loop {
+            var enter = NO_PAIR;   // an instance to enter
             if pop {
                 loop {
                     if sp == 0u { return; }
@@ -217,39 +239,55 @@ fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<f
                     ray = world;
                     root = frame.tlas_root;
                 }
+                if node >= ENTER_INSTANCE { enter = node & ~ENTER_INSTANCE; }
             }
-            pop = true;
-            let n = bvh_node(root + node);
-            if hit_box(n, ray.origin, ray.inv_dir, (*best).t) < 0.0 { continue; }
-            count = n.count_axis >> 2u;
-            if count > 0u && !in_mesh {
-                count = 0u;
-                let inst = instance_now(n.offset);
-                if has_inverse(inst) {
-                    let m = inst.mesh_from_world;
-                    ray = tree_ray(apply(m, world.origin), apply_linear(m, dir));
-                    root = inst.mesh_root;
-                    storage = frame.mesh_triangles + inst.mesh_first;
-                    ids = inst.first_triangle;
-                    in_mesh = true;
-                    instance_stack[sp] = LEAVE_MESH;
+            if enter == NO_PAIR {
+                let p = bvh_pair(root + node);
+                let step = pair_step(p, ray, (*best).t);
+                if step.push != NO_PAIR {
+                    instance_stack[sp] = step.push;
                     sp++;
-                    node = 0u;
-                    pop = false;
                 }
-                continue;
+                pop = step.next == NO_PAIR;
+                node = step.next;
+                if step.count > 0u && in_mesh {
+                    first = step.first;
+                    count = step.count;
+                    break;
+                }
+                if step.count == 0u { continue; }
+                // Leaves of the top level, one instance each: the pair to visit after them, and
+                // of two, the farther one, wait on the stack.
+                if !pop {
+                    instance_stack[sp] = node;
+                    sp++;
+                    pop = true;
+                }
+                enter = step.first;
+                if step.count == 2u {
+                    let t_left = hit_box(p.left_min, p.left_max, ray.origin, ray.inv_dir, (*best).t);
+                    let t_right = hit_box(p.right_min, p.right_max, ray.origin, ray.inv_dir, (*best).t);
+                    let left_first = t_left <= t_right;
+                    enter = select(p.right, p.left, left_first);
+                    instance_stack[sp] = ENTER_INSTANCE | select(p.left, p.right, left_first);
+                    sp++;
+                }
             }
-            if count > 0u {
-                first = n.offset;
-                break;
+            let inst = instance_now(enter);
+            if has_inverse(inst) {
+                let m = inst.mesh_from_world;
+                ray = tree_ray(apply(m, world.origin), apply_linear(m, dir));
+                root = inst.mesh_root;
+                storage = frame.mesh_triangles + inst.mesh_first;
+                ids = inst.first_triangle;
+                in_mesh = true;
+                instance_stack[sp] = LEAVE_MESH;
+                sp++;
+                node = 0u;
+                pop = false;
             }
-            let next = near_far(node, n, ray);
-            instance_stack[sp] = next.y;
-            sp++;
-            node = next.x;
-            pop = false;
         }
-        // The leaf's triangles, with the ray in its mesh's space (popping may leave the mesh).
+        // The leaves' triangles, with the ray in its mesh's space (popping may leave the mesh).
         for (var i = 0u; i < count; i++) {
             hit_triangle(ray.sheared, triangle_at(storage + first + i), ids + first + i, best);
         }

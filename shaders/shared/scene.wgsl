@@ -16,9 +16,9 @@ struct Frame {
     scene_center_y: f32,
     scene_center_z: f32,
     bvh_time_segments: u32,    // BVH trees, one per time segment of a moving scene (motion.wgsl)
-    tree_nodes: u32,           // nodes per tree
+    tree_nodes: u32,           // pair nodes per tree (BvhPair)
     instance_count: u32,       // instances of meshes stored once (instances.wgsl); 0: none
-    tlas_root: u32,            // the first node of the top-level BVH over the instances
+    tlas_root: u32,            // the first pair of the top-level BVH over the instances
     mesh_triangles: u32,       // where the instanced meshes' triangles start (and their shading)
     mesh_uvs: u32,             // where their texture coordinates start
     vertex_capacity: u32,      // bdpt's subpath vertices the path_vertices image holds (bdpt.wgsl)
@@ -46,16 +46,20 @@ struct CameraKey {
     forward: vec4<f32>,        // unit
 }
 
-struct BvhNode {
-    min_x: f32,
-    min_y: f32,
-    min_z: f32,
-    offset: u32,               // interior: right child; leaf: first triangle
-    max_x: f32,
-    max_y: f32,
-    max_z: f32,
-    count_axis: u32,           // bits 0-1: split axis; bits 2-31: triangle count (0: interior)
+// An interior BVH node with both children's boxes (src/layout.rs BvhPair): a child is a pair of
+// its tree (count 0) or a leaf (count PAIR_LEAF | its triangles, from `left` or `right`).
+struct BvhPair {
+    left_min: vec3<f32>,
+    left: u32,
+    left_max: vec3<f32>,
+    right: u32,
+    right_min: vec3<f32>,
+    left_count: u32,
+    right_max: vec3<f32>,
+    right_count: u32,
 }
+
+const PAIR_LEAF: u32 = 0x80000000u;
 
 struct Triangle {
     p0: vec4<f32>,             // world space, meters; w unused
@@ -142,13 +146,17 @@ fn data_texel(k: u32) -> vec3<u32> {
                      row >> DATA_LAYER_ROW_BITS);
 }
 
-fn bvh_node(i: u32) -> BvhNode {
-    let a = data_texel(2u * i);
-    let b = data_texel(2u * i + 1u);
-    let lo = textureLoad(bvh_nodes, a.xy, a.z);
-    let hi = textureLoad(bvh_nodes, b.xy, b.z);
-    return BvhNode(bitcast<f32>(lo.x), bitcast<f32>(lo.y), bitcast<f32>(lo.z), lo.w,
-                   bitcast<f32>(hi.x), bitcast<f32>(hi.y), bitcast<f32>(hi.z), hi.w);
+fn bvh_pair(i: u32) -> BvhPair {
+    let a = data_texel(4u * i);
+    let b = data_texel(4u * i + 1u);
+    let c = data_texel(4u * i + 2u);
+    let d = data_texel(4u * i + 3u);
+    let t0 = textureLoad(bvh_nodes, a.xy, a.z);
+    let t1 = textureLoad(bvh_nodes, b.xy, b.z);
+    let t2 = textureLoad(bvh_nodes, c.xy, c.z);
+    let t3 = textureLoad(bvh_nodes, d.xy, d.z);
+    return BvhPair(bitcast<vec3<f32>>(t0.xyz), t0.w, bitcast<vec3<f32>>(t1.xyz), t1.w,
+                   bitcast<vec3<f32>>(t2.xyz), t2.w, bitcast<vec3<f32>>(t3.xyz), t3.w);
 }
 
 fn triangle_at(i: u32) -> Triangle {

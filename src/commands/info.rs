@@ -4,7 +4,8 @@ use anyhow::Result;
 use clap::Args;
 use std::mem::size_of;
 use std::path::PathBuf;
-use vkmlt::layout::{BvhNode, GpuInstance, GpuShading, GpuTriangle};
+use vkmlt::layout::{BvhPair, GpuInstance, GpuShading, GpuTriangle};
+use vkmlt::scene::bvh_pairs::pair_count;
 use vkmlt::scene::{self, bvh, features::Features, LoadOptions, Scene};
 
 #[derive(Args, Debug)]
@@ -137,10 +138,10 @@ pub fn run(args: InfoArgs) -> Result<()> {
 fn gpu_bytes(scene: &Scene, b: &bvh::Bvh) -> usize {
     let (trees, keys) = scene.motion.as_ref().map_or((1, 1), |m| (m.bvh_time_segments(), m.keys.len()));
     let per_triangle = size_of::<GpuTriangle>() + size_of::<GpuShading>();
-    let mut bytes = trees * b.nodes.len() * size_of::<BvhNode>() + keys * scene.triangles.len() * per_triangle;
+    let mut bytes = trees * pair_count(&b.nodes) * size_of::<BvhPair>() + keys * scene.triangles.len() * per_triangle;
     if !scene.instancing.instances.is_empty() {
         let two = vkmlt::two_level::build(scene, scene.triangles.len() as u32);
-        bytes += two.nodes.len() * size_of::<BvhNode>()
+        bytes += two.nodes.len() * size_of::<BvhPair>()
             + two.triangles.len() * per_triangle
             + two.records.len() * size_of::<GpuInstance>();
     }

@@ -1,7 +1,6 @@
-//! Binned-SAH BVH, built on the host and flattened depth-first for the GPU.
+//! Binned-SAH BVH, built on the host and flattened depth-first (bvh_pairs gives the GPU its form).
 
 use super::Triangle;
-use crate::layout::BvhNode;
 use glam::Vec3;
 use std::time::Instant;
 
@@ -15,6 +14,21 @@ const MAX_LEAF: usize = 4;
 pub const MAX_DEPTH: u32 = 30;
 /// Cost of a node visit relative to one triangle test.
 const TRAVERSAL_COST: f32 = 1.0;
+
+/// A node of the binary tree (the GPU's form is `bvh_pairs::pairs`). Interior: the left child
+/// follows at index+1, the right child is at `offset`. Leaf: triangles `offset .. offset + count`
+/// of the reordered triangle arrays.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BvhNode {
+    /// Lower corner of the bounds, meters.
+    pub min: [f32; 3],
+    /// Right child (interior) or first triangle (leaf).
+    pub offset: u32,
+    /// Upper corner of the bounds, meters.
+    pub max: [f32; 3],
+    /// Triangles (0 for interior nodes).
+    pub count: u32,
+}
 
 pub struct Bvh {
     pub nodes: Vec<BvhNode>,
@@ -89,7 +103,7 @@ pub fn build_split(triangles: &[Triangle], apart: &[bool]) -> Bvh {
 pub fn build_boxes(boxes: &[(Vec3, Vec3)]) -> Bvh {
     let bounds: Vec<Aabb> = boxes.iter().map(|&(lo, hi)| Aabb { lo, hi }).collect();
     let sah = build_over(bounds.clone(), &[], 1);
-    if sah.nodes.iter().all(|n| n.count() <= 1) {
+    if sah.nodes.iter().all(|n| n.count <= 1) {
         return sah;
     }
     let mut median = build_over(bounds, &[], 0);
@@ -126,7 +140,7 @@ fn build_over(bounds: Vec<Aabb>, apart: &[bool], max_leaf: usize) -> Bvh {
         let (l, r) = (builder.nodes[1], builder.nodes[right as usize]);
         let lo = Vec3::from(l.min).min(r.min.into());
         let hi = Vec3::from(l.max).max(r.max.into());
-        builder.nodes[0] = BvhNode { min: lo.into(), max: hi.into(), offset: right, count_axis: 0 };
+        builder.nodes[0] = BvhNode { min: lo.into(), max: hi.into(), offset: right, count: 0 };
     }
     Bvh {
         nodes: builder.nodes,
@@ -144,7 +158,7 @@ pub fn refit(bvh: &Bvh, bounds: &[(Vec3, Vec3)]) -> Vec<BvhNode> {
     // Children follow their parent in the depth-first layout: a backward sweep meets them first.
     for i in (0..nodes.len()).rev() {
         let n = nodes[i];
-        let count = n.count_axis >> 2;
+        let count = n.count;
         let mut b = Aabb::EMPTY;
         if count > 0 {
             for &t in &bvh.order[n.offset as usize..(n.offset + count) as usize] {
@@ -182,11 +196,11 @@ impl Builder {
         } else {
             None
         };
-        let (axis, mid) = match split {
-            Some((axis, mid, cost)) if n > self.max_leaf || cost < n as f32 => (axis, mid),
+        let mid = match split {
+            Some((mid, cost)) if n > self.max_leaf || cost < n as f32 => mid,
             _ => {
                 self.nodes[index as usize].offset = start as u32;
-                self.nodes[index as usize].count_axis = (n as u32) << 2;
+                self.nodes[index as usize].count = n as u32;
                 return index;
             }
         };
@@ -194,12 +208,11 @@ impl Builder {
         let right = self.node(mid, end, depth + 1);
         let node = &mut self.nodes[index as usize];
         node.offset = right;
-        node.count_axis = axis as u32;
         index
     }
 
     /// The split at the median centroid along the widest axis of the centroids' bounds.
-    fn median_split(&mut self, start: usize, end: usize, cbounds: &Aabb) -> (usize, usize, f32) {
+    fn median_split(&mut self, start: usize, end: usize, cbounds: &Aabb) -> (usize, f32) {
         let extent = cbounds.hi - cbounds.lo;
         let axis = if extent.x >= extent.y && extent.x >= extent.z {
             0
@@ -212,12 +225,12 @@ impl Builder {
         let centroids = &self.centroids;
         self.order[start..end]
             .select_nth_unstable_by(mid, |&a, &b| centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis]));
-        (axis, start + mid, f32::INFINITY)
+        (start + mid, f32::INFINITY)
     }
 
-    /// The best binned-SAH split: (axis, partition point, cost in triangle tests). Falls back to
+    /// The best binned-SAH split: (partition point, cost in triangle tests). Falls back to
     /// a median split when all centroids coincide.
-    fn find_split(&mut self, start: usize, end: usize, bounds: &Aabb, cbounds: &Aabb) -> Option<(usize, usize, f32)> {
+    fn find_split(&mut self, start: usize, end: usize, bounds: &Aabb, cbounds: &Aabb) -> Option<(usize, f32)> {
         let extent = cbounds.hi - cbounds.lo;
         let parent_area = bounds.half_area().max(f32::MIN_POSITIVE);
         let mut best: Option<(usize, usize, f32)> = None; // (axis, bin, cost)
@@ -257,8 +270,7 @@ impl Builder {
         }
         let Some((axis, bin, cost)) = best else {
             // All centroids at one point: split by position in the list.
-            let axis = 0;
-            return Some((axis, start + (end - start) / 2, f32::INFINITY));
+            return Some((start + (end - start) / 2, f32::INFINITY));
         };
         let scale = BINS as f32 / extent[axis];
         let lo = cbounds.lo[axis];
@@ -272,7 +284,7 @@ impl Builder {
                 left += 1;
             }
         }
-        Some((axis, start + left, cost))
+        Some((start + left, cost))
     }
 }
 
@@ -282,8 +294,8 @@ mod tests {
 
     /// Every box in exactly one leaf of its own, leaves in `order`.
     fn assert_one_box_per_leaf(bvh: &Bvh, count: usize) {
-        let leaves: Vec<&BvhNode> = bvh.nodes.iter().filter(|n| n.count() > 0).collect();
-        assert!(leaves.iter().all(|n| n.count() == 1), "a leaf holds more than one box");
+        let leaves: Vec<&BvhNode> = bvh.nodes.iter().filter(|n| n.count > 0).collect();
+        assert!(leaves.iter().all(|n| n.count == 1), "a leaf holds more than one box");
         let mut seen: Vec<u32> = leaves.iter().map(|n| bvh.order[n.offset as usize]).collect();
         seen.sort_unstable();
         assert_eq!(seen, (0..count as u32).collect::<Vec<_>>());

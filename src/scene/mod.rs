@@ -2,6 +2,7 @@
 
 pub mod animation;
 pub mod bvh;
+pub mod bvh_pairs;
 pub mod features;
 mod files;
 pub mod instances;

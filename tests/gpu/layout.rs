@@ -134,21 +134,19 @@ fn layout_matches_wgsl() {
             ("forward", offset_of!(GpuCameraKey, forward)),
         ],
     );
-    let min = offset_of!(BvhNode, min);
-    let max = offset_of!(BvhNode, max);
     check(
         &module,
-        "BvhNode",
-        size_of::<BvhNode>(),
+        "BvhPair",
+        size_of::<BvhPair>(),
         &[
-            ("min_x", min),
-            ("min_y", min + 4),
-            ("min_z", min + 8),
-            ("offset", offset_of!(BvhNode, offset)),
-            ("max_x", max),
-            ("max_y", max + 4),
-            ("max_z", max + 8),
-            ("count_axis", offset_of!(BvhNode, count_axis)),
+            ("left_min", offset_of!(BvhPair, left_min)),
+            ("left", offset_of!(BvhPair, left)),
+            ("left_max", offset_of!(BvhPair, left_max)),
+            ("right", offset_of!(BvhPair, right)),
+            ("right_min", offset_of!(BvhPair, right_min)),
+            ("left_count", offset_of!(BvhPair, left_count)),
+            ("right_max", offset_of!(BvhPair, right_max)),
+            ("right_count", offset_of!(BvhPair, right_count)),
         ],
     );
     check(
@@ -436,10 +434,13 @@ fn constants_shared_with_wgsl_agree() {
     ] {
         assert_eq!(wgsl_constant(&bdpt, name), rust as f64, "{name}");
     }
-    // The traversal stack holds a pending child per level: deeper than the deepest tree built.
-    assert!(wgsl_constant(&bdpt, "BVH_STACK") > vkmlt::scene::bvh::MAX_DEPTH as f64, "BVH_STACK");
-    // The top level's pushes, the entry that marks a mesh, the mesh tree's pushes.
-    let instance_stack = (vkmlt::scene::bvh::TOP_LEVEL_DEPTH + 1 + vkmlt::scene::bvh::MAX_DEPTH) as f64;
+    // The traversal stack holds a pending pair per level above the leaves: deeper than the
+    // deepest tree built.
+    assert!(wgsl_constant(&bdpt, "BVH_STACK") >= vkmlt::scene::bvh::MAX_DEPTH as f64, "BVH_STACK");
+    assert_eq!(wgsl_constant(&bdpt, "PAIR_LEAF"), PAIR_LEAF as f64, "PAIR_LEAF");
+    // A pending pair per top-level pair above its leaves, two entries where it enters an instance
+    // (the pair or the farther instance left, and the mark of the mesh), the mesh tree's pushes.
+    let instance_stack = (vkmlt::scene::bvh::TOP_LEVEL_DEPTH + vkmlt::scene::bvh::MAX_DEPTH) as f64;
     assert!(wgsl_constant(&bdpt, "INSTANCE_STACK") >= instance_stack, "INSTANCE_STACK");
     let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
     assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");

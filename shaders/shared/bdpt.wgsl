@@ -424,10 +424,19 @@ fn remap0(x: f32) -> f32 {
     return select(1.0, x, x > 0.0 && x < 3.0e38);
 }
 
+// The light endpoint of a strategy with s = 1 (a new light sample, not the stored subpath's):
+// its density per unit area and whether it is a delta light.
+struct SampledLight {
+    pdf_fwd: f32,
+    delta: bool,
+}
+
 // The power-heuristic weight of strategy (s, t) for the path made of light vertices 0..s and
 // camera vertices 0..t, where the connection vertices' reverse densities and the two that precede
-// them are given, and the camera end's forward density (the arrays hold the subpaths as sampled).
-fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32) -> f32 {
+// them are given, and the camera end's forward density (the arrays hold the subpaths as sampled;
+// for s = 1 `sampled` is the light vertex).
+fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32,
+                   sampled: SampledLight) -> f32 {
     if s + t == 2u { return 1.0; }
     if light_tracing_left_out(s, t) { return 0.0; }
     // The loops read the three fields they need, not whole vertices, and each vertex's delta
@@ -459,16 +468,21 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
     delta_here = false;
     for (var k = 0u; k < s; k++) {
         let i = s - 1u - k;
-        let densities = vertex_texel(light + i, DENSITY_TEXEL);
-        var rev = bitcast<f32>(densities.y);
-        if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
-        ri *= remap0(rev) / remap0(bitcast<f32>(densities.x));
-        var delta_before = false;
-        if i > 0u {
-            delta_before = vertex_texel(light + i - 1u, DENSITY_TEXEL).z != 0u;
-        } else {
-            delta_before = is_delta_light_kind(vertex_texel(light, 0u).w);
+        var rev = qs_rev;
+        var fwd = sampled.pdf_fwd;
+        var delta_before = sampled.delta;
+        if s >= 2u {
+            let densities = vertex_texel(light + i, DENSITY_TEXEL);
+            rev = bitcast<f32>(densities.y);
+            if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
+            fwd = bitcast<f32>(densities.x);
+            if i > 0u {
+                delta_before = vertex_texel(light + i - 1u, DENSITY_TEXEL).z != 0u;
+            } else {
+                delta_before = is_delta_light_kind(vertex_texel(light, 0u).w);
+            }
         }
+        ri *= remap0(rev) / remap0(fwd);
         if !delta_here && !delta_before { sum += ri * ri; }
         delta_here = delta_before;
     }
@@ -496,8 +510,7 @@ fn connect(s: u32, t: u32) -> Connection {
     // subpath then left by a delta lobe, stored per projected solid angle (see to_area_density)
     // but here the end of the path.
     var pt_fwd = 0.0;
-    var swapped_light = false;
-    var saved_light: Vertex;
+    var sampled = SampledLight(0.0, false);
     if s == 0u {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
@@ -602,15 +615,10 @@ fn connect(s: u32, t: u32) -> Connection {
         if s >= 2u {
             qs_minus_rev = to_area_density(sc_b.pdf_rev, b, light_vertex(s - 2u));
         } else {
-            // The arrays hold the light subpath's own emitter: the sampled one replaces it
-            // while weighting.
-            saved_light = light_vertex(0u);
-            set_vertex(vertex_base + light_base(), b);
-            swapped_light = true;
+            sampled = SampledLight(b.pdf_fwd, is_delta_light(b));
         }
     }
-    c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev);
-    if swapped_light { set_vertex(vertex_base + light_base(), saved_light); }
+    c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev, sampled);
     return c;
 }
 

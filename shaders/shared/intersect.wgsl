@@ -144,6 +144,7 @@ struct PairStep {
     count: u32,
     next: u32,
     push: u32,
+    left_nearer: bool,   // the left child's box is no farther than the right's
 }
 
 fn pair_step(p: BvhPair, ray: TreeRay, t_max: f32) -> PairStep {
@@ -156,7 +157,8 @@ fn pair_step(p: BvhPair, ray: TreeRay, t_max: f32) -> PairStep {
     step.count = select(0u, p.left_count & ~PAIR_LEAF, leaf_left) + select(0u, p.right_count & ~PAIR_LEAF, leaf_right);
     let pair_left = t_left >= 0.0 && p.left_count == 0u;
     let pair_right = t_right >= 0.0 && p.right_count == 0u;
-    let left_first = !pair_right || (pair_left && t_left <= t_right);
+    step.left_nearer = t_left <= t_right;
+    let left_first = !pair_right || (pair_left && step.left_nearer);
     step.next = select(select(NO_PAIR, p.right, pair_right), p.left, pair_left && left_first);
     step.push = select(NO_PAIR, select(p.left, p.right, left_first), pair_left && pair_right);
     return step;
@@ -265,11 +267,8 @@ fn traverse_instances(world: TreeRay, dir: vec3<f32>, any_hit: bool, best: ptr<f
                 }
                 enter = step.first;
                 if step.count == 2u {
-                    let t_left = hit_box(p.left_min, p.left_max, ray.origin, ray.inv_dir, (*best).t);
-                    let t_right = hit_box(p.right_min, p.right_max, ray.origin, ray.inv_dir, (*best).t);
-                    let left_first = t_left <= t_right;
-                    enter = select(p.right, p.left, left_first);
-                    instance_stack[sp] = ENTER_INSTANCE | select(p.left, p.right, left_first);
+                    enter = select(p.right, p.left, step.left_nearer);
+                    instance_stack[sp] = ENTER_INSTANCE | select(p.left, p.right, step.left_nearer);
                     sp++;
                 }
             }

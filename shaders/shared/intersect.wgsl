@@ -3,10 +3,10 @@
 
 #import instances
 
-// Pushes at most one pair per level above the leaves: as deep as scene::bvh::MAX_DEPTH
-// suffices (a layout test checks). 32 entries, not 64: a smaller
-// stack was 13% faster when it lived in the traversal function, where it was zeroed at every
-// call (see flat_stack); at module scope 32 and 64 measure the same.
+// At most one pending pair per level above the leaves: scene::bvh::MAX_DEPTH entries suffice
+// (a layout test checks). 32 entries, not 64: a smaller stack was 13% faster when it lived in
+// the traversal function, where it was zeroed at every call (see flat_stack); at module scope
+// 32 and 64 measure the same.
 const BVH_STACK: u32 = 32u;
 // The top level's depth and a mesh tree's, with the entries where one enters the other.
 const INSTANCE_STACK: u32 = 64u;
@@ -127,11 +127,10 @@ struct TreeRay {
     origin: vec3<f32>,
     sheared: ShearedRay,
     inv_dir: vec3<f32>,
-    dir_negative: vec3<bool>,
 }
 
 fn tree_ray(origin: vec3<f32>, dir: vec3<f32>) -> TreeRay {
-    return TreeRay(origin, shear_ray(origin, dir), inverse_direction(dir), dir < vec3<f32>(0.0));
+    return TreeRay(origin, shear_ray(origin, dir), inverse_direction(dir));
 }
 
 const NO_PAIR: u32 = 0xffffffffu;

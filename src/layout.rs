@@ -6,8 +6,9 @@ use bytemuck::{Pod, Zeroable};
 
 /// A BVH node as the kernels read it (64 bytes, four texels): an interior node of the binary
 /// tree with both children's boxes, so that one fetch tests both (Aila and Laine 2009). A child
-/// is another pair, by its index within the tree (`count` 0), or a leaf (`count` is
-/// `PAIR_LEAF` | its triangles, `child` its first); sibling leaves' triangles are contiguous.
+/// is another pair, `left` or `right` its index within the tree (its count field 0), or a leaf,
+/// `left` or `right` its first triangle (its count field `PAIR_LEAF` | its triangles); sibling
+/// leaves' triangles are contiguous.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct BvhPair {

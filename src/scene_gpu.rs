@@ -126,6 +126,8 @@ pub struct SceneBuffers {
     pub two_level: Option<TwoLevel>,
     /// Trees of the BVH, one per time segment of a moving scene (scene::motion); 1 if static.
     pub bvh_time_segments: u32,
+    /// Pair nodes per tree of `bvh` (bvh_pairs), as the node image holds them.
+    pub tree_pairs: u32,
     pub features: Features,
     /// Bounding-box diagonal, meters.
     pub extent: f32,
@@ -286,6 +288,7 @@ impl SceneBuffers {
             }
         };
         let mut nodes = time_nodes.unwrap_or_else(|| pairs(&bvh.nodes));
+        let tree_pairs = nodes.len() as u32 / bvh_time_segments;
         if let Some(two) = &mut two_level {
             two.place_after(nodes.len() as u32);
         }
@@ -400,6 +403,7 @@ impl SceneBuffers {
             bvh,
             two_level,
             bvh_time_segments,
+            tree_pairs,
             features: Features::detect(scene),
             extent: (hi - lo).length(),
             center: (0.5 * (hi + lo)).to_array(),
@@ -602,9 +606,9 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         scene_extent: buffers.extent,
         scene_center: buffers.center,
         bvh_time_segments: buffers.bvh_time_segments,
-        tree_nodes: pair_count(&buffers.bvh.nodes) as u32,
+        tree_nodes: buffers.tree_pairs,
         instance_count: buffers.two_level.as_ref().map_or(0, |t| t.instance_order.len() as u32),
-        tlas_root: buffers.bvh_time_segments * pair_count(&buffers.bvh.nodes) as u32,
+        tlas_root: buffers.bvh_time_segments * buffers.tree_pairs,
         mesh_triangles: keys.len().max(1) as u32 * buffers.bvh.order.len() as u32,
         mesh_uvs: if scene.uvs.is_empty() { 0 } else { buffers.bvh.order.len() as u32 },
         vertex_capacity: 0,

@@ -76,8 +76,8 @@ mod tests {
             .collect()
     }
 
-    /// Walks the pairs from the root: every triangle is reached once, in one leaf, and each
-    /// child's box is its binary node's.
+    /// Walks the pairs from the root: the leaves it reaches (first triangle, count), sorted;
+    /// checks that sibling leaves are contiguous.
     fn leaves(pairs: &[BvhPair]) -> Vec<(u32, u32)> {
         let mut out = Vec::new();
         let mut stack = vec![0u32];

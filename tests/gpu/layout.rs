@@ -434,8 +434,8 @@ fn constants_shared_with_wgsl_agree() {
     ] {
         assert_eq!(wgsl_constant(&bdpt, name), rust as f64, "{name}");
     }
-    // The traversal stack holds a pending pair per level above the leaves: deeper than the
-    // deepest tree built.
+    // The traversal stack holds at most one pending pair per level above the leaves: at most
+    // MAX_DEPTH - 1 entries for the deepest tree built.
     assert!(wgsl_constant(&bdpt, "BVH_STACK") >= vkmlt::scene::bvh::MAX_DEPTH as f64, "BVH_STACK");
     assert_eq!(wgsl_constant(&bdpt, "PAIR_LEAF"), PAIR_LEAF as f64, "PAIR_LEAF");
     // A pending pair per top-level pair above its leaves, two entries where it enters an instance

@@ -58,7 +58,6 @@ const MODE_FOLD: u32 = 3u;
 // the contributions, then writes the bootstrap path chain c starts from at c.
 @group(0) @binding(8) var<storage, read_write> resampling: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
-@group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
 // counters (direct emission): [0] and [1] the rays traced, 64-bit.
 // counters (bootstrap): [0] rays traced, [1] paths dropped by the guard (NaN, infinite or
 // negative radiance, or a full sample cut short); then per path length k, from 2 +
@@ -197,8 +196,12 @@ fn finish_chain(c: u32, p: PathSample, segments: u32) {
     }
     chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, segments);
     let dims = chain_dims(segments);
-    for (var d = 0u; d < dims; d++) {
-        chain_u[d * mlt.chains + c] = primary_sample(d);
+    for (var q = 0u; q < chain_texels(dims); q++) {
+        var u = vec4<f32>(0.0);
+        for (var j = 0u; j < 4u; j++) {
+            if 4u * q + j < dims { u[j] = primary_sample(4u * q + j); }
+        }
+        set_chain_texel(c, q, u);
     }
 }
 
@@ -262,7 +265,9 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
             finish_bootstrap(i, full.complete, total, full.rays);
             return;
         }
-        let length = chosen_s + chosen_t - 1u;
+        // The length the host ordered the chains by (src/mlt/mod.rs strategy_length); the
+        // replay reproduces the stored strategy.
+        let length = segments;
         let n = strategy_count(length);
         let v = min(to_unit(pcg_hash(stream_key ^ SALT_STRATEGY)), 0.999);
         strategy_value = (f32(select(0u, chosen_s, n > 1u)) + v) / f32(n);

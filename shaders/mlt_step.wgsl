@@ -20,7 +20,6 @@ struct Pass {
 // steps proposed, small steps accepted, large steps, and the large steps' sums of I lum_scale
 // (64-bit fixed point, FILM_SCALE units) and of its square (SQUARE_SCALE units), for the pooled b.
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
-@group(0) @binding(12) var<storage, read_write> chain_u: array<f32>;
 
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> pass_info: Pass;
@@ -37,7 +36,12 @@ var<private> step_scale: f32;
 
 fn proposal_sample(dim: u32) -> f32 {
     if large || dim >= mlt.state_dims { return stream_value(proposal_key_value, dim); }
-    let u = chain_u[dim * mlt.chains + chain_index];
+    return proposal_from(chain_texel(chain_index, dim / 4u)[dim % 4u], dim);
+}
+
+// The proposal's value of stored dimension `dim`, whose current value is u (small steps).
+fn proposal_from(u: f32, dim: u32) -> f32 {
+    if large { return stream_value(proposal_key_value, dim); }
     if lens && dim % STREAMS != STREAM_CAMERA { return u; }
     if is_time_dim(dim) && mlt.time_hi <= 0.0 { return u; }
     return small_step(u, dim, proposal_key_value, step_scale);
@@ -115,8 +119,13 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         }
         let lum_before = chain.lum;
         if to_unit(pcg_hash(proposal_key_value ^ SALT_ACCEPT)) < a {
-            for (var d = 0u; d < dims; d++) {
-                chain_u[d * mlt.chains + c] = proposal_sample(d);
+            for (var q = 0u; q < chain_texels(dims); q++) {
+                var u = vec4<f32>(0.0);
+                if !large { u = chain_texel(c, q); }
+                for (var j = 0u; j < 4u; j++) {
+                    if 4u * q + j < dims { u[j] = proposal_from(u[j], 4u * q + j); }
+                }
+                set_chain_texel(c, q, u);
             }
             chain.film_x = p.film.x;
             chain.film_y = p.film.y;

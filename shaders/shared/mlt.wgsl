@@ -69,7 +69,7 @@ struct LengthWeights {
     bootstrap_density: f32,
 }
 
-// One chain's current path (64 bytes). Its primary samples are in `chain_u`.
+// One chain's current path (64 bytes). Its primary samples are in `chain_samples`.
 struct Chain {
     film_x: f32,              // film position of the current path, [0,1)
     film_y: f32,
@@ -87,6 +87,12 @@ struct Chain {
 }
 
 @group(0) @binding(6) var<storage, read> mlt: MltParams;
+// Each chain's primary samples, four dimensions per texel (f32 bits): dimensions 4q .. 4q + 3 of
+// chain c in texel q * mlt.chains + c of a data image (scene.wgsl `data_texel`). lavapipe loads
+// and stores a texel as one gather or scatter where a storage buffer costs a loop over the lanes
+// per word: with the samples in a buffer, its loads and the write-back of accepted proposals
+// took a third of the Metropolis kernel's time.
+@group(0) @binding(12) var chain_samples: texture_storage_2d_array<rgba32uint, read_write>;
 // The kernels' counters (each kernel says what its words hold).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;
 
@@ -102,6 +108,22 @@ fn add_fixed(i: u32, units: f32, dither: f32) {
         if old > 0xffffffffu - q.x { h++; }
     }
     if h != 0u { atomicAdd(&counters[i + 1u], h); }
+}
+
+// Texels per chain's `dims` dimensions.
+fn chain_texels(dims: u32) -> u32 {
+    return (dims + 3u) / 4u;
+}
+
+// Dimensions 4q .. 4q + 3 of chain c.
+fn chain_texel(c: u32, q: u32) -> vec4<f32> {
+    let t = data_texel(q * mlt.chains + c);
+    return bitcast<vec4<f32>>(textureLoad(chain_samples, t.xy, t.z));
+}
+
+fn set_chain_texel(c: u32, q: u32, u: vec4<f32>) {
+    let t = data_texel(q * mlt.chains + c);
+    textureStore(chain_samples, t.xy, t.z, bitcast<vec4<u32>>(u));
 }
 
 // Salts that separate the uses of one iteration's random numbers.

@@ -159,6 +159,14 @@ impl DataImage {
         ((self.rows as u64) * (self.layers as u64)) << DATA_ROW_BITS
     }
 
+    /// Replaces the contents with `texels` (texels past their end read as zero).
+    pub fn write(&self, name: &str, texels: &[[u32; 4]]) -> GpuResult<()> {
+        if texels.len() as u64 > self.texels() {
+            return Err(GpuError::Limit(format!("{name}: {} texels for an image of {}", texels.len(), self.texels())));
+        }
+        self.fill(name, Some(texels))
+    }
+
     /// Copies `texels` in through a staging buffer (None: leaves the contents undefined) and
     /// leaves the image in layout GENERAL, for kernels.
     fn fill(&self, name: &str, texels: Option<&[[u32; 4]]>) -> GpuResult<()> {

@@ -19,8 +19,8 @@ pub mod settings;
 
 use crate::film::Image;
 use crate::gpu::{
-    groups_for, Bindings, Buffer, BufferDesc, CompileAhead, Context, DataImage, GpuError, GpuResult, ImageBinding,
-    Kernel,
+    groups_for, Bindings, Buffer, BufferDesc, CompileAhead, Context, DataImage, DataLayout, GpuError, GpuResult,
+    ImageBinding, Kernel,
 };
 use crate::layout::{
     GpuChain, GpuFrame, GpuLengthWeights, GpuMltParams, StartPass, StepPass, START_BOOTSTRAP, START_CHAINS,
@@ -125,11 +125,19 @@ fn bootstrap_segments(sampler: MltSampler, max_depth: u32, i: usize) -> usize {
     }
 }
 
-/// The largest chain count whose state fits one storage binding and a quarter of device memory.
+/// The largest chain count whose samples fit one data image (texel indices in u32) and whose
+/// state fits a quarter of device memory.
 pub fn max_chains(ctx: &Context, state_dims: u32) -> u64 {
-    let per_binding = ctx.info.max_storage_buffer_range / (state_dims as u64 * 4).max(1);
+    let texels = DataLayout::for_device(&ctx.info.data_image).capacity(&ctx.info.data_image).min(u32::MAX as u64);
+    let per_image = texels / settings::texels_per_chain(state_dims).max(1);
     let by_memory = (ctx.info.device_local_bytes / 4) / settings::bytes_per_chain(state_dims);
-    per_binding.min(by_memory).min(u32::MAX as u64)
+    per_image.min(by_memory).min(u32::MAX as u64)
+}
+
+/// The path length of a chain started from a bootstrap path whose chosen strategy is `word`
+/// (s | t << 16; shaders/mlt_start.wgsl, which gives the chain this length).
+fn strategy_length(word: u32) -> u32 {
+    ((word & 0xffff) + (word >> 16)).max(2) - 1
 }
 
 /// A Metropolis render being started: its buffers exist and its bootstrap runs in pieces
@@ -148,7 +156,8 @@ pub struct MltStart {
     film: Buffer,
     counters: Buffer,
     chains: Buffer,
-    chain_u: Buffer,
+    /// Each chain's primary samples (shaders/shared/mlt.wgsl `chain_samples`).
+    chain_samples: DataImage,
     /// The bootstrap's contributions (f32), then per chain the bootstrap path it starts from
     /// (u32), and from word `strategies` each bootstrap path's strategy: shaders/mlt_start.wgsl
     /// `resampling`.
@@ -266,8 +275,8 @@ impl MltStart {
             ctx,
             BufferDesc::gpu_only("chains", settings.chains as u64 * std::mem::size_of::<GpuChain>() as u64),
         )?;
-        let chain_u =
-            Buffer::new(ctx, BufferDesc::gpu_only("chain samples", settings.chains as u64 * state_dims as u64 * 4))?;
+        let chain_texels = settings.chains as u64 * settings::texels_per_chain(state_dims);
+        let chain_samples = DataImage::scratch(ctx, "chain samples", chain_texels, scene.data_layout())?;
         // Contributions, then chain starts, at 0; the bootstrap paths' strategies after both.
         let strategies = settings.bootstrap.max(settings.chains);
         let resampling_words = strategies as u64 + settings.bootstrap as u64;
@@ -292,7 +301,7 @@ impl MltStart {
             film,
             counters,
             chains,
-            chain_u,
+            chain_samples,
             resampling,
             strategies,
             seed: frame.seed,
@@ -320,6 +329,7 @@ impl MltStart {
     fn images(&self) -> Vec<(&str, ImageBinding<'_>)> {
         let mut all = self.scene.images();
         all.push(("path_vertices", self.vertices.binding()));
+        all.push(("chain_samples", self.chain_samples.binding()));
         all
     }
 
@@ -333,32 +343,29 @@ impl MltStart {
             ("counters", &self.counters),
             ("splat_film", &self.film),
             ("chains", &self.chains),
-            ("chain_u", &self.chain_u),
         ]);
         all
     }
 
-    /// Orders the started chains by path length (records and samples alike; a chain's index only
-    /// keys its random numbers), and returns the records.
-    fn order_chains_by_length(&mut self) -> GpuResult<Vec<GpuChain>> {
-        let records: Vec<GpuChain> = bytemuck::cast_slice(&self.chains.download()?).to_vec();
-        let mut order: Vec<usize> = (0..records.len()).collect();
-        order.sort_by_key(|&c| records[c].segments);
-        if order.iter().enumerate().all(|(i, &c)| i == c) {
-            return Ok(records);
-        }
-        let samples: Vec<f32> = bytemuck::cast_slice(&self.chain_u.download()?).to_vec();
-        let n = records.len();
-        let sorted: Vec<GpuChain> = order.iter().map(|&c| records[c]).collect();
-        let mut sorted_samples = vec![0f32; samples.len()];
-        for d in 0..self.state_dims as usize {
-            for (i, &c) in order.iter().enumerate() {
-                sorted_samples[d * n + i] = samples[d * n + c];
-            }
-        }
-        self.chains.upload(bytemuck::cast_slice(&sorted))?;
-        self.chain_u.upload(bytemuck::cast_slice(&sorted_samples))?;
-        Ok(sorted)
+    /// Orders chain starts by path length, so that chains of one length lie side by side and a
+    /// workgroup's invocations do the same work (a chain's index only keys its random numbers);
+    /// returns their lengths.
+    fn order_by_length(&self, starts: &mut [u32]) -> GpuResult<Vec<u32>> {
+        let (sampler, depth) = (self.settings.sampler, self.max_depth);
+        // The multiplexed chains take their bootstrap path's chosen strategy's length, the others
+        // the bootstrap path's own (shaders/mlt_start.wgsl).
+        let strategies: Option<Vec<u32>> = if sampler == MltSampler::Bdpt && !self.settings.target_1d() {
+            let bytes = self.settings.bootstrap as u64 * 4;
+            Some(bytemuck::cast_slice(&self.resampling.download_range(self.strategies as u64 * 4, bytes)?).to_vec())
+        } else {
+            None
+        };
+        let length = |i: u32| match &strategies {
+            Some(words) => strategy_length(words[i as usize]),
+            None => bootstrap_segments(sampler, depth, i as usize) as u32,
+        };
+        starts.sort_by_key(|&i| length(i));
+        Ok(starts.iter().map(|&i| length(i)).collect())
     }
 
     /// Makes the start kernel's bindings once (they bind the buffers above).
@@ -578,7 +585,8 @@ impl MltStart {
             return Ok(false);
         }
         let epoch_seed = self.seed ^ self.gpu_params.epoch.wrapping_mul(0x9e37_79b9);
-        let starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
+        let mut starts = resample::systematic(&weights, chains, resample::offset(epoch_seed));
+        let start_lengths = self.order_by_length(&mut starts)?;
         self.resampling.upload(bytemuck::cast_slice(&starts))?;
         self.make_bindings()?;
         let bindings = self.bindings.as_ref().unwrap();
@@ -595,9 +603,7 @@ impl MltStart {
             self.gpu.init += t.iter().sum::<f64>();
             first += count;
         }
-        // Chains of one length side by side: a workgroup's invocations do the same work.
-        let records = self.order_chains_by_length()?;
-        lengths.set_chains(records.iter().map(|c| c.segments as usize));
+        lengths.set_chains(start_lengths.iter().map(|&k| k as usize));
         self.write_weights(&lengths.weights(chains))?;
         Ok(true)
     }
@@ -935,7 +941,14 @@ impl Mlt {
             return Err(GpuError::Limit(format!("set_chains needs {n} records and {} samples", n * dims)));
         }
         self.start.chains.upload(bytemuck::cast_slice(records))?;
-        self.start.chain_u.upload(bytemuck::cast_slice(samples))
+        let texels = settings::texels_per_chain(dims as u32) as usize;
+        let mut words = vec![[0u32; 4]; n * texels];
+        for (d, dim) in samples.chunks(n).enumerate() {
+            for (c, u) in dim.iter().enumerate() {
+                words[d / 4 * n + c][d % 4] = u.to_bits();
+            }
+        }
+        self.start.chain_samples.write("chain samples", &words)
     }
 
     /// The chains' current records (for diagnostics).

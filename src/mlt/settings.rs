@@ -279,9 +279,15 @@ impl MltSettings {
     }
 }
 
+/// Data-image texels of a chain's stored samples: four dimensions per texel
+/// (shaders/shared/mlt.wgsl `chain_samples`).
+pub fn texels_per_chain(state_dims: u32) -> u64 {
+    (state_dims as u64).div_ceil(4)
+}
+
 /// Bytes of GPU memory per chain: the stored samples and the chain record.
 pub fn bytes_per_chain(state_dims: u32) -> u64 {
-    state_dims as u64 * 4 + std::mem::size_of::<crate::layout::GpuChain>() as u64
+    texels_per_chain(state_dims) * crate::gpu::TEXEL_BYTES + std::mem::size_of::<crate::layout::GpuChain>() as u64
 }
 
 /// The bidirectional sampler's primary-sample layout: three interleaved streams (camera, light,

@@ -194,8 +194,8 @@ fn finish_chain(c: u32, p: PathSample, segments: u32) {
         lum = 0.0;
         f = vec3<f32>(0.0);
     }
-    chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, segments);
     let dims = chain_dims(segments);
+    chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, segments, dims);
     for (var q = 0u; q < chain_texels(dims); q++) {
         var u = vec4<f32>(0.0);
         for (var j = 0u; j < 4u; j++) {

@@ -2,8 +2,13 @@
 //
 // A proposal is computed from the chain's stored samples on demand: dimension d of the proposal
 // is a fresh uniform (large step) or Kelemen's small step of the stored value, with random
-// numbers keyed by (chain, iteration, d). Dimensions past the stored ones are fresh for every
-// proposal, which keeps the mutation symmetric. Only an accepted proposal is written back.
+// numbers keyed by (chain, iteration, d). Only an accepted proposal is written back, and only
+// the dimensions it read (up to the last one): those past a chain's `stored_dims` are fresh for
+// every proposal. That is exact: the path reads its dimensions in turn, so which it reads
+// depends on the values read alone, and the target does not depend on the others; resampling
+// those from the uniform distribution after every iteration is then a Gibbs step that keeps
+// the target, and a small step of a uniform is a uniform. It also keeps a chain from
+// remembering values of dimensions its path no longer uses.
 // A lens step (BIDIRECTIONAL) is a small step of the camera stream alone: the light subpath and
 // the strategy stay, as in Veach's lens and caustic perturbations.
 
@@ -33,15 +38,18 @@ var<private> proposal_key_value: u32;
 var<private> large: bool;
 var<private> lens: bool;
 var<private> step_scale: f32;
+var<private> stored_dims: u32;   // the chain's
+var<private> dims_read: u32;     // by the proposal: one past the last stored dimension it read
 
 fn proposal_sample(dim: u32) -> f32 {
-    if large || dim >= mlt.state_dims { return stream_value(proposal_key_value, dim); }
-    return proposal_from(chain_texel(chain_index, dim / 4u)[dim % 4u], dim);
+    if dim < mlt.state_dims { dims_read = max(dims_read, dim + 1u); }
+    if large || dim >= stored_dims { return proposal_value(0.0, dim); }
+    return proposal_value(chain_texel(chain_index, dim / 4u)[dim % 4u], dim);
 }
 
-// The proposal's value of stored dimension `dim`, whose current value is u (small steps).
-fn proposal_from(u: f32, dim: u32) -> f32 {
-    if large { return stream_value(proposal_key_value, dim); }
+// The proposal's value of dimension `dim`, whose current value is u where the chain stores it.
+fn proposal_value(u: f32, dim: u32) -> f32 {
+    if large || dim >= stored_dims { return stream_value(proposal_key_value, dim); }
     if lens && dim % STREAMS != STREAM_CAMERA { return u; }
     if is_time_dim(dim) && mlt.time_hi <= 0.0 { return u; }
     return small_step(u, dim, proposal_key_value, step_scale);
@@ -73,7 +81,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     var chain = chains[c];
     let weights = mlt.lengths[chain.segments];
     step_scale = weights.small_scale;
-    let dims = chain_dims(chain.segments);
     var rays = 0u;
     var guarded = 0u;
     var accepted = 0u;
@@ -86,6 +93,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         proposal_key_value = proposal_key(c, chain.iteration);
         large = to_unit(pcg_hash(proposal_key_value ^ SALT_LARGE)) < mlt.large_step;
         lens = BIDIRECTIONAL && !large && to_unit(pcg_hash(proposal_key_value ^ SALT_LENS)) < mlt.lens_step;
+        stored_dims = chain.stored_dims;
+        dims_read = 0u;
         let p = evaluate(chain.segments);
         rays += p.rays;
         var f = p.radiance;
@@ -119,14 +128,15 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         }
         let lum_before = chain.lum;
         if to_unit(pcg_hash(proposal_key_value ^ SALT_ACCEPT)) < a {
-            for (var q = 0u; q < chain_texels(dims); q++) {
+            for (var q = 0u; q < chain_texels(dims_read); q++) {
                 var u = vec4<f32>(0.0);
-                if !large { u = chain_texel(c, q); }
+                if !large && 4u * q < stored_dims { u = chain_texel(c, q); }
                 for (var j = 0u; j < 4u; j++) {
-                    if 4u * q + j < dims { u[j] = proposal_from(u[j], 4u * q + j); }
+                    if 4u * q + j < dims_read { u[j] = proposal_value(u[j], 4u * q + j); }
                 }
                 set_chain_texel(c, q, u);
             }
+            chain.stored_dims = dims_read;
             chain.film_x = p.film.x;
             chain.film_y = p.film.y;
             chain.lum = lum;

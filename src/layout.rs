@@ -285,7 +285,7 @@ pub struct GpuLengthWeights {
     pub bootstrap_density: f32,
 }
 
-/// One Metropolis chain's current path and counters (64 bytes).
+/// One Metropolis chain's current path and counters (80 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuChain {
@@ -307,6 +307,9 @@ pub struct GpuChain {
     pub lum_lag_sum: f32,
     /// The chain's path length (bidirectional sampler), else 0.
     pub segments: u32,
+    /// Primary-sample dimensions the chain stores; later ones are fresh for every proposal.
+    pub stored_dims: u32,
+    pub _pad: [u32; 3],
 }
 
 /// The path tracer's per-dispatch parameters (shaders/pt.wgsl `Pass`).

@@ -69,7 +69,7 @@ struct LengthWeights {
     bootstrap_density: f32,
 }
 
-// One chain's current path (64 bytes). Its primary samples are in `chain_samples`.
+// One chain's current path (80 bytes). Its primary samples are in `chain_samples`.
 struct Chain {
     film_x: f32,              // film position of the current path, [0,1)
     film_y: f32,
@@ -84,6 +84,7 @@ struct Chain {
     lum_sq_sum: f32,          // sum of I^2
     lum_lag_sum: f32,         // sum of I after times I before the iteration (lag-1 products)
     segments: u32,            // the chain's path length (BIDIRECTIONAL), else 0
+    stored_dims: u32,         // dimensions held in chain_samples; later ones are fresh per proposal (mlt_step.wgsl)
 }
 
 @group(0) @binding(6) var<storage, read> mlt: MltParams;

@@ -248,6 +248,7 @@ fn layout_matches_wgsl() {
             ("lum_sq_sum", offset_of!(GpuChain, lum_sq_sum)),
             ("lum_lag_sum", offset_of!(GpuChain, lum_lag_sum)),
             ("segments", offset_of!(GpuChain, segments)),
+            ("stored_dims", offset_of!(GpuChain, stored_dims)),
         ],
     );
     check(

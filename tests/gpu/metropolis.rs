@@ -165,9 +165,16 @@ fn resampled_starts_remove_startup_bias_and_a_fixed_start_does_not() {
             let f = (x0 - 0.5) * (x0 - 0.5);
             let n = config.chains as usize;
             // A chain of the one path length the 1D target's bootstrap has (max depth 1).
-            let record =
-                GpuChain { film_x: x0, film_y: 0.5, lum: f, f: [f, f, f, 0.0], segments: 1, ..Default::default() };
             let dims = mlt.state_dims as usize;
+            let record = GpuChain {
+                film_x: x0,
+                film_y: 0.5,
+                lum: f,
+                f: [f, f, f, 0.0],
+                segments: 1,
+                stored_dims: dims as u32,
+                ..Default::default()
+            };
             let samples: Vec<f32> = [vec![x0; n], vec![0.5; n * (dims - 1)]].concat();
             mlt.set_chains(&vec![record; n], &samples).unwrap();
             quarter_estimates(&mut mlt)

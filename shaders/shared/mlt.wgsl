@@ -91,8 +91,7 @@ struct Chain {
 // Each chain's primary samples, four dimensions per texel (f32 bits): dimensions 4q .. 4q + 3 of
 // chain c in texel q * mlt.chains + c of a data image (scene.wgsl `data_texel`). lavapipe loads
 // and stores a texel as one gather or scatter where a storage buffer costs a loop over the lanes
-// per word: with the samples in a buffer, its loads and the write-back of accepted proposals
-// took a third of the Metropolis kernel's time.
+// per word: with the samples in a buffer (one f32 per dimension), mutations ran 7-17% slower.
 @group(0) @binding(12) var chain_samples: texture_storage_2d_array<rgba32uint, read_write>;
 // The kernels' counters (each kernel says what its words hold).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;

@@ -934,7 +934,8 @@ impl Mlt {
     }
 
     /// Replaces every chain's state: its record and its stored samples (dimension-major:
-    /// `samples[d * chains + c]`). Tests use it to start chains from a chosen state.
+    /// `samples[d * chains + c]`, of which a chain keeps its record's `stored_dims`). Tests use it
+    /// to start chains from a chosen state.
     pub fn set_chains(&mut self, records: &[GpuChain], samples: &[f32]) -> GpuResult<()> {
         let (n, dims) = (self.chain_count as usize, self.state_dims as usize);
         if records.len() != n || samples.len() != n * dims {

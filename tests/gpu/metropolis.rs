@@ -688,3 +688,50 @@ fn the_largest_bootstrap_resamples_exactly() {
     assert!(chi2 < CHI2_15_P001, "chain starts from 2^24 paths: chi-square {chi2:.1} >= {CHI2_15_P001}");
     common::assert_no_validation_errors();
 }
+
+#[test]
+fn accepted_proposals_store_the_dimensions_they_read_and_small_steps_stay_local() {
+    // A chain stores the dimensions its last accepted proposal read (mlt_step.wgsl), never more
+    // than its length's, and the rest are fresh for every proposal. Were the stored ones lost,
+    // every small step would be an independent proposal, accepted as often as a large step.
+    let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
+    for sampler in [MltSampler::Bdpt, MltSampler::Path] {
+        let settings = MltSettings {
+            chains: 1024,
+            bootstrap: CHECK_BOOTSTRAP,
+            restart_iterations: 0,
+            sampler,
+            ..Default::default()
+        };
+        let large_step = settings.large_step as f64;
+        let (_, mlt) = mlt_render(&scene, 16, 16, 64, 3, settings);
+        let records = mlt.chain_records().unwrap();
+        let iterations = records[0].iteration as f64;
+        let (mut stored, mut length_dims, mut small, mut large) = (0u64, 0u64, 0u64, 0u64);
+        for r in records.iter().filter(|r| r.accepted > 0) {
+            let most = match sampler {
+                MltSampler::Bdpt => settings::streams::dims_for_depth(r.segments, false).min(mlt.state_dims),
+                MltSampler::Path => mlt.state_dims,
+            };
+            assert!(r.stored_dims >= 1 && r.stored_dims <= most, "{sampler:?}: {} stored of {most}", r.stored_dims);
+            stored += r.stored_dims as u64;
+            length_dims += most as u64;
+            small += (r.accepted - r.large_accepted) as u64;
+            large += r.large_accepted as u64;
+        }
+        let proposals = iterations * records.len() as f64;
+        let small_rate = small as f64 / (proposals * (1.0 - large_step));
+        let large_rate = large as f64 / (proposals * large_step);
+        let share = stored as f64 / length_dims as f64;
+        eprintln!(
+            "{sampler:?}: stored {share:.3} of the dimensions; acceptance small {small_rate:.3}, large {large_rate:.3}"
+        );
+        // Paths that end before their length's last dimension store less.
+        assert!(share < 0.9, "{sampler:?}: chains store {share:.3} of their dimensions");
+        // Seen on the bdpt sampler: 0.54 against 0.15 (the path sampler's chains, which hold every
+        // length and accept a quarter of either kind here, do not tell the two apart).
+        if sampler == MltSampler::Bdpt {
+            assert!(small_rate > 2.0 * large_rate, "small steps accepted {small_rate:.3}, large {large_rate:.3}");
+        }
+    }
+}

@@ -43,7 +43,7 @@ var<private> dims_read: u32;     // by the proposal: one past the last stored di
 
 fn proposal_sample(dim: u32) -> f32 {
     if dim < mlt.state_dims { dims_read = max(dims_read, dim + 1u); }
-    if large || dim >= stored_dims { return proposal_value(0.0, dim); }
+    if large || dim >= stored_dims { return stream_value(proposal_key_value, dim); }
     return proposal_value(chain_texel(chain_index, dim / 4u)[dim % 4u], dim);
 }
 

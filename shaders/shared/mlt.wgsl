@@ -218,9 +218,10 @@ fn vertices_fit() -> bool {
     return !BIDIRECTIONAL || vertex_base + 2u * light_base() <= vertex_capacity();
 }
 
-// The stored dimensions a chain of `segments` segments reads (BIDIRECTIONAL: its length's; the
-// path sampler's chains have every length). Only these are written when a chain starts or
-// accepts: at the Cornell box's max depth 8 a chain of 3 segments reads 30 of the 90 stored.
+// The stored dimensions a chain of `segments` segments may read (BIDIRECTIONAL: its length's;
+// the path sampler's chains have every length): what a chain start writes (at the Cornell box's
+// max depth 8, 30 of the 90 stored for a chain of 3 segments). An accepted proposal then writes
+// only those it read (mlt_step.wgsl).
 fn chain_dims(segments: u32) -> u32 {
     if !BIDIRECTIONAL || test_target() { return mlt.state_dims; }
     return min(dims_for_length(segments), mlt.state_dims);

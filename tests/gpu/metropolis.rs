@@ -696,15 +696,15 @@ fn accepted_proposals_store_the_dimensions_they_read_and_small_steps_stay_local(
     // every small step would be an independent proposal, accepted as often as a large step.
     let scene = common::load(&common::repo_path("scenes/cornell-box.gltf"));
     for sampler in [MltSampler::Bdpt, MltSampler::Path] {
-        let settings = MltSettings {
+        let mlt_settings = MltSettings {
             chains: 1024,
             bootstrap: CHECK_BOOTSTRAP,
             restart_iterations: 0,
             sampler,
             ..Default::default()
         };
-        let large_step = settings.large_step as f64;
-        let (_, mlt) = mlt_render(&scene, 16, 16, 64, 3, settings);
+        let large_step = mlt_settings.large_step as f64;
+        let (_, mlt) = mlt_render(&scene, 16, 16, 64, 3, mlt_settings);
         let records = mlt.chain_records().unwrap();
         let iterations = records[0].iteration as f64;
         let (mut stored, mut length_dims, mut small, mut large) = (0u64, 0u64, 0u64, 0u64);

@@ -439,16 +439,17 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
                    sampled: SampledLight) -> f32 {
     if s + t == 2u { return 1.0; }
     if light_tracing_left_out(s, t) { return 0.0; }
-    // The loops read the three fields they need, not whole vertices, and each vertex's delta
-    // flag once (as the vertex before one, then as the vertex itself): 13% of bdpt's time on the
-    // Cornell box went to these weights.
+    // The loops read the three fields they need, not whole vertices, and each vertex's density
+    // texel once (as the vertex before one, then as the vertex itself): 13% of bdpt's time on
+    // the Cornell box went to these weights when it read whole vertices.
     var sum = 0.0;
     // Camera side: the strategies with fewer camera vertices (t = 0 cannot hit a pinhole).
     let camera = vertex_base;
     var ri = 1.0;
     var delta_here = false;   // vertex i's flag; the connection vertex t - 1 counts as not delta
+    var densities = vec4<u32>(0u);   // vertex i's (the connection vertex's are given)
     for (var i = t - 1u; i > 0u; i--) {
-        let densities = vertex_texel(camera + i, DENSITY_TEXEL);
+        let before = vertex_texel(camera + i - 1u, DENSITY_TEXEL);
         var rev = bitcast<f32>(densities.y);
         var fwd = bitcast<f32>(densities.x);
         if i == t - 1u {
@@ -458,26 +459,28 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
             rev = pt_minus_rev;
         }
         ri *= remap0(rev) / remap0(fwd);
-        let delta_before = vertex_texel(camera + i - 1u, DENSITY_TEXEL).z != 0u;
+        let delta_before = before.z != 0u;
         if !delta_here && !delta_before && !light_tracing_left_out(s + t - i, i) { sum += ri * ri; }
         delta_here = delta_before;
+        densities = before;
     }
     // Light side: the strategies with fewer light vertices.
     let light = vertex_base + light_base();
     ri = 1.0;
     delta_here = false;
+    if s >= 2u { densities = vertex_texel(light + s - 1u, DENSITY_TEXEL); }
     for (var k = 0u; k < s; k++) {
         let i = s - 1u - k;
         var rev = qs_rev;
         var fwd = sampled.pdf_fwd;
         var delta_before = sampled.delta;
         if s >= 2u {
-            let densities = vertex_texel(light + i, DENSITY_TEXEL);
             rev = bitcast<f32>(densities.y);
             if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
             fwd = bitcast<f32>(densities.x);
             if i > 0u {
-                delta_before = vertex_texel(light + i - 1u, DENSITY_TEXEL).z != 0u;
+                densities = vertex_texel(light + i - 1u, DENSITY_TEXEL);
+                delta_before = densities.z != 0u;
             } else {
                 delta_before = is_delta_light_kind(vertex_texel(light, 0u).w);
             }

@@ -502,6 +502,18 @@ struct Connection {
 }
 
 fn connect(s: u32, t: u32) -> Connection {
+    return connect_as(s, t, min(s, CONNECT_VERTICES));
+}
+
+// The kinds of connection (see sample_bdpt): the camera subpath reached an emitter (s = 0), a
+// new light sample (s = 1), two subpath vertices (s >= 2).
+const CONNECT_EMITTER: u32 = 0u;
+const CONNECT_LIGHT_SAMPLE: u32 = 1u;
+const CONNECT_VERTICES: u32 = 2u;
+
+// connect(s, t) of a `kind` (min(s, CONNECT_VERTICES)) that the caller may know: the compiler
+// then leaves the other kinds' code out.
+fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
     var c = Connection(vec3<f32>(0.0), 0.0, vec2<f32>(-1.0));
     // The reverse densities of the connection's ends and of the vertices before them, as the
     // other side of the path would have made them (for the MIS weight).
@@ -514,7 +526,7 @@ fn connect(s: u32, t: u32) -> Connection {
     // but here the end of the path.
     var pt_fwd = 0.0;
     var sampled = SampledLight(0.0, false);
-    if s == 0u {
+    if kind == CONNECT_EMITTER {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
         if pt.kind != VERTEX_SURFACE || light_area_pdf(pt.triangle) <= 0.0 { return c; }
@@ -541,7 +553,7 @@ fn connect(s: u32, t: u32) -> Connection {
         var dist: f32;
         var target_point: vec3<f32>;
         var ls: LightSample;
-        if s == 1u {
+        if kind == CONNECT_LIGHT_SAMPLE {
             // Next-event estimation: a new light sample (the connection stream of vertex t - 1).
             if a.kind != VERTEX_SURFACE || a.delta != 0u { return c; }
             ls = sample_light(primary_sample(connect_dim(t - 1u, 0u)),
@@ -604,7 +616,7 @@ fn connect(s: u32, t: u32) -> Connection {
         c.value = value;
         if t >= 2u {
             pt_minus_rev = to_area_density(sc_a.pdf_rev, a, camera_vertex(t - 2u));
-            if s == 1u {
+            if kind == CONNECT_LIGHT_SAMPLE {
                 pt_rev = to_area_density(emission_pdf(b, -dir), b, a);
             } else {
                 pt_rev = to_area_density(sc_b.pdf_fwd, b, a);
@@ -615,7 +627,7 @@ fn connect(s: u32, t: u32) -> Connection {
         } else if !is_delta_light(b) {
             qs_rev = to_area_density(sc_a.pdf_fwd, a, b);
         }
-        if s >= 2u {
+        if kind == CONNECT_VERTICES {
             qs_minus_rev = to_area_density(sc_b.pdf_rev, b, light_vertex(s - 2u));
         } else {
             sampled = SampledLight(b.pdf_fwd, is_delta_light(b));
@@ -631,6 +643,31 @@ fn start_path() -> vec2<f32> {
     return vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
 }
 
+// What one path length's strategies add up to in sample_bdpt.
+struct BdptTotals {
+    luminance: f32,        // of the length's strategies
+    radiance: vec3<f32>,   // of the sample's strategies with t >= 2 so far
+}
+
+// Whether sample_bdpt runs strategy (s, t): s = t = 1 needs a pinhole to be hit, light tracing
+// may be left out, and a diagnostic filter may name one.
+fn strategy_wanted(s: u32, t: u32, strategies: StrategyFilter) -> bool {
+    if s == 1u && t == 1u { return false; }
+    if light_tracing_left_out(s, t) && !strategies.unweighted { return false; }
+    if strategies.only_s >= 0 && u32(strategies.only_s) != s { return false; }
+    return strategies.only_t < 0 || u32(strategies.only_t) == t;
+}
+
+// Adds strategy (s, t)'s weighted contribution c to the totals and records it.
+fn take_strategy(s: u32, t: u32, c: Connection, film: vec2<f32>, strategies: StrategyFilter,
+                 total: ptr<function, BdptTotals>) {
+    let w = select(c.weight, 1.0, strategies.unweighted);
+    if w <= 0.0 || max3(c.value) <= 0.0 { return; }
+    (*total).luminance += luminance(c.value * w);
+    record_strategy(s, t, select(film, c.film, t == 1u), c.value * w);
+    if t >= 2u { (*total).radiance += c.value * w; }
+}
+
 // Every strategy of the paths of at most `max_segments` (<= frame.max_depth) segments.
 fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     bdpt_rays = 0u;
@@ -643,23 +680,26 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     let longest = min(max_segments, counts[0] + counts[1] - 1u);
     var k = 1u;
     for (; k <= longest; k++) {
-        var length_total = 0.0;
+        var total = BdptTotals(0.0, radiance);
         // t = k + 1 - s camera vertices, at most counts[0].
         let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
-        for (var s = first_s; s <= min(k, counts[1]); s++) {
-            let t = k + 1u - s;
-            if s == 1u && t == 1u { continue; }
-            if light_tracing_left_out(s, t) && !strategies.unweighted { continue; }
-            if strategies.only_s >= 0 && u32(strategies.only_s) != s { continue; }
-            if strategies.only_t >= 0 && u32(strategies.only_t) != t { continue; }
-            let c = connect(s, t);
-            let w = select(c.weight, 1.0, strategies.unweighted);
-            if w <= 0.0 || max3(c.value) <= 0.0 { continue; }
-            length_total += luminance(c.value * w);
-            record_strategy(s, t, select(film, c.film, t == 1u), c.value * w);
-            if t >= 2u { radiance += c.value * w; }
+        let last_s = min(k, counts[1]);
+        // s = 0 (the camera subpath reached an emitter) in a block of its own, before the
+        // others as before: lavapipe runs every branch of a loop's body, its lanes masked, so a
+        // loop over all s paid for the emitter's code at every strategy (bdpt 15-40% slower;
+        // the light sample's code stays in the loop, since a third copy of the connection's
+        // code cost another 0.6 s of cold start).
+        if first_s == 0u && strategy_wanted(0u, k + 1u, strategies) {
+            take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
         }
-        record_length(k, length_total);
+        for (var s = max(first_s, 1u); s <= last_s; s++) {
+            let t = k + 1u - s;
+            if !strategy_wanted(s, t, strategies) { continue; }
+            let kind = select(CONNECT_VERTICES, CONNECT_LIGHT_SAMPLE, s == 1u);
+            take_strategy(s, t, connect_as(s, t, kind), film, strategies, &total);
+        }
+        radiance = total.radiance;
+        record_length(k, total.luminance);
     }
     return BdptSample(film, radiance, bdpt_rays, k > longest);
 }

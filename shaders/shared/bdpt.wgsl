@@ -686,15 +686,16 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         let last_s = min(k, counts[1]);
         // s = 0 (the camera subpath reached an emitter) in a block of its own, before the
         // others as before: lavapipe runs every branch of a loop's body, its lanes masked, so a
-        // loop over all s paid for the emitter's code at every strategy (bdpt 15-40% slower;
-        // the light sample's code stays in the loop, since a third copy of the connection's
-        // code cost another 0.6 s of cold start).
+        // loop over all s paid for the emitter's code at every strategy (bdpt samples/s 15-25%
+        // lower on lavapipe). The light sample's code stays in the loop: a third copy of the
+        // connection's code was not clearly faster and cost another 0.6 s of cold start.
         if first_s == 0u && strategy_wanted(0u, k + 1u, strategies) {
             take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
         }
         for (var s = max(first_s, 1u); s <= last_s; s++) {
             let t = k + 1u - s;
             if !strategy_wanted(s, t, strategies) { continue; }
+            // min(s, CONNECT_VERTICES), written so the compiler sees it is not CONNECT_EMITTER.
             let kind = select(CONNECT_VERTICES, CONNECT_LIGHT_SAMPLE, s == 1u);
             take_strategy(s, t, connect_as(s, t, kind), film, strategies, &total);
         }

@@ -658,6 +658,20 @@ fn strategy_wanted(s: u32, t: u32, strategies: StrategyFilter) -> bool {
     return strategies.only_t < 0 || u32(strategies.only_t) == t;
 }
 
+// The light vertex counts s in `range` (inclusive; empty where x > y) of length k's strategies
+// that a filter naming s or t leaves, at most one: strategy_wanted would skip the others, but on
+// lavapipe a skipped iteration of the loop costs as much as one that runs.
+fn filtered_range(k: u32, range: vec2<u32>, strategies: StrategyFilter) -> vec2<u32> {
+    var r = range;
+    if strategies.only_s >= 0 { r = vec2<u32>(max(r.x, u32(strategies.only_s)), min(r.y, u32(strategies.only_s))); }
+    if strategies.only_t >= 0 {
+        let t = u32(strategies.only_t);
+        if t > k + 1u { return vec2<u32>(1u, 0u); }
+        r = vec2<u32>(max(r.x, k + 1u - t), min(r.y, k + 1u - t));
+    }
+    return r;
+}
+
 // Adds strategy (s, t)'s weighted contribution c to the totals and records it.
 fn take_strategy(s: u32, t: u32, c: Connection, film: vec2<f32>, strategies: StrategyFilter,
                  total: ptr<function, BdptTotals>) {
@@ -678,12 +692,19 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     var radiance = vec3<f32>(0.0);
     // By path length k (segments), so that each length's total can be recorded.
     let longest = min(max_segments, counts[0] + counts[1] - 1u);
+    // A filter that names both s and t (a Metropolis chain start's replay) runs one length.
     var k = 1u;
-    for (; k <= longest; k++) {
+    var k_end = longest;
+    if strategies.only_s >= 0 && strategies.only_t >= 0 {
+        k = max(u32(strategies.only_s + strategies.only_t), 2u) - 1u;
+        k_end = min(k, longest);
+    }
+    for (; k <= k_end; k++) {
         var total = BdptTotals(0.0, radiance);
         // t = k + 1 - s camera vertices, at most counts[0].
         let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
         let last_s = min(k, counts[1]);
+        let s_range = filtered_range(k, vec2<u32>(max(first_s, 1u), last_s), strategies);
         // s = 0 (the camera subpath reached an emitter) in a block of its own, before the
         // others as before: lavapipe runs every branch of a loop's body, its lanes masked, so a
         // loop over all s paid for the emitter's code at every strategy (bdpt samples/s 15-25%
@@ -692,7 +713,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         if first_s == 0u && strategy_wanted(0u, k + 1u, strategies) {
             take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
         }
-        for (var s = max(first_s, 1u); s <= last_s; s++) {
+        for (var s = s_range.x; s <= s_range.y; s++) {
             let t = k + 1u - s;
             if !strategy_wanted(s, t, strategies) { continue; }
             // min(s, CONNECT_VERTICES), written so the compiler sees it is not CONNECT_EMITTER.
@@ -702,7 +723,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         radiance = total.radiance;
         record_length(k, total.luminance);
     }
-    return BdptSample(film, radiance, bdpt_rays, k > longest);
+    return BdptSample(film, radiance, bdpt_rays, k > k_end);
 }
 
 // Multiplexed Metropolis (Hachisuka, Kaplanyan and Dachsbacher 2014, as pbrt's MLTIntegrator):

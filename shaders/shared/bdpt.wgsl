@@ -649,18 +649,16 @@ struct BdptTotals {
     radiance: vec3<f32>,   // of the sample's strategies with t >= 2 so far
 }
 
-// Whether sample_bdpt runs strategy (s, t): s = t = 1 needs a pinhole to be hit, light tracing
-// may be left out, and a diagnostic filter may name one.
+// Whether sample_bdpt runs strategy (s, t) of those its filter leaves (filtered_range): s = t = 1
+// needs a pinhole to be hit, and light tracing may be left out.
 fn strategy_wanted(s: u32, t: u32, strategies: StrategyFilter) -> bool {
     if s == 1u && t == 1u { return false; }
-    if light_tracing_left_out(s, t) && !strategies.unweighted { return false; }
-    if strategies.only_s >= 0 && u32(strategies.only_s) != s { return false; }
-    return strategies.only_t < 0 || u32(strategies.only_t) == t;
+    return !light_tracing_left_out(s, t) || strategies.unweighted;
 }
 
 // The light vertex counts s in `range` (inclusive; empty where x > y) of length k's strategies
-// that a filter naming s or t leaves, at most one: strategy_wanted would skip the others, but on
-// lavapipe a skipped iteration of the loop costs as much as one that runs.
+// that a filter naming s or t leaves, at most one (as bounds of the loop rather than a test in
+// it: on lavapipe a skipped iteration of a loop costs as much as one that runs).
 fn filtered_range(k: u32, range: vec2<u32>, strategies: StrategyFilter) -> vec2<u32> {
     var r = range;
     if strategies.only_s >= 0 { r = vec2<u32>(max(r.x, u32(strategies.only_s)), min(r.y, u32(strategies.only_s))); }
@@ -704,16 +702,16 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         // t = k + 1 - s camera vertices, at most counts[0].
         let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
         let last_s = min(k, counts[1]);
-        let s_range = filtered_range(k, vec2<u32>(max(first_s, 1u), last_s), strategies);
+        let s_range = filtered_range(k, vec2<u32>(first_s, last_s), strategies);
         // s = 0 (the camera subpath reached an emitter) in a block of its own, before the
         // others as before: lavapipe runs every branch of a loop's body, its lanes masked, so a
         // loop over all s paid for the emitter's code at every strategy (bdpt samples/s 15-25%
         // lower on lavapipe). The light sample's code stays in the loop: a third copy of the
         // connection's code was not clearly faster and cost another 0.6 s of cold start.
-        if first_s == 0u && strategy_wanted(0u, k + 1u, strategies) {
+        if s_range.x == 0u && strategy_wanted(0u, k + 1u, strategies) {
             take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
         }
-        for (var s = s_range.x; s <= s_range.y; s++) {
+        for (var s = max(s_range.x, 1u); s <= s_range.y; s++) {
             let t = k + 1u - s;
             if !strategy_wanted(s, t, strategies) { continue; }
             // min(s, CONNECT_VERTICES), written so the compiler sees it is not CONNECT_EMITTER.

@@ -8,8 +8,9 @@
 #import bdpt
 #import rng
 
-// Per invocation: (sum of the weights, strategies that can make the path but gave no weight,
-// path length k (0: no path), strategies that cannot make it but gave a weight).
+// Per invocation two vectors: (sum of the weights, strategies that can make the path but gave
+// no weight, path length k (0: no path), strategies that cannot make it but gave a weight), and
+// (camera vertices whose MIS tail from the walk differs from this kernel's, 0, 0, 0).
 @group(0) @binding(8) var<storage, read_write> results: array<vec4<f32>>;
 
 var<private> sample_key: u32;
@@ -24,13 +25,32 @@ fn record_length(segments: u32, luminance: f32) {}
 fn set_camera_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + i, v); }
 fn set_light_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + light_base() + i, v); }
 
+// Writes the MIS tails (bdpt.wgsl mis_tail_after, which the walk keeps as it goes) of vertices
+// 0 .. count - 1 of a subpath laid out here, at `base`; returns how many of the first `checked`
+// held another value before.
+fn set_mis_tails(base: u32, count: u32, camera: bool, checked: u32) -> f32 {
+    var changed = 0.0;
+    var tail = 0.0;
+    var delta_before = camera || is_delta_light(vertex_at(base));
+    for (var m = 0u; m < count; m++) {
+        let d = vertex_texel(base + m, DENSITY_TEXEL);
+        let delta = d.z != 0u;
+        tail = mis_tail_after(tail, bitcast<f32>(d.x), bitcast<f32>(d.y), !delta && !delta_before);
+        if m < checked && abs(bitcast<f32>(d.w) - tail) > 1e-6 * tail { changed += 1.0; }
+        set_vertex_texel(base + m, DENSITY_TEXEL, vec4<u32>(d.xyz, bitcast<u32>(tail)));
+        delta_before = delta;
+    }
+    return changed;
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let slot = id.x + id.y * groups.x * 64u;
-    if slot >= arrayLength(&results) { return; }
+    if 2u * slot >= arrayLength(&results) { return; }
     vertex_base = slot * 2u * light_base();
     if vertex_base + 2u * light_base() > vertex_capacity() { return; }
-    results[slot] = vec4<f32>(0.0);
+    results[2u * slot] = vec4<f32>(0.0);
+    results[2u * slot + 1u] = vec4<f32>(0.0);
     sample_key = pcg_hash(frame.seed ^ pcg_hash(slot));
     let nc = trace_subpaths(start_path(), vec2<u32>(frame.max_depth + 1u, 0u), false).x;
     let last = min(nc, frame.max_depth);
@@ -95,6 +115,11 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         set_camera_vertex(t - 2u, before);
     }
 
+    // The walk's tails of the camera vertices the layout left as they were (0 .. t - 3, whose
+    // densities are their subpath's), then every tail of the path as laid out.
+    let mismatched = set_mis_tails(vertex_base, t + 1u, true, t - 2u);
+    _ = set_mis_tails(vertex_base + light_base(), k, false, 0u);
+
     var sum = 0.0;
     var missing = 0.0;
     var extra = 0.0;
@@ -121,5 +146,6 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
             missing += 1.0;
         }
     }
-    results[slot] = vec4<f32>(sum, missing, f32(k), extra);
+    results[2u * slot] = vec4<f32>(sum, missing, f32(k), extra);
+    results[2u * slot + 1u] = vec4<f32>(mismatched, 0.0, 0.0, 0.0);
 }

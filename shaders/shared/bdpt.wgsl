@@ -31,7 +31,7 @@ struct Vertex {
     pdf_fwd: f32,         // per unit area, of this vertex from its own subpath (0: after a delta)
     pdf_rev: f32,         // per unit area, of this vertex from the other side of the path
     delta: u32,           // 1: the subpath scattered by a delta lobe here
-    _pad: u32,
+    mis_tail: f32,        // MIS sum of this vertex and those before it (mis_tail_after), once the next scatters
 }
 
 struct BdptSample {
@@ -58,7 +58,7 @@ struct StrategyFilter {
 @group(0) @binding(17) var path_vertices: texture_storage_2d_array<rgba32uint, read_write>;
 
 const VERTEX_TEXELS: u32 = 5u;
-// The texel of vertex j holding pdf_fwd, pdf_rev, delta: what the MIS weights read.
+// The texel of vertex j holding pdf_fwd, pdf_rev, delta, mis_tail: what the MIS weights read.
 const DENSITY_TEXEL: u32 = 4u;
 
 fn vertex_texel(j: u32, texel: u32) -> vec4<u32> {
@@ -79,7 +79,7 @@ fn vertex_at(j: u32) -> Vertex {
     let e = vertex_texel(j, DENSITY_TEXEL);
     return Vertex(bitcast<vec3<f32>>(a.xyz), a.w, bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
                   bitcast<f32>(c.w), bitcast<vec3<f32>>(d.xyz), bitcast<f32>(d.w), bitcast<f32>(e.x),
-                  bitcast<f32>(e.y), e.z, e.w);
+                  bitcast<f32>(e.y), e.z, bitcast<f32>(e.w));
 }
 
 fn set_vertex(j: u32, v: Vertex) {
@@ -87,7 +87,7 @@ fn set_vertex(j: u32, v: Vertex) {
     set_vertex_texel(j, 1u, vec4<u32>(bitcast<vec3<u32>>(v.wo), v.triangle));
     set_vertex_texel(j, 2u, vec4<u32>(bitcast<vec3<u32>>(v.beta), bitcast<u32>(v.b1)));
     set_vertex_texel(j, 3u, vec4<u32>(bitcast<vec3<u32>>(v.ng), bitcast<u32>(v.b2)));
-    set_vertex_texel(j, DENSITY_TEXEL, vec4<u32>(bitcast<u32>(v.pdf_fwd), bitcast<u32>(v.pdf_rev), v.delta, 0u));
+    set_vertex_texel(j, DENSITY_TEXEL, vec4<u32>(bitcast<u32>(v.pdf_fwd), bitcast<u32>(v.pdf_rev), v.delta, bitcast<u32>(v.mis_tail)));
 }
 
 // Vertices the image holds. (Not from textureNumLayers: naga 31 writes it as
@@ -220,6 +220,12 @@ struct Walk {
     base: u32,              // where the subpath's vertices start in path_vertices
     importance: bool,       // the light subpath (it carries importance's adjoint BSDFs)
     ended: bool,
+    // The MIS tail and delta flag of the last vertex whose reverse density is known, the one
+    // before the walk's last (see mis_tail_after). Before any: a tail of 0 and, as the flag of
+    // the vertex before vertex 0, one that leaves vertex 0 out on the camera side (t = 0 cannot
+    // hit a pinhole) and the light's delta-ness on the light side.
+    tail: f32,
+    delta_before: bool,
 }
 
 // Starts the camera subpath (side 0) or the light subpath (side 1) of at most `max_vertices`
@@ -268,6 +274,9 @@ fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
     }
     v.pdf_rev = 0.0;
     v.delta = 0u;
+    v.mis_tail = 0.0;
+    w.tail = 0.0;
+    w.delta_before = side == 0u || is_delta_light(v);
     w.base = vertex_base + side * light_base();
     set_vertex(w.base, v);
     w.prev = v;
@@ -303,6 +312,7 @@ fn walk_step(w_in: Walk) -> Walk {
     v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
     v.pdf_rev = 0.0;
     v.delta = 0u;
+    v.mis_tail = 0.0;
     set_vertex(w.base + w.count, v);
     w.count++;
     if w.count >= w.max_vertices { return w; }
@@ -349,9 +359,15 @@ fn walk_step(w_in: Walk) -> Walk {
         w.pdf_fwd = bs.pdf;
         pdf_rev = reverse_pdf(m, wo, bs.wi, eta);
     }
+    // The vertex before this one now has all its densities, and so its MIS tail.
     let before = vertex_texel(w.base + index - 1u, DENSITY_TEXEL);
     let before_rev = to_area_density(pdf_rev, v, prev);
-    set_vertex_texel(w.base + index - 1u, DENSITY_TEXEL, vec4<u32>(before.x, bitcast<u32>(before_rev), before.zw));
+    let before_delta = before.z != 0u;
+    let tail = mis_tail_after(w.tail, bitcast<f32>(before.x), before_rev, !before_delta && !w.delta_before);
+    set_vertex_texel(w.base + index - 1u, DENSITY_TEXEL,
+                     vec4<u32>(before.x, bitcast<u32>(before_rev), before.z, bitcast<u32>(tail)));
+    w.tail = tail;
+    w.delta_before = before_delta;
     w.prev = v;
     w.origin = offset_origin(s.position, s.error, s.ng_facing, wi_world);
     w.dir = wi_world;
@@ -431,63 +447,69 @@ struct SampledLight {
     delta: bool,
 }
 
+// The MIS sum of a subpath's vertices 0..m (the light's; the camera's from vertex 1), for the
+// power heuristic: sum over i <= m of [strategy i can make the path] prod_{j = i..m} r_j^2,
+// r_j = rev_j / fwd_j. Vertex i's term in a strategy's weight is its ratio product from the
+// connection out to i, and the densities of the vertices m <= t - 3 (s - 3) do not depend on the
+// connection (each is its own subpath's), so the walk keeps this sum per vertex as it goes,
+// given the one before (`tail`), and a weight reads three vertices instead of looping over the
+// path (Georgiev's recursive MIS in "Implementing Vertex Connection and Merging", 2012).
+// `counted`: neither vertex m nor m - 1 scatters by a delta lobe.
+fn mis_tail_after(tail: f32, fwd: f32, rev: f32, counted: bool) -> f32 {
+    let r = remap0(rev) / remap0(fwd);
+    return r * r * (select(0.0, 1.0, counted) + tail);
+}
+
 // The power-heuristic weight of strategy (s, t) for the path made of light vertices 0..s and
 // camera vertices 0..t, where the connection vertices' reverse densities and the two that precede
-// them are given, and the camera end's forward density (the arrays hold the subpaths as sampled;
-// for s = 1 `sampled` is the light vertex).
+// them are given, and the camera end's forward density (the subpaths are as sampled, with their
+// MIS tails; for s = 1 `sampled` is the light vertex). A strategy (s + t - i, i) with i camera
+// vertices can make the path where neither vertex i - 1 nor i (i light vertices: i nor i - 1)
+// scatters by a delta lobe, the connection vertices counting as not delta.
 fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32,
                    sampled: SampledLight) -> f32 {
     if s + t == 2u { return 1.0; }
     if light_tracing_left_out(s, t) { return 0.0; }
-    // The loops read the three fields they need, not whole vertices, and each vertex's density
-    // texel once (as the vertex before one, then as the vertex itself): 13% of bdpt's time on
-    // the Cornell box went to these weights when it read whole vertices.
     var sum = 0.0;
-    // Camera side: the strategies with fewer camera vertices (t = 0 cannot hit a pinhole).
-    let camera = vertex_base;
-    var ri = 1.0;
-    var delta_here = false;   // vertex i's flag; the connection vertex t - 1 counts as not delta
-    var densities = vec4<u32>(0u);   // vertex i's (the connection vertex's are given)
-    for (var i = t - 1u; i > 0u; i--) {
-        let before = vertex_texel(camera + i - 1u, DENSITY_TEXEL);
-        var rev = bitcast<f32>(densities.y);
-        var fwd = bitcast<f32>(densities.x);
-        if i == t - 1u {
-            rev = pt_rev;
-            fwd = pt_fwd;
-        } else if i == t - 2u {
-            rev = pt_minus_rev;
+    // Camera side, the strategies with fewer camera vertices: t - 1 and t - 2 with the
+    // connection's densities, then vertex t - 3's tail (t = 0 cannot hit a pinhole).
+    if t >= 2u {
+        let camera = vertex_base;
+        let d2 = vertex_texel(camera + t - 2u, DENSITY_TEXEL);
+        let delta2 = d2.z != 0u;
+        let r1 = remap0(pt_rev) / remap0(pt_fwd);
+        if !delta2 && !light_tracing_left_out(s + 1u, t - 1u) { sum += r1 * r1; }
+        if t >= 3u {
+            let d3 = vertex_texel(camera + t - 3u, DENSITY_TEXEL);
+            let r2 = r1 * remap0(pt_minus_rev) / remap0(bitcast<f32>(d2.x));
+            if !delta2 && d3.z == 0u && !light_tracing_left_out(s + 2u, t - 2u) { sum += r2 * r2; }
+            sum += r2 * r2 * bitcast<f32>(d3.w);
         }
-        ri *= remap0(rev) / remap0(fwd);
-        let delta_before = before.z != 0u;
-        if !delta_here && !delta_before && !light_tracing_left_out(s + t - i, i) { sum += ri * ri; }
-        delta_here = delta_before;
-        densities = before;
     }
-    // Light side: the strategies with fewer light vertices.
-    let light = vertex_base + light_base();
-    ri = 1.0;
-    delta_here = false;
-    if s >= 2u { densities = vertex_texel(light + s - 1u, DENSITY_TEXEL); }
-    for (var k = 0u; k < s; k++) {
-        let i = s - 1u - k;
-        var rev = qs_rev;
-        var fwd = sampled.pdf_fwd;
-        var delta_before = sampled.delta;
-        if s >= 2u {
-            rev = bitcast<f32>(densities.y);
-            if i == s - 1u { rev = qs_rev; } else if i == s - 2u { rev = qs_minus_rev; }
-            fwd = bitcast<f32>(densities.x);
-            if i > 0u {
-                densities = vertex_texel(light + i - 1u, DENSITY_TEXEL);
-                delta_before = densities.z != 0u;
-            } else {
-                delta_before = is_delta_light_kind(vertex_texel(light, 0u).w);
-            }
+    // Light side, the strategies with fewer light vertices: likewise s - 1, s - 2, the tail of
+    // s - 3; before vertex 0 the light, whose delta-ness leaves s = 0 out.
+    if s == 1u {
+        let r = remap0(qs_rev) / remap0(sampled.pdf_fwd);
+        if !sampled.delta { sum += r * r; }
+    } else if s >= 2u {
+        let light = vertex_base + light_base();
+        let d1 = vertex_texel(light + s - 1u, DENSITY_TEXEL);
+        let d2 = vertex_texel(light + s - 2u, DENSITY_TEXEL);
+        let delta2 = d2.z != 0u;
+        let r1 = remap0(qs_rev) / remap0(bitcast<f32>(d1.x));
+        if !delta2 { sum += r1 * r1; }
+        let r2 = r1 * remap0(qs_minus_rev) / remap0(bitcast<f32>(d2.x));
+        var delta3: bool;
+        var tail = 0.0;
+        if s >= 3u {
+            let d3 = vertex_texel(light + s - 3u, DENSITY_TEXEL);
+            delta3 = d3.z != 0u;
+            tail = bitcast<f32>(d3.w);
+        } else {
+            delta3 = is_delta_light_kind(vertex_texel(light, 0u).w);
         }
-        ri *= remap0(rev) / remap0(fwd);
-        if !delta_here && !delta_before { sum += ri * ri; }
-        delta_here = delta_before;
+        if !delta2 && !delta3 { sum += r2 * r2; }
+        sum += r2 * r2 * tail;
     }
     let w = 1.0 / (1.0 + sum);
     return select(0.0, w, w == w);

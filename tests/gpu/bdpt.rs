@@ -184,6 +184,8 @@ struct MisPath {
     missing: f32,
     extra: f32,
     length: u32,
+    /// Camera vertices whose MIS tail, as the walk kept it, differs from the kernel's recount.
+    walk_tails_wrong: f32,
 }
 
 /// Runs shaders/mis_check.wgsl over `invocations`; returns the paths they made.
@@ -202,7 +204,7 @@ fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
         vkmlt::gpu::DataImage::scratch(&ctx, "path_vertices", vertex_bytes / 16, buffers.data_layout()).unwrap();
     let frame = vkmlt::layout::GpuFrame { vertex_capacity: (vertices.texels() / 5) as u32, ..frame };
     let frame_buf = buffers.frame_buffer(&ctx, &frame).unwrap();
-    let results = Buffer::new(&ctx, BufferDesc::gpu_only("results", invocations as u64 * 16)).unwrap();
+    let results = Buffer::new(&ctx, BufferDesc::gpu_only("results", invocations as u64 * 32)).unwrap();
     let mut named = buffers.bindings();
     named.extend([("frame", &frame_buf), ("results", &results)]);
     let mut images = buffers.images();
@@ -212,11 +214,11 @@ fn mis_paths(name: &str, invocations: u32, max_depth: u32) -> Vec<MisPath> {
     ctx.run("mis check", |rec| rec.dispatch(&kernel, &bindings, &[], groups)).unwrap();
     common::assert_no_validation_errors();
     let bytes = results.download().unwrap();
-    let values: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+    let values: &[[f32; 8]] = bytemuck::cast_slice(&bytes);
     values[..invocations as usize]
         .iter()
         .filter(|r| r[2] > 0.0)
-        .map(|r| MisPath { sum: r[0], missing: r[1], extra: r[3], length: r[2] as u32 })
+        .map(|r| MisPath { sum: r[0], missing: r[1], extra: r[3], length: r[2] as u32, walk_tails_wrong: r[4] })
         .collect()
 }
 
@@ -229,6 +231,10 @@ fn mis_weights_of_each_path_sum_to_one() {
         assert!(paths.len() >= 500 && lengths.len() >= 4, "{name}: {} paths of lengths {lengths:?}", paths.len());
         // A strategy that cannot make the path (a connection at a delta lobe) never weighs.
         assert!(paths.iter().all(|p| p.extra == 0.0), "{name}: an impossible strategy has a weight");
+        // The walk keeps each vertex's MIS tail from the one before (mis_tail_after): a recount
+        // from the stored densities gives the same, up to rounding (the bound is 1e-6 of it).
+        let wrong_tails: f32 = paths.iter().map(|p| p.walk_tails_wrong).sum();
+        assert!(wrong_tails == 0.0, "{name}: {wrong_tails} camera vertices hold a wrong MIS tail");
         // A possible strategy may lose its path to rounding (its shadow ray grazes a surface),
         // rarely (none lost on these seeds).
         let complete: Vec<&MisPath> = paths.iter().filter(|p| p.missing == 0.0).collect();

@@ -31,7 +31,18 @@ pub const BOOTSTRAP_RANGE: (u64, u64) = (1 << 16, 1 << 24);
 pub fn default_bootstrap(pixels: u64) -> u32 {
     (pixels * DEFAULT_BOOTSTRAP_PER_PIXEL).clamp(BOOTSTRAP_RANGE.0, BOOTSTRAP_RANGE.1) as u32
 }
-pub const DEFAULT_LARGE_STEP: f32 = 0.3;
+/// Probability of a large step by default. The chains restart from a fresh bootstrap every few
+/// dozen iterations (RESTART_MUTATIONS_PER_BOOTSTRAP_PATH), which explores the path space as
+/// large steps would, so fewer large steps leave more small ones where a chain has found light.
+/// Equal mutations, relMSE of seeds 1 and 2 at 0.3 / 0.15 / 0.1 / 0.05 (lavapipe, defaults
+/// otherwise): door-ajar 128x128 depth 12, 256 per pixel, 1.90-1.96 / 1.72-1.82 / 1.68-1.78 /
+/// 1.63-1.73e-3; Cornell box 256x256 depth 8, 64 per pixel, 3.36-3.39 / 3.01-3.11 / 2.98-3.04 /
+/// 2.91-2.95e-3; caustic-sphere 128x128 depth 12, 256 per pixel, 3.45/2.74 / 3.28/2.64 /
+/// 3.23/2.62 / 2.84/2.61e-2. glass-light, whose b rests on rare large steps through the glass,
+/// did worse: RMSE 6.5/3.3 at 0.3, 7.9/4.1 at 0.15 (mean 7%/2.5% and 10%/4.5% low; relMSE 12
+/// and 1.8 either way, its fireflies'). 0.15 keeps most of the gain with twice 0.05's large
+/// steps for that b.
+pub const DEFAULT_LARGE_STEP: f32 = 0.15;
 /// Mutations per bootstrap path between restarts by default. At 128x128, 20 s on lavapipe
 /// (16384 chains, 65536 bootstrap paths): caustic-sphere's relMSE 1.56 without restarts, 0.58
 /// with one every 24 iterations (6 per path), 0.64 every 64 (16 per path); at 6 per path the

@@ -416,7 +416,9 @@ mod tests {
         let w = l.weights(4);
         let q1 = BOOTSTRAP_WEIGHT * 2.0 * 8.0 / (0.75 * 16.0);
         assert!((w[1].bootstrap_density as f64 - q1).abs() < 1e-5 * q1);
-        assert!((w[1].large_density as f64 - (0.3 * 2.0 + q1)).abs() < 1e-5 * q1);
+        // p_large b_1 + q_1.
+        let p_large = settings.large_step as f64;
+        assert!((w[1].large_density as f64 - (p_large * 2.0 + q1)).abs() < 1e-5 * q1);
         let q2 = BOOTSTRAP_WEIGHT * 8.0 / (0.25 * 16.0);
         assert!((w[2].bootstrap_density as f64 - q2).abs() < 1e-5 * q2);
         // Length 0 had no chain: the bootstrap alone renders it, and it is not missing.

@@ -671,8 +671,8 @@ struct BdptTotals {
     radiance: vec3<f32>,   // of the sample's strategies with t >= 2 so far
 }
 
-// Whether sample_bdpt runs strategy (s, t) of those its filter leaves (filtered_range): s = t = 1
-// needs a pinhole to be hit, and light tracing may be left out.
+// Whether sample_bdpt runs strategy (s, t), s >= 1, of those its filter leaves (filtered_range):
+// s = t = 1 needs a pinhole to be hit, and light tracing may be left out.
 fn strategy_wanted(s: u32, t: u32, strategies: StrategyFilter) -> bool {
     if s == 1u && t == 1u { return false; }
     return !light_tracing_left_out(s, t) || strategies.unweighted;
@@ -730,7 +730,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         // loop over all s paid for the emitter's code at every strategy (bdpt samples/s 15-25%
         // lower on lavapipe). The light sample's code stays in the loop: a third copy of the
         // connection's code was not clearly faster and cost another 0.6 s of cold start.
-        if s_range.x == 0u && strategy_wanted(0u, k + 1u, strategies) {
+        if s_range.x == 0u {
             take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
         }
         for (var s = max(s_range.x, 1u); s <= s_range.y; s++) {

@@ -152,7 +152,7 @@ fn finish_bootstrap(i: u32, radiance_ok: bool, lum_in: f32, rays: u32) {
         atomicAdd(&counters[1], 1u);
     }
     resampling[i] = bitcast<u32>(lum);
-    if BIDIRECTIONAL && !test_target() { resampling[pass_info.strategies + i] = chosen_s | (chosen_t << 16u); }
+    if BIDIRECTIONAL_PATHS { resampling[pass_info.strategies + i] = chosen_s | (chosen_t << 16u); }
 }
 
 // Adds pixel i of the bootstrap film to the chains' film (64-bit sums) and clears it.
@@ -222,7 +222,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     strategy_value = -1.0;
     if direct {
         // Sample pass_info.sample of pixel i.
-        if !BIDIRECTIONAL || test_target() || i >= frame.width * frame.height { return; }
+        if !BIDIRECTIONAL_PATHS { return; }
+        if i >= frame.width * frame.height { return; }
         direct_pixel = i;
         stream_key = pcg_hash(pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_DIRECT)) ^ pcg_hash(pass_info.sample));
         direct_path = mlt.direct_emission <= PATH_DIRECT_DEPTH;
@@ -239,7 +240,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         stream_key = bootstrap_key(path);
     }
     // One call of each sampler, whichever the pass: the kernel holds each once.
-    if BIDIRECTIONAL && !test_target() {
+    if BIDIRECTIONAL_PATHS {
         total = 0.0;
         reservoir_sum = 0.0;
         reservoir_count = 0u;

@@ -162,7 +162,8 @@ fn delta_density_per_area(p: f32, source: Vertex, to: Vertex) -> f32 {
 // medium behind a refracting surface's back face is its material's volume (as the path tracer
 // tracks it), elsewhere there is none.
 fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
-    if !USE_TRANSMISSION || !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
+    if !USE_TRANSMISSION { return vec3<f32>(1.0); }
+    if !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
     let m = material_record(shading_of(v.triangle).material);
     if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
     return exp(-m.absorption.xyz * dist);

@@ -94,11 +94,13 @@ fn dielectric_fresnel(cos_i: f32, eta: f32) -> f32 {
 fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32, importance: bool) -> vec3<f32> {
     let t = transmission_share(m);
     var f = (1.0 - t) * brdf_eval(m, wo, wi);
-    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA {
-        f += vec3<f32>(t * rough_dielectric_reflection(m.alpha, wo, wi, eta));
-        if wi.z < 0.0 {
-            let ft = t * rough_dielectric_transmission(m.alpha, wo, wi, eta) * m.base_color.xyz;
-            f += select(ft / (eta * eta), ft, importance);
+    if USE_TRANSMISSION {
+        if t > 0.0 && m.alpha > SMOOTH_ALPHA {
+            f += vec3<f32>(t * rough_dielectric_reflection(m.alpha, wo, wi, eta));
+            if wi.z < 0.0 {
+                let ft = t * rough_dielectric_transmission(m.alpha, wo, wi, eta) * m.base_color.xyz;
+                f += select(ft / (eta * eta), ft, importance);
+            }
         }
     }
     return f;
@@ -169,18 +171,20 @@ fn ggx_pdf(alpha: f32, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
 fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
     let t = transmission_share(m);
     var pdf = (1.0 - t) * brdf_pdf(m, wo, wi);
-    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA && wo.z > 0.0 && wi.z > 0.0 {
-        let h = normalize(wo + wi);
-        pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
-    }
-    if USE_TRANSMISSION && t > 0.0 && m.alpha > SMOOTH_ALPHA && wi.z < 0.0 {
-        let h = refraction_half_vector(wo, wi, eta);
-        if h.z > 0.0 {
-            let cos_oh = dot(wo, h);
-            let cos_ih = dot(wi, h);
-            let denom = cos_ih + cos_oh / eta;
-            let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
-            pdf += t * (1.0 - dielectric_fresnel(cos_oh, eta)) * d_visible * abs(cos_ih) / (denom * denom);
+    if USE_TRANSMISSION {
+        if t > 0.0 && m.alpha > SMOOTH_ALPHA && wo.z > 0.0 && wi.z > 0.0 {
+            let h = normalize(wo + wi);
+            pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
+        }
+        if t > 0.0 && m.alpha > SMOOTH_ALPHA && wi.z < 0.0 {
+            let h = refraction_half_vector(wo, wi, eta);
+            if h.z > 0.0 {
+                let cos_oh = dot(wo, h);
+                let cos_ih = dot(wi, h);
+                let denom = cos_ih + cos_oh / eta;
+                let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
+                pdf += t * (1.0 - dielectric_fresnel(cos_oh, eta)) * d_visible * abs(cos_ih) / (denom * denom);
+            }
         }
     }
     return pdf;
@@ -190,7 +194,9 @@ fn brdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     if wo.z <= 0.0 || wi.z <= 0.0 { return 0.0; }
     let ps = specular_probability(m, wo);
     var pdf = (1.0 - ps) * wi.z * INV_PI;
-    if USE_SPECULAR && ps > 0.0 { pdf += ps * ggx_pdf(m.alpha, wo, wi); }
+    if USE_SPECULAR {
+        if ps > 0.0 { pdf += ps * ggx_pdf(m.alpha, wo, wi); }
+    }
     return pdf;
 }
 
@@ -281,30 +287,35 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
     if wo.z <= 0.0 { return none; }
     var u_lobe = u_lobe_in;
     let t = transmission_share(m);
-    if USE_TRANSMISSION && t > 0.0 {
-        if u_lobe < t && m.alpha > SMOOTH_ALPHA {
-            return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
-        }
-        if u_lobe < t {
-            // Smooth dielectric: reflect with probability F, else refract (both exact, so each
-            // weight is the lobe's tint; refraction scales radiance by 1/eta^2).
-            let f = dielectric_fresnel(wo.z, eta);
-            if u_lobe / t < f {
-                return BsdfSample(vec3<f32>(-wo.x, -wo.y, wo.z), vec3<f32>(1.0), 1.0, true);
+    if USE_TRANSMISSION {
+        if t > 0.0 {
+            if u_lobe < t && m.alpha > SMOOTH_ALPHA {
+                return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
             }
-            let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
-            let wi = normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
-            return BsdfSample(wi, m.base_color.xyz / select(eta * eta, 1.0, importance), 1.0, true);
+            if u_lobe < t {
+                // Smooth dielectric: reflect with probability F, else refract (both exact, so each
+                // weight is the lobe's tint; refraction scales radiance by 1/eta^2).
+                let f = dielectric_fresnel(wo.z, eta);
+                if u_lobe / t < f {
+                    return BsdfSample(vec3<f32>(-wo.x, -wo.y, wo.z), vec3<f32>(1.0), 1.0, true);
+                }
+                let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
+                let wi = normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
+                return BsdfSample(wi, m.base_color.xyz / select(eta * eta, 1.0, importance), 1.0, true);
+            }
+            u_lobe = (u_lobe - t) / (1.0 - t);
         }
-        u_lobe = (u_lobe - t) / (1.0 - t);
     }
     var wi: vec3<f32>;
-    if USE_SPECULAR && u_lobe < specular_probability(m, wo) {
-        let h = sample_ggx_vndf(m.alpha, wo, u);
-        wi = reflect(-wo, h);
-    } else {
-        wi = sample_cosine(u);
+    var specular = false;
+    if USE_SPECULAR {
+        if u_lobe < specular_probability(m, wo) {
+            let h = sample_ggx_vndf(m.alpha, wo, u);
+            wi = reflect(-wo, h);
+            specular = true;
+        }
     }
+    if !specular { wi = sample_cosine(u); }
     // The BRDF's own density and value: the lobe choice above cancels (1 - t) in both.
     let pdf = brdf_pdf(m, wo, wi);
     if !(pdf > 0.0) { return none; }

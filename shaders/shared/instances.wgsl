@@ -13,6 +13,8 @@ fn instanced() -> bool {
     return INSTANCING && frame.instance_count > 0u;
 }
 
+// Callers test INSTANCING on its own first, so that a scene without instances carries no code of
+// them (src/gpu/prune.rs).
 fn is_flat(id: u32) -> bool {
     return !instanced() || id < frame.triangle_count;
 }
@@ -51,24 +53,28 @@ fn apply_linear(rows: array<vec4<f32>, 3>, v: vec3<f32>) -> vec3<f32> {
 // inverse, which the traversal skips (`has_inverse`).
 fn instance_now(j: u32) -> Instance {
     var a = frame.instances[j];
-    if !moving() || a.moves == 0u { return a; }
-    a = frame.instances[j + motion_key * frame.instance_count];
-    let b = frame.instances[j + (motion_key + 1u) * frame.instance_count];
-    var m: array<vec4<f32>, 3>;
-    for (var r = 0u; r < 3u; r++) { m[r] = a.world_from_mesh[r] + motion_blend * (b.world_from_mesh[r] - a.world_from_mesh[r]); }
-    // The inverse of the linear part by its adjugate (rows of the inverse are the cross
-    // products of its columns over the determinant), then the translation.
-    let c0 = vec3<f32>(m[0].x, m[1].x, m[2].x);
-    let c1 = vec3<f32>(m[0].y, m[1].y, m[2].y);
-    let c2 = vec3<f32>(m[0].z, m[1].z, m[2].z);
-    let det = dot(c0, cross(c1, c2));
-    let inv_det = select(0.0, 1.0 / det, abs(det) >= MIN_DETERMINANT);
-    let r0 = cross(c1, c2) * inv_det;
-    let r1 = cross(c2, c0) * inv_det;
-    let r2 = cross(c0, c1) * inv_det;
-    let t = vec3<f32>(m[0].w, m[1].w, m[2].w);
-    a.world_from_mesh = m;
-    a.mesh_from_world = array<vec4<f32>, 3>(vec4<f32>(r0, -dot(r0, t)), vec4<f32>(r1, -dot(r1, t)), vec4<f32>(r2, -dot(r2, t)));
+    if MOTION {
+        if moving() && a.moves != 0u {
+            a = frame.instances[j + motion_key * frame.instance_count];
+            let b = frame.instances[j + (motion_key + 1u) * frame.instance_count];
+            var m: array<vec4<f32>, 3>;
+            for (var r = 0u; r < 3u; r++) { m[r] = a.world_from_mesh[r] + motion_blend * (b.world_from_mesh[r] - a.world_from_mesh[r]); }
+            // The inverse of the linear part by its adjugate (rows of the inverse are the cross
+            // products of its columns over the determinant), then the translation.
+            let c0 = vec3<f32>(m[0].x, m[1].x, m[2].x);
+            let c1 = vec3<f32>(m[0].y, m[1].y, m[2].y);
+            let c2 = vec3<f32>(m[0].z, m[1].z, m[2].z);
+            let det = dot(c0, cross(c1, c2));
+            let inv_det = select(0.0, 1.0 / det, abs(det) >= MIN_DETERMINANT);
+            let r0 = cross(c1, c2) * inv_det;
+            let r1 = cross(c2, c0) * inv_det;
+            let r2 = cross(c0, c1) * inv_det;
+            let t = vec3<f32>(m[0].w, m[1].w, m[2].w);
+            a.world_from_mesh = m;
+            a.mesh_from_world = array<vec4<f32>, 3>(vec4<f32>(r0, -dot(r0, t)), vec4<f32>(r1, -dot(r1, t)), vec4<f32>(r2, -dot(r2, t)));
+            return a;
+        }
+    }
     return a;
 }
 
@@ -80,43 +86,61 @@ fn mesh_storage(inst: Instance, id: u32) -> u32 {
 // Triangle `id` in world space at the path's time. An instance's triangles are not lights and
 // do not move in their own space (p0.w and p1.w 0).
 fn triangle_now(id: u32) -> Triangle {
-    if is_flat(id) { return flat_triangle_now(id); }
-    let inst = instance_now(instance_of(id));
-    let t = triangle_at(mesh_storage(inst, id));
-    let m = inst.world_from_mesh;
-    return Triangle(vec4<f32>(apply(m, t.p0.xyz), 0.0), vec4<f32>(apply(m, t.p1.xyz), 0.0), vec4<f32>(apply(m, t.p2.xyz), 0.0));
+    if INSTANCING {
+        if !is_flat(id) {
+            let inst = instance_now(instance_of(id));
+            let t = triangle_at(mesh_storage(inst, id));
+            let m = inst.world_from_mesh;
+            return Triangle(vec4<f32>(apply(m, t.p0.xyz), 0.0), vec4<f32>(apply(m, t.p1.xyz), 0.0), vec4<f32>(apply(m, t.p2.xyz), 0.0));
+        }
+    }
+    return flat_triangle_now(id);
 }
 
 // Triangle `id`'s shading record (at shutter open in a moving scene).
 fn shading_of(id: u32) -> Shading {
-    if is_flat(id) { return shading_at(id); }
-    return shading_at(mesh_storage(frame.instances[instance_of(id)], id));
+    if INSTANCING {
+        if !is_flat(id) {
+            return shading_at(mesh_storage(frame.instances[instance_of(id)], id));
+        }
+    }
+    return shading_at(id);
 }
 
 // Where triangle `id`'s texture coordinates are.
 fn uv_index(id: u32) -> u32 {
-    if is_flat(id) { return id; }
-    let inst = frame.instances[instance_of(id)];
-    return frame.mesh_uvs + inst.mesh_first + (id - inst.first_triangle);
+    if INSTANCING {
+        if !is_flat(id) {
+            let inst = frame.instances[instance_of(id)];
+            return frame.mesh_uvs + inst.mesh_first + (id - inst.first_triangle);
+        }
+    }
+    return id;
 }
 
 // The shading normals of triangle `id`'s vertices at the path's time (not unit): `sh` is its
 // shading record (shading_of), `tri` the triangle then (triangle_now). An instance's normals go
 // to world space by the transpose of its inverse.
 fn vertex_normals_now(id: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3> {
-    if is_flat(id) { return flat_vertex_normals_now(id, sh, tri); }
-    let w = instance_now(instance_of(id)).mesh_from_world;
-    let n0 = unpack_normal(sh.n0);
-    let n1 = unpack_normal(sh.n1);
-    let n2 = unpack_normal(sh.n2);
-    return array<vec3<f32>, 3>(n0.x * w[0].xyz + n0.y * w[1].xyz + n0.z * w[2].xyz,
-                               n1.x * w[0].xyz + n1.y * w[1].xyz + n1.z * w[2].xyz,
-                               n2.x * w[0].xyz + n2.y * w[1].xyz + n2.z * w[2].xyz);
+    if INSTANCING {
+        if !is_flat(id) {
+            let w = instance_now(instance_of(id)).mesh_from_world;
+            let n0 = unpack_normal(sh.n0);
+            let n1 = unpack_normal(sh.n1);
+            let n2 = unpack_normal(sh.n2);
+            return array<vec3<f32>, 3>(n0.x * w[0].xyz + n0.y * w[1].xyz + n0.z * w[2].xyz,
+                                       n1.x * w[0].xyz + n1.y * w[1].xyz + n1.z * w[2].xyz,
+                                       n2.x * w[0].xyz + n2.y * w[1].xyz + n2.z * w[2].xyz);
+        }
+    }
+    return flat_vertex_normals_now(id, sh, tri);
 }
 
 // Light-sampling density per m² on triangle `id` at the path's time; 0: not a light (as no
 // instance's triangle is).
 fn light_area_pdf(id: u32) -> f32 {
-    if !is_flat(id) { return 0.0; }
+    if INSTANCING {
+        if !is_flat(id) { return 0.0; }
+    }
     return flat_light_area_pdf(id);
 }

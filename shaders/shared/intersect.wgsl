@@ -301,8 +301,10 @@ fn intersect(origin: vec3<f32>, dir: vec3<f32>, t_max: f32, any_hit: bool) -> Hi
     if !instanced() || frame.triangle_count > 0u {
         traverse_flat(ray, any_hit, &best);
     }
-    if instanced() && !(any_hit && best.triangle != NO_HIT) {
-        traverse_instances(ray, dir, any_hit, &best);
+    if INSTANCING {
+        if instanced() && !(any_hit && best.triangle != NO_HIT) {
+            traverse_instances(ray, dir, any_hit, &best);
+        }
     }
     return best;
 }

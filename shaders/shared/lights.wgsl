@@ -99,25 +99,27 @@ fn sample_light(u_pick: f32, u: vec2<f32>, p: vec3<f32>) -> LightSample {
     if frame.light_count == 0u { return ls; }
     let pick = pick_light(u_pick);
     ls.source = lights[pick].source;
-    if USE_PUNCTUAL && (ls.source & PUNCTUAL_BIT) != 0u {
-        let pl = punctual_now(ls.source & ~PUNCTUAL_BIT);
-        ls.pdf = pick_probability(pick);
-        ls.cos_light = 1.0;
-        if pl.kind == 2u {
-            ls.kind = LIGHT_DIRECTIONAL;
-            ls.wi = -pl.direction.xyz;
-            ls.position = p + ls.wi * (2.0 * frame.scene_extent);
-            ls.dist2 = 1.0;
-            ls.le = pl.intensity.xyz;
+    if USE_PUNCTUAL {
+        if (ls.source & PUNCTUAL_BIT) != 0u {
+            let pl = punctual_now(ls.source & ~PUNCTUAL_BIT);
+            ls.pdf = pick_probability(pick);
+            ls.cos_light = 1.0;
+            if pl.kind == 2u {
+                ls.kind = LIGHT_DIRECTIONAL;
+                ls.wi = -pl.direction.xyz;
+                ls.position = p + ls.wi * (2.0 * frame.scene_extent);
+                ls.dist2 = 1.0;
+                ls.le = pl.intensity.xyz;
+                return ls;
+            }
+            ls.kind = LIGHT_POINT;
+            ls.position = pl.position.xyz;
+            let d = ls.position - p;
+            ls.dist2 = max(dot(d, d), 1e-30);
+            ls.wi = d * inverseSqrt(ls.dist2);
+            ls.le = pl.intensity.xyz * spot_falloff(pl, -ls.wi);
             return ls;
         }
-        ls.kind = LIGHT_POINT;
-        ls.position = pl.position.xyz;
-        let d = ls.position - p;
-        ls.dist2 = max(dot(d, d), 1e-30);
-        ls.wi = d * inverseSqrt(ls.dist2);
-        ls.le = pl.intensity.xyz * spot_falloff(pl, -ls.wi);
-        return ls;
     }
     ls.kind = LIGHT_AREA;
     let tp = point_on_light(ls.source, u);
@@ -182,37 +184,39 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     if frame.light_count == 0u { return es; }
     let pick = pick_light(u_pick);
     es.source = lights[pick].source;
-    if USE_PUNCTUAL && (es.source & PUNCTUAL_BIT) != 0u {
-        let pl = punctual_now(es.source & ~PUNCTUAL_BIT);
-        es.pdf_origin = pick_probability(pick);
-        if pl.kind == 2u {
-            // A ray from a disk perpendicular to the light, beyond the bounding sphere (pbrt).
-            es.kind = LIGHT_DIRECTIONAL;
-            es.dir = pl.direction.xyz;
-            let f = frame_around(es.dir);
-            let d = sample_concentric(u_pos) * scene_radius();
-            let center = vec3<f32>(frame.scene_center_x, frame.scene_center_y, frame.scene_center_z);
-            es.position = center + scene_radius() * -es.dir + d.x * f.t + d.y * f.b;
-            es.le = pl.intensity.xyz;
-            es.pdf_dir = 1.0 / (PI * scene_radius() * scene_radius());
+    if USE_PUNCTUAL {
+        if (es.source & PUNCTUAL_BIT) != 0u {
+            let pl = punctual_now(es.source & ~PUNCTUAL_BIT);
+            es.pdf_origin = pick_probability(pick);
+            if pl.kind == 2u {
+                // A ray from a disk perpendicular to the light, beyond the bounding sphere (pbrt).
+                es.kind = LIGHT_DIRECTIONAL;
+                es.dir = pl.direction.xyz;
+                let f = frame_around(es.dir);
+                let d = sample_concentric(u_pos) * scene_radius();
+                let center = vec3<f32>(frame.scene_center_x, frame.scene_center_y, frame.scene_center_z);
+                es.position = center + scene_radius() * -es.dir + d.x * f.t + d.y * f.b;
+                es.le = pl.intensity.xyz;
+                es.pdf_dir = 1.0 / (PI * scene_radius() * scene_radius());
+                return es;
+            }
+            es.kind = LIGHT_POINT;
+            es.position = pl.position.xyz;
+            if pl.kind == 1u {
+                let cos_t = 1.0 - u_dir.x * (1.0 - pl.cos_outer);
+                let sin_t = sqrt(max(0.0, 1.0 - cos_t * cos_t));
+                let phi = 2.0 * PI * u_dir.y;
+                es.dir = to_world(frame_around(pl.direction.xyz), vec3<f32>(sin_t * cos(phi), sin_t * sin(phi), cos_t));
+            } else {
+                let z = 1.0 - 2.0 * u_dir.x;
+                let r = sqrt(max(0.0, 1.0 - z * z));
+                let phi = 2.0 * PI * u_dir.y;
+                es.dir = vec3<f32>(r * cos(phi), r * sin(phi), z);
+            }
+            es.le = pl.intensity.xyz * spot_falloff(pl, es.dir);
+            es.pdf_dir = punctual_emission_pdf(pl, es.dir);
             return es;
         }
-        es.kind = LIGHT_POINT;
-        es.position = pl.position.xyz;
-        if pl.kind == 1u {
-            let cos_t = 1.0 - u_dir.x * (1.0 - pl.cos_outer);
-            let sin_t = sqrt(max(0.0, 1.0 - cos_t * cos_t));
-            let phi = 2.0 * PI * u_dir.y;
-            es.dir = to_world(frame_around(pl.direction.xyz), vec3<f32>(sin_t * cos(phi), sin_t * sin(phi), cos_t));
-        } else {
-            let z = 1.0 - 2.0 * u_dir.x;
-            let r = sqrt(max(0.0, 1.0 - z * z));
-            let phi = 2.0 * PI * u_dir.y;
-            es.dir = vec3<f32>(r * cos(phi), r * sin(phi), z);
-        }
-        es.le = pl.intensity.xyz * spot_falloff(pl, es.dir);
-        es.pdf_dir = punctual_emission_pdf(pl, es.dir);
-        return es;
     }
     es.kind = LIGHT_AREA;
     let tp = point_on_light(es.source, u_pos);

@@ -22,8 +22,10 @@ override TARGET_TIME_1D: bool = false;
 override SMALL_STEP_UNIFORM: bool = false;
 override BIDIRECTIONAL: bool = false;
 
-// Whether a 1D test target replaces the path samplers.
-fn test_target() -> bool { return TARGET_1D || TARGET_TIME_1D; }
+// Derived, not set by the host (a single constant, so that src/gpu/prune.rs removes the code
+// of the sampler a kernel does not run): whether the chains run the bidirectional sampler's
+// paths, and not the path sampler's or a 1D test target.
+override BIDIRECTIONAL_PATHS: bool = BIDIRECTIONAL && !(TARGET_1D || TARGET_TIME_1D);
 
 struct MltParams {
     chains: u32,
@@ -223,7 +225,7 @@ fn vertices_fit() -> bool {
 // max depth 8, 30 of the 90 stored for a chain of 3 segments). An accepted proposal then writes
 // only those it read (mlt_step.wgsl).
 fn chain_dims(segments: u32) -> u32 {
-    if !BIDIRECTIONAL || test_target() { return mlt.state_dims; }
+    if !BIDIRECTIONAL_PATHS { return mlt.state_dims; }
     return min(dims_for_length(segments), mlt.state_dims);
 }
 

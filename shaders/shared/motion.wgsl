@@ -17,6 +17,8 @@ var<private> motion_key: u32;     // the path's time lies between keys motion_ke
 var<private> motion_blend: f32;   // how far, in [0, 1]
 var<private> motion_tree: u32;    // the first node of the BVH tree of the path's time segment
 
+// Callers test MOTION on its own first (`if MOTION { if moving() { .. } }`), so that a static
+// scene's kernels carry no code of motion (src/gpu/prune.rs).
 fn moving() -> bool {
     return MOTION && frame.motion_keys >= 2u;
 }
@@ -25,6 +27,7 @@ fn key_time(k: u32) -> f32 { return frame.motion[k].position.w; }
 
 // Sets the path's time from its primary sample u in [0, 1), a fraction of the shutter interval.
 fn set_path_time(u: f32) {
+    if !MOTION { return; }
     if !moving() { return; }
     // The last key at or before u (keys of equal time: the pose jumps there, the later holds).
     var k = 0u;
@@ -40,6 +43,7 @@ fn set_path_time(u: f32) {
 
 // Where the BVH tree of the path's time starts in the node array (0 in a static scene).
 fn tree_base() -> u32 {
+    if !MOTION { return 0u; }
     return select(0u, motion_tree, moving());
 }
 
@@ -50,32 +54,42 @@ fn blend(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
 // Flat triangle i (a leaf index of the flat BVH) at the path's time. In moving scenes p0.w is its light-pick
 // probability (0: not a light) and p1.w is 1 if it moves (0: the same at every key).
 fn flat_triangle_now(i: u32) -> Triangle {
-    if !moving() { return triangle_at(i); }
-    let a = triangle_at(i + motion_key * frame.triangle_count);
-    if a.p1.w == 0.0 { return a; }
-    let b = triangle_at(i + (motion_key + 1u) * frame.triangle_count);
-    return Triangle(vec4<f32>(blend(a.p0.xyz, b.p0.xyz), a.p0.w), vec4<f32>(blend(a.p1.xyz, b.p1.xyz), a.p1.w),
-                    vec4<f32>(blend(a.p2.xyz, b.p2.xyz), 0.0));
+    if MOTION {
+        if moving() {
+            let a = triangle_at(i + motion_key * frame.triangle_count);
+            if a.p1.w == 0.0 { return a; }
+            let b = triangle_at(i + (motion_key + 1u) * frame.triangle_count);
+            return Triangle(vec4<f32>(blend(a.p0.xyz, b.p0.xyz), a.p0.w), vec4<f32>(blend(a.p1.xyz, b.p1.xyz), a.p1.w),
+                            vec4<f32>(blend(a.p2.xyz, b.p2.xyz), 0.0));
+        }
+    }
+    return triangle_at(i);
 }
 
 // The shading normals of flat triangle i's vertices at the path's time (not unit while blended):
 // `sh` is its shading record (shading_at(i), the same at every key for a triangle that does not
 // move), `tri` the triangle at that time (flat_triangle_now).
 fn flat_vertex_normals_now(i: u32, sh: Shading, tri: Triangle) -> array<vec3<f32>, 3> {
-    if !moving() || tri.p1.w == 0.0 {
-        return array<vec3<f32>, 3>(unpack_normal(sh.n0), unpack_normal(sh.n1), unpack_normal(sh.n2));
+    if MOTION {
+        if moving() && tri.p1.w != 0.0 {
+            let a = shading_at(i + motion_key * frame.triangle_count);
+            let b = shading_at(i + (motion_key + 1u) * frame.triangle_count);
+            return array<vec3<f32>, 3>(blend(unpack_normal(a.n0), unpack_normal(b.n0)),
+                                       blend(unpack_normal(a.n1), unpack_normal(b.n1)),
+                                       blend(unpack_normal(a.n2), unpack_normal(b.n2)));
+        }
     }
-    let a = shading_at(i + motion_key * frame.triangle_count);
-    let b = shading_at(i + (motion_key + 1u) * frame.triangle_count);
-    return array<vec3<f32>, 3>(blend(unpack_normal(a.n0), unpack_normal(b.n0)),
-                               blend(unpack_normal(a.n1), unpack_normal(b.n1)),
-                               blend(unpack_normal(a.n2), unpack_normal(b.n2)));
+    return array<vec3<f32>, 3>(unpack_normal(sh.n0), unpack_normal(sh.n1), unpack_normal(sh.n2));
 }
 
 // Light-sampling density per m² on flat triangle i at the path's time; 0: not a light.
 fn flat_light_area_pdf(i: u32) -> f32 {
-    if !moving() { return shading_at(i).light_area_pdf; }
-    return moving_light_area_pdf(flat_triangle_now(i));
+    if MOTION {
+        if moving() {
+            return moving_light_area_pdf(flat_triangle_now(i));
+        }
+    }
+    return shading_at(i).light_area_pdf;
 }
 
 // In a moving scene, the density per m² on `tri` (a triangle at the path's time, triangle_now):
@@ -87,25 +101,33 @@ fn moving_light_area_pdf(tri: Triangle) -> f32 {
 
 // Punctual light i at the path's time.
 fn punctual_now(i: u32) -> PunctualLight {
-    if !moving() { return punctual_lights[i]; }
-    let n = arrayLength(&punctual_lights) / frame.motion_keys;
-    var a = punctual_lights[i + motion_key * n];
-    let b = punctual_lights[i + (motion_key + 1u) * n];
-    a.position = vec4<f32>(blend(a.position.xyz, b.position.xyz), 0.0);
-    a.direction = vec4<f32>(normalize(blend(a.direction.xyz, b.direction.xyz)), 0.0);
-    return a;
+    if MOTION {
+        if moving() {
+            let n = arrayLength(&punctual_lights) / frame.motion_keys;
+            var a = punctual_lights[i + motion_key * n];
+            let b = punctual_lights[i + (motion_key + 1u) * n];
+            a.position = vec4<f32>(blend(a.position.xyz, b.position.xyz), 0.0);
+            a.direction = vec4<f32>(normalize(blend(a.direction.xyz, b.direction.xyz)), 0.0);
+            return a;
+        }
+    }
+    return punctual_lights[i];
 }
 
 // The camera at the path's time: position blended, its frame blended and made orthogonal again
 // (forward, then right, then up = right x forward), with the image's size kept.
 fn camera_now() -> CameraKey {
-    if !moving() { return frame.camera; }
-    let a = frame.motion[motion_key];
-    let b = frame.motion[motion_key + 1u];
-    let f = normalize(blend(a.forward.xyz, b.forward.xyz));
-    let r = blend(a.right.xyz, b.right.xyz);
-    let right = normalize(r - dot(r, f) * f);
-    let up = cross(right, f);
-    return CameraKey(vec4<f32>(blend(a.position.xyz, b.position.xyz), 0.0), vec4<f32>(right * length(a.right.xyz), 0.0),
-                     vec4<f32>(up * length(a.up.xyz), 0.0), vec4<f32>(f, 0.0));
+    if MOTION {
+        if moving() {
+            let a = frame.motion[motion_key];
+            let b = frame.motion[motion_key + 1u];
+            let f = normalize(blend(a.forward.xyz, b.forward.xyz));
+            let r = blend(a.right.xyz, b.right.xyz);
+            let right = normalize(r - dot(r, f) * f);
+            let up = cross(right, f);
+            return CameraKey(vec4<f32>(blend(a.position.xyz, b.position.xyz), 0.0), vec4<f32>(right * length(a.right.xyz), 0.0),
+                             vec4<f32>(up * length(a.up.xyz), 0.0), vec4<f32>(f, 0.0));
+        }
+    }
+    return frame.camera;
 }

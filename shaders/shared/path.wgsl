@@ -110,8 +110,10 @@ fn sample_path(max_segments: u32) -> PathSample {
         let refracted = bs.wi.z < 0.0;
         prev_pdf = select(bs.pdf, -1.0, bs.delta || refracted);
         // A refraction enters the volume through a front face and leaves it through a back face.
-        if USE_TRANSMISSION && refracted {
-            absorption = select(vec3<f32>(0.0), m.absorption.xyz, s.front);
+        if USE_TRANSMISSION {
+            if refracted {
+                absorption = select(vec3<f32>(0.0), m.absorption.xyz, s.front);
+            }
         }
     }
     return PathSample(film, radiance, rays);

@@ -43,7 +43,10 @@ fn surface_at(hit: Hit, ray_dir: vec3<f32>) -> Surface {
     if dot(ns, ng_facing) < 0.0 { ns = -ns; }
     if dot(ns, -ray_dir) <= 0.0 { ns = ng_facing; }
     // The shading record and the triangle in hand, not fetched again.
-    let light_pdf = select(sh.light_area_pdf, moving_light_area_pdf(tri), moving());
+    var light_pdf = sh.light_area_pdf;
+    if MOTION {
+        if moving() { light_pdf = moving_light_area_pdf(tri); }
+    }
     return Surface(pe[0], pe[1], ng, ns, ng_facing, front, sh.material, light_pdf);
 }
 

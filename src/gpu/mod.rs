@@ -7,6 +7,7 @@ mod error;
 mod image;
 mod kernel;
 mod present;
+mod prune;
 pub mod shader;
 mod submit;
 

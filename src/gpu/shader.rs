@@ -1,5 +1,6 @@
-//! WGSL kernels: `#import` preprocessing, naga validation, override constants, SPIR-V and
-//! reflection of what the pipeline needs (bindings, immediate-data size, workgroup size).
+//! WGSL kernels: `#import` preprocessing, naga validation, override constants (with the code they
+//! rule out removed, prune.rs), SPIR-V and reflection of what the pipeline needs (bindings,
+//! immediate-data size, workgroup size).
 //!
 //! A kernel is one file in shaders/ with an entry point `main`; shared code lives in
 //! shaders/shared/ and is brought in with a line `#import name` (each file once).
@@ -181,7 +182,7 @@ fn validation_message<E: std::error::Error>(pre: &Preprocessed, name: &str, e: &
 
 /// Compiles kernel `name` to SPIR-V with the given `override` constant values.
 pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKernel> {
-    let (_, module, info) = parse_and_validate(name)?;
+    let (pre, module, info) = parse_and_validate(name)?;
     // Constants the kernel does not declare are ignored (callers pass one feature set to all),
     // but a name no WGSL file declares is a mistake: misspelt, it would leave the default.
     if let Some((unknown, _)) = constants.iter().find(|(k, _)| !declared_overrides().contains(k)) {
@@ -194,13 +195,16 @@ pub fn compile(name: &str, constants: &[(&str, f64)]) -> GpuResult<CompiledKerne
     for (k, v) in constants.iter().filter(|(k, _)| declared.contains(k)) {
         values.insert(k.to_string(), *v);
     }
-    let (module, info) = naga::back::pipeline_constants::process_overrides(
+    let (module, _) = naga::back::pipeline_constants::process_overrides(
         &module,
         &info,
         Some((naga::ShaderStage::Compute, "main")),
         &values,
     )
     .map_err(|e| GpuError::Shader(format!("shaders/{name}.wgsl: override constants: {e}")))?;
+    let mut module = module.into_owned();
+    super::prune::prune_constant_branches(&mut module);
+    let info = validator().validate(&module).map_err(|e| GpuError::Shader(validation_message(&pre, name, &e)))?;
     let (ep_index, ep) = module
         .entry_points
         .iter()

@@ -56,9 +56,13 @@ pub fn assert_no_validation_errors() {
     assert_eq!(n, 0, "the Vulkan validation layer reported {n} errors (see stderr)");
 }
 
-/// A fresh directory under the system's temporary directory.
+/// A fresh directory under the system's temporary directory, vkmlt-test-PID-TAG-N. A test
+/// binary's first call removes those of test processes that have ended, so that they do not pile
+/// up (a failed test's files stay for inspection until the next test binary starts).
 pub fn temp_dir(tag: &str) -> PathBuf {
     static N: AtomicU32 = AtomicU32::new(0);
+    static SWEEP: std::sync::Once = std::sync::Once::new();
+    SWEEP.call_once(remove_ended_runs_dirs);
     let dir = std::env::temp_dir().join(format!(
         "vkmlt-test-{}-{tag}-{}",
         std::process::id(),
@@ -66,6 +70,23 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     ));
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// Removes the temporary directories of test processes that no longer run (Linux: no
+/// /proc/PID; elsewhere nothing is removed, as a live process cannot be told apart).
+fn remove_ended_runs_dirs() {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix("vkmlt-test-")) else { continue };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 pub fn repo_path(rel: &str) -> PathBuf {

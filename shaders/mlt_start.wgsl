@@ -196,12 +196,12 @@ fn finish_chain(c: u32, p: PathSample, segments: u32) {
     }
     let dims = chain_dims(segments);
     chains[c] = Chain(p.film.x, p.film.y, lum, 0u, vec4<f32>(f, 0.0), 0u, 0u, 0u, 0u, 0.0, 0.0, 0.0, segments, dims);
-    for (var q = 0u; q < chain_texels(dims); q++) {
-        var u = vec4<f32>(0.0);
-        for (var j = 0u; j < 4u; j++) {
-            if 4u * q + j < dims { u[j] = primary_sample(4u * q + j); }
-        }
-        set_chain_texel(c, q, u);
+    // One loop over the dimensions (see mlt_step.wgsl's write-back).
+    var u = vec4<f32>(0.0);
+    for (var d = 0u; d < dims; d++) {
+        if d % 4u == 0u { u = vec4<f32>(0.0); }
+        u[d % 4u] = primary_sample(d);
+        if d % 4u == 3u || d + 1u == dims { set_chain_texel(c, d / 4u, u); }
     }
 }
 

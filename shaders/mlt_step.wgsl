@@ -128,13 +128,18 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         }
         let lum_before = chain.lum;
         if to_unit(pcg_hash(proposal_key_value ^ SALT_ACCEPT)) < a {
-            for (var q = 0u; q < chain_texels(dims_read); q++) {
-                var u = vec4<f32>(0.0);
-                if !large && 4u * q < stored_dims { u = chain_texel(c, q); }
-                for (var j = 0u; j < 4u; j++) {
-                    if 4u * q + j < dims_read { u[j] = proposal_value(u[j], 4u * q + j); }
+            // One loop over the dimensions, not one over texels and another over their four
+            // components: the compiler unrolls the inner loop, and four copies of the proposal's
+            // code cost mlt_step's cold start 0.2-0.3 s on lavapipe.
+            var u = vec4<f32>(0.0);
+            for (var d = 0u; d < dims_read; d++) {
+                let j = d % 4u;
+                if j == 0u {
+                    u = vec4<f32>(0.0);
+                    if !large && d < stored_dims { u = chain_texel(c, d / 4u); }
                 }
-                set_chain_texel(c, q, u);
+                u[j] = proposal_value(u[j], d);
+                if j == 3u || d + 1u == dims_read { set_chain_texel(c, d / 4u, u); }
             }
             chain.stored_dims = dims_read;
             chain.film_x = p.film.x;

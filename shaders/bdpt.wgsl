@@ -57,7 +57,7 @@ fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
     film_splat(pixel_at(film_position, frame.width, frame.height), v, dither);
 }
 
-fn record_length(segments: u32, luminance: f32) {}
+fn record_length(segments: u32) {}
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {

@@ -20,7 +20,7 @@ fn primary_sample(dim: u32) -> f32 {
 }
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {}
-fn record_length(segments: u32, luminance: f32) {}
+fn record_length(segments: u32) {}
 
 fn set_camera_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + i, v); }
 fn set_light_vertex(i: u32, v: Vertex) { set_vertex(vertex_base + light_base() + i, v); }

@@ -35,7 +35,12 @@
 // 5.3e-4 at 485k samples/s against 7.2e-4 at 182k). Longer paths include caustics (light,
 // specular, diffuse, camera), which only light tracing makes from a point light: those get a
 // full bidirectional sample of their lengths (a light vertex seen by the camera splats where it
-// projects).
+// projects). The path-traced sample also follows delta lobes past its segments to the
+// emitters they reach (mlt.wgsl rendered_apart): a light seen through glass is, like one seen
+// directly, a function of the film position (and the lobes picked), but chains given it spent
+// most of their mutations on a few pixels, and b rested on the rare large steps that land there
+// (glass-light, whose bulb is seen only through its glass: 64% of the chains on 3 segments, and
+// b 4-9% low).
 
 #import mlt
 
@@ -62,14 +67,14 @@ const MODE_FOLD: u32 = 3u;
 // counters (bootstrap): [0] rays traced, [1] paths dropped by the guard (NaN, infinite or
 // negative radiance, or a full sample cut short); then per path length k, from 2 +
 // TALLY_WORDS k: the full samples' sum of the length's luminance times tally_scale (64-bit,
-// FILM_SCALE units) and of its square (SQUARE_SCALE units).
+// FILM_SCALE units) and of its square (SQUARE_SCALE units); at k = 0 (no path has 0 segments)
+// those of the longer paths rendered apart (mlt.wgsl rendered_apart).
 const TALLY_WORDS: u32 = 4u;
 const SALT_TALLY: u32 = 0x7a11e5edu;
 const SALT_RESERVOIR: u32 = 0x2e5e2f0au;
 const SALT_STRATEGY: u32 = 0x57a7e6f1u;
 const SALT_DIRECT: u32 = 0xd1ec7e3du;
-// Direct emission of at most this many segments is path-traced (see the top of this file).
-const PATH_DIRECT_DEPTH: u32 = 2u;
+const SALT_APART: u32 = 0xa9a27a11u;
 
 // Per-dispatch parameters (see src/gpu/shader.rs DISPATCH_PARAMS_BINDING).
 @group(0) @binding(31) var<storage, read> pass_info: Pass;
@@ -78,8 +83,12 @@ var<private> stream_key: u32;
 // Direct emission: the pixel of the sample being run, and whether the path sampler runs it.
 var<private> direct_pixel: u32;
 var<private> direct_path: bool;
-// Bootstrap: the luminance of every strategy so far.
+// Bootstrap: the luminance of every strategy the chains take so far, of the path length's
+// strategies (the chains' and the short paths'), and of the strategies of longer paths rendered
+// apart (camera_rays_alone).
 var<private> total: f32;
+var<private> length_luminance: f32;
+var<private> apart_luminance: f32;
 // Chain starts: the strategy number, once chosen (< 0: the bootstrap stream's own), and the
 // reservoir.
 var<private> strategy_value: f32;
@@ -105,15 +114,24 @@ fn primary_sample(dim: u32) -> f32 {
 }
 
 fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
-    // Direct emission renders the paths of at most mlt.direct_emission segments, and only those;
-    // a light vertex seen by the camera (t = 1) lands where it projects.
+    let luminance = luminance(value);
+    // Direct emission renders the paths of at most mlt.direct_emission segments (here, where it
+    // is a full bidirectional sample: the paths rendered apart are then those alone); a light
+    // vertex seen by the camera (t = 1) lands where it projects. Their lengths' b_k sets how
+    // many samples it takes.
     if s + t - 1u <= mlt.direct_emission {
+        length_luminance += luminance;
         if pass_info.mode == MODE_DIRECT {
             direct_splat(select(direct_pixel, film_pixel(film_position), t == 1u), value);
         }
         return;
     }
-    let luminance = luminance(value);
+    // Longer paths rendered apart join direct emission's share of b, not their length's.
+    if rendered_apart(s, t) {
+        apart_luminance += luminance;
+        return;
+    }
+    length_luminance += luminance;
     if pass_info.mode == MODE_BOOTSTRAP {
         total += luminance;
         let segments = s + t - 1u;
@@ -133,13 +151,20 @@ fn record_strategy(s: u32, t: u32, film_position: vec2<f32>, value: vec3<f32>) {
     }
 }
 
-fn record_length(segments: u32, luminance: f32) {
+fn record_length(segments: u32) {
+    let luminance = length_luminance;
+    length_luminance = 0.0;
     if pass_info.mode != MODE_BOOTSTRAP { return; }
+    add_tally(segments, luminance, SALT_TALLY);
+}
+
+// Adds a full sample's luminance to tally k (the bootstrap's counters, see `counters` above).
+fn add_tally(k: u32, luminance: f32, salt: u32) {
     let v = luminance * mlt.tally_scale;
     if !(v > 0.0 && v < 3.0e38) { return; }
-    let dither = to_unit(pcg_hash(stream_key ^ pcg_hash(segments ^ SALT_TALLY)));
-    add_fixed(2u + TALLY_WORDS * segments, v * FILM_SCALE, dither);
-    add_fixed(4u + TALLY_WORDS * segments, v * v * SQUARE_SCALE, dither);
+    let dither = to_unit(pcg_hash(stream_key ^ pcg_hash(k ^ salt)));
+    add_fixed(2u + TALLY_WORDS * k, v * FILM_SCALE, dither);
+    add_fixed(4u + TALLY_WORDS * k, v * v * SQUARE_SCALE, dither);
 }
 
 // Bootstrap path i's contribution and its guard.
@@ -228,8 +253,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         stream_key = pcg_hash(pcg_hash(frame.seed ^ pcg_hash(i ^ SALT_DIRECT)) ^ pcg_hash(pass_info.sample));
         direct_path = mlt.direct_emission <= PATH_DIRECT_DEPTH;
         if direct_path {
-            let p = sample_path(mlt.direct_emission);
+            let p = sample_path(mlt.direct_emission, true);
             direct_splat(i, p.radiance);
+            // The paths past direct_emission's segments: samples of their share of b (lengths.rs).
+            add_tally(0u, luminance(p.tail), SALT_APART);
             add_direct_rays(p.rays);
             return;
         }
@@ -242,6 +269,8 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     // One call of each sampler, whichever the pass: the kernel holds each once.
     if BIDIRECTIONAL_PATHS {
         total = 0.0;
+        length_luminance = 0.0;
+        apart_luminance = 0.0;
         reservoir_sum = 0.0;
         reservoir_count = 0u;
         chosen_s = 0u;
@@ -262,6 +291,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
             return;
         }
         if bootstrap {
+            add_tally(0u, apart_luminance, SALT_APART);
             // A sample cut short (see BdptSample) has recorded part of its lengths.
             finish_bootstrap(i, full.complete, total, full.rays);
             return;
@@ -272,7 +302,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         let n = strategy_count(length);
         let v = min(to_unit(pcg_hash(stream_key ^ SALT_STRATEGY)), 0.999);
         strategy_value = (f32(select(0u, chosen_s, n > 1u)) + v) / f32(n);
-        finish_chain(i, PathSample(chosen_film, chosen_value * f32(n), full.rays), length);
+        finish_chain(i, PathSample(chosen_film, chosen_value * f32(n), full.rays, vec3<f32>(0.0)), length);
     } else {
         let segments = bootstrap_segments(path);
         let p = evaluate(segments);

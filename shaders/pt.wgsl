@@ -44,7 +44,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
     let pixel_key = pcg_hash(frame.seed ^ pcg_hash(pixel));
     for (var s = 0u; s < pass_info.samples; s++) {
         sample_key = pcg_hash(pixel_key ^ pcg_hash(pass_info.first_sample + s));
-        let p = sample_path(frame.max_depth);
+        let p = sample_path(frame.max_depth, false);
         rays += p.rays;
         let l = p.radiance;
         // A sample with a NaN, an infinity or a negative component never reaches the film.

@@ -7,8 +7,8 @@
 // The kernel defines `primary_sample(dim)`, `record_strategy(s, t, film, value)`, which receives
 // each weighted strategy's value and where it lands (the t = 1 strategy lands anywhere on the
 // film, so only the kernel can put it there: it is not in the sample's own radiance), and
-// `record_length(segments, luminance)`, each path length's luminance (the Metropolis
-// bootstrap's estimates of b per length and its chains' starts).
+// `record_length(segments)`, called once a path length's strategies are all recorded (the
+// Metropolis bootstrap's estimates of b per length and its chains' starts).
 
 #import lights
 #import camera
@@ -96,6 +96,16 @@ fn vertex_capacity() -> u32 { return frame.vertex_capacity; }
 
 var<private> vertex_base: u32;   // set by the kernel: invocation * 2 (max_depth + 1)
 var<private> bdpt_rays: u32;
+// The camera subpath's vertices 1 .. camera_delta_run all scattered by a delta lobe.
+var<private> camera_delta_run: u32;
+
+// Whether strategy (s, t) is s = 0 with every vertex between the camera and the emitter
+// scattered by a delta lobe: an emitter seen directly, through smooth glass or in mirrors. The
+// camera's rays alone make such a path (every other strategy connects or splats at a vertex that
+// is not delta), so its weight is 1.
+fn camera_rays_alone(s: u32, t: u32) -> bool {
+    return s == 0u && camera_delta_run + 2u >= t;
+}
 
 fn light_base() -> u32 { return frame.max_depth + 1u; }
 fn camera_vertex(i: u32) -> Vertex { return vertex_at(vertex_base + i); }
@@ -279,6 +289,7 @@ fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
     w.tail = 0.0;
     w.delta_before = side == 0u || is_delta_light(v);
     w.base = vertex_base + side * light_base();
+    if side == 0u { camera_delta_run = 0u; }
     set_vertex(w.base, v);
     w.prev = v;
     w.count = 1u;
@@ -351,6 +362,7 @@ fn walk_step(w_in: Walk) -> Walk {
     var pdf_rev = 0.0;
     if bs.delta {
         v.delta = 1u;
+        if !w.importance && index == camera_delta_run + 1u { camera_delta_run = index; }
         // pdf_fwd is still the density of the ray that found v: restated for a delta vertex.
         v.pdf_fwd = to_area_density(w.pdf_fwd, prev, v);
         let e = vertex_texel(w.base + index, DENSITY_TEXEL);
@@ -666,12 +678,6 @@ fn start_path() -> vec2<f32> {
     return vec2<f32>(primary_sample(stream_dim(STREAM_CAMERA, 0u)), primary_sample(stream_dim(STREAM_CAMERA, 1u)));
 }
 
-// What one path length's strategies add up to in sample_bdpt.
-struct BdptTotals {
-    luminance: f32,        // of the length's strategies
-    radiance: vec3<f32>,   // of the sample's strategies with t >= 2 so far
-}
-
 // Whether sample_bdpt runs strategy (s, t), s >= 1, of those its filter leaves (filtered_range):
 // s = t = 1 needs a pinhole to be hit, and light tracing may be left out.
 fn strategy_wanted(s: u32, t: u32, strategies: StrategyFilter) -> bool {
@@ -693,14 +699,14 @@ fn filtered_range(k: u32, range: vec2<u32>, strategies: StrategyFilter) -> vec2<
     return r;
 }
 
-// Adds strategy (s, t)'s weighted contribution c to the totals and records it.
+// Records strategy (s, t)'s weighted contribution c and adds it to `radiance` (the sample's
+// strategies with t >= 2 so far).
 fn take_strategy(s: u32, t: u32, c: Connection, film: vec2<f32>, strategies: StrategyFilter,
-                 total: ptr<function, BdptTotals>) {
+                 radiance: ptr<function, vec3<f32>>) {
     let w = select(c.weight, 1.0, strategies.unweighted);
     if w <= 0.0 || max3(c.value) <= 0.0 { return; }
-    (*total).luminance += luminance(c.value * w);
     record_strategy(s, t, select(film, c.film, t == 1u), c.value * w);
-    if t >= 2u { (*total).radiance += c.value * w; }
+    if t >= 2u { *radiance += c.value * w; }
 }
 
 // Every strategy of the paths of at most `max_segments` (<= frame.max_depth) segments.
@@ -711,7 +717,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     // (s = 0), the light subpath max_segments (t = 1).
     let counts = trace_subpaths(film, vec2<u32>(max_segments + 1u, max_segments), true);
     var radiance = vec3<f32>(0.0);
-    // By path length k (segments), so that each length's total can be recorded.
+    // By path length k (segments), so that each length can be recorded.
     let longest = min(max_segments, counts[0] + counts[1] - 1u);
     // A filter that names both s and t (a Metropolis chain start's replay) runs one length.
     var k = 1u;
@@ -721,7 +727,6 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         k_end = min(k, longest);
     }
     for (; k <= k_end; k++) {
-        var total = BdptTotals(0.0, radiance);
         // t = k + 1 - s camera vertices, at most counts[0].
         let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
         let last_s = min(k, counts[1]);
@@ -732,17 +737,16 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
         // lower on lavapipe). The light sample's code stays in the loop: a third copy of the
         // connection's code was not clearly faster and cost another 0.6 s of cold start.
         if s_range.x == 0u {
-            take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &total);
+            take_strategy(0u, k + 1u, connect_as(0u, k + 1u, CONNECT_EMITTER), film, strategies, &radiance);
         }
         for (var s = max(s_range.x, 1u); s <= s_range.y; s++) {
             let t = k + 1u - s;
             if !strategy_wanted(s, t, strategies) { continue; }
             // min(s, CONNECT_VERTICES), written so the compiler sees it is not CONNECT_EMITTER.
             let kind = select(CONNECT_VERTICES, CONNECT_LIGHT_SAMPLE, s == 1u);
-            take_strategy(s, t, connect_as(s, t, kind), film, strategies, &total);
+            take_strategy(s, t, connect_as(s, t, kind), film, strategies, &radiance);
         }
-        radiance = total.radiance;
-        record_length(k, total.luminance);
+        record_length(k);
     }
     return BdptSample(film, radiance, bdpt_rays, k > k_end);
 }
@@ -757,6 +761,7 @@ struct StrategySample {
     film: vec2<f32>,       // where it lands: the camera subpath's start, or for t = 1 the light vertex
     radiance: vec3<f32>,
     rays: u32,
+    s: u32,                // the strategy's light vertices (t = segments + 1 - s)
 }
 
 // The strategy count of multiplexed paths of `segments` segments: s = 0 .. segments, less
@@ -768,10 +773,11 @@ fn strategy_count(segments: u32) -> u32 {
 
 fn sample_strategy(segments: u32) -> StrategySample {
     bdpt_rays = 0u;
-    var out = StrategySample(start_path(), vec3<f32>(0.0), 0u);
+    var out = StrategySample(start_path(), vec3<f32>(0.0), 0u, 0u);
     let n = strategy_count(segments);
     var s = 0u;
     if n > 1u { s = min(u32(primary_sample(strategy_dim()) * f32(n)), n - 1u); }
+    out.s = s;
     let t = segments + 1u - s;
     // s = 1 connects to a new light sample: no light subpath to trace.
     let wanted = vec2<u32>(t, select(0u, s, s >= 2u));

@@ -195,17 +195,34 @@ fn evaluate(segments: u32) -> PathSample {
     if TARGET_1D {
         let x = primary_sample(0u);
         let f = (x - 0.5) * (x - 0.5);
-        return PathSample(vec2<f32>(x, 0.5), vec3<f32>(f), 0u);
+        return PathSample(vec2<f32>(x, 0.5), vec3<f32>(f), 0u, vec3<f32>(0.0));
     }
     if TARGET_TIME_1D {
         let t = primary_sample(path_time_dim());
-        return PathSample(vec2<f32>(t, 0.5), vec3<f32>(time_pulse(t)), 0u);
+        return PathSample(vec2<f32>(t, 0.5), vec3<f32>(time_pulse(t)), 0u, vec3<f32>(0.0));
     }
     if BIDIRECTIONAL {
         let p = sample_strategy(segments);
-        return PathSample(p.film, p.radiance, p.rays);
+        // The chains' target leaves out the paths rendered apart.
+        let value = select(p.radiance, vec3<f32>(0.0), rendered_apart(p.s, segments + 1u - p.s));
+        return PathSample(p.film, value, p.rays, vec3<f32>(0.0));
     }
-    return sample_path(frame.max_depth);
+    return sample_path(frame.max_depth, false);
+}
+
+// Direct emission of at most this many segments is path-traced (see mlt_start.wgsl).
+const PATH_DIRECT_DEPTH: u32 = 2u;
+
+// Whether direct emission (mlt_start.wgsl MODE_DIRECT) renders the paths of strategy (s, t)
+// apart from the chains: those of at most mlt.direct_emission segments and, where it is
+// path-traced, those the camera's rays alone make at any length (camera_rays_alone: an emitter
+// through smooth glass is a function of the film position and the lobes picked, which samples
+// stratified per pixel resolve, where the chains' b would rest on the rare large steps that land
+// on it).
+fn rendered_apart(s: u32, t: u32) -> bool {
+    if mlt.direct_emission == 0u { return false; }
+    if s + t - 1u <= mlt.direct_emission { return true; }
+    return mlt.direct_emission <= PATH_DIRECT_DEPTH && camera_rays_alone(s, t);
 }
 
 // TARGET_TIME_1D's function of time: a pulse 0.02 wide at 0.4 on a floor of 0.02, so half its

@@ -20,6 +20,7 @@ struct PathSample {
     film: vec2<f32>,       // where on the film, [0,1)^2
     radiance: vec3<f32>,   // linear RGB
     rays: u32,             // rays traced, shadow rays included
+    tail: vec3<f32>,       // the part of radiance past max_segments (sample_path's delta_tail)
 }
 
 fn vertex_dim(vertex: u32, j: u32) -> u32 {
@@ -27,8 +28,11 @@ fn vertex_dim(vertex: u32, j: u32) -> u32 {
 }
 
 
-// A path of at most `max_segments` (<= frame.max_depth) segments.
-fn sample_path(max_segments: u32) -> PathSample {
+// A path of at most `max_segments` (<= frame.max_depth) segments; with `delta_tail`, also the
+// longer paths, up to frame.max_depth segments, that reach an emitter through delta lobes alone
+// (every bounce smooth: an emitter seen through glass or in a mirror), which light sampling
+// cannot make (weight 1).
+fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
     if time_dims() > 0u { set_path_time(primary_sample(CAMERA_DIMS)); }
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
     var origin = camera_position();
@@ -38,8 +42,11 @@ fn sample_path(max_segments: u32) -> PathSample {
     var rays = 0u;
     var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
     var absorption = vec3<f32>(0.0);   // of the volume the path is in, 1/m (0: air)
+    var all_delta = true;              // every bounce so far by a delta lobe
+    var tail = vec3<f32>(0.0);
+    let last = select(max_segments, frame.max_depth, delta_tail);
     // `depth` counts segments: the one traced in this iteration is segment `depth`.
-    for (var depth = 1u; depth <= max_segments; depth++) {
+    for (var depth = 1u; depth <= last; depth++) {
         let hit = intersect(origin, dir, 3.0e38, false);
         rays++;
         if hit.triangle == NO_HIT { break; }
@@ -51,41 +58,44 @@ fn sample_path(max_segments: u32) -> PathSample {
         // Emission reached by this segment: weighted against light sampling, except for the
         // camera segment, which light sampling cannot make.
         if s.light_area_pdf > 0.0 {
-            let le = emitted(m, s.ng, wo_world);
-            if depth == 1u {
-                radiance += beta * le;
-            } else {
+            var e = beta * emitted(m, s.ng, wo_world);
+            if depth > 1u {
                 let dist2 = hit.t * hit.t;     // dir is unit length
                 let light_pdf = s.light_area_pdf * dist2 / abs(dot(s.ng, dir));
                 // After a smooth reflection or refraction light sampling had no chance: weight 1.
-                radiance += beta * le * select(mis_weight(prev_pdf, light_pdf), 1.0, prev_pdf < 0.0);
+                e *= select(mis_weight(prev_pdf, light_pdf), 1.0, prev_pdf < 0.0);
             }
+            radiance += e;
+            if depth > max_segments { tail += e; }
         }
-        if depth == max_segments { break; }
+        if depth == last { break; }
 
         let f = frame_around(s.ns);
         let wo = to_local(f, wo_world);
         // n_inside / n_outside on the side the path arrived from.
         let eta = select(1.0 / m.ior, m.ior, s.front);
 
-        // Next-event estimation: segment depth + 1 toward a point on a light.
-        let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
-                              vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))),
-                              s.position);
-        // Reflection only: the light must be on the side the path arrived from.
-        if ls.pdf > 0.0 && dot(ls.wi, s.ng_facing) > 0.0 && max3(ls.le) > 0.0 && ls.cos_light > 0.0 {
-            let wi = to_local(f, ls.wi);
-            let fr = bsdf_eval(m, wo, wi, eta, false);
-            if max3(fr) > 0.0 {
-                let start = offset_origin(s.position, s.error, s.ng_facing, ls.wi);
-                rays++;
-                if unoccluded(start, light_target(ls)) {
-                    // Delta lights cannot be hit by BSDF samples: no MIS.
-                    var w = 1.0;
-                    if ls.kind == LIGHT_AREA {
-                        w = mis_weight(ls.pdf * ls.dist2 / ls.cos_light, bsdf_pdf(m, wo, wi, eta));
+        // Next-event estimation: segment depth + 1 toward a point on a light (none past
+        // max_segments, where only delta bounces go on).
+        if !delta_tail || depth < max_segments {
+            let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
+                                  vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))),
+                                  s.position);
+            // Reflection only: the light must be on the side the path arrived from.
+            if ls.pdf > 0.0 && dot(ls.wi, s.ng_facing) > 0.0 && max3(ls.le) > 0.0 && ls.cos_light > 0.0 {
+                let wi = to_local(f, ls.wi);
+                let fr = bsdf_eval(m, wo, wi, eta, false);
+                if max3(fr) > 0.0 {
+                    let start = offset_origin(s.position, s.error, s.ng_facing, ls.wi);
+                    rays++;
+                    if unoccluded(start, light_target(ls)) {
+                        // Delta lights cannot be hit by BSDF samples: no MIS.
+                        var w = 1.0;
+                        if ls.kind == LIGHT_AREA {
+                            w = mis_weight(ls.pdf * ls.dist2 / ls.cos_light, bsdf_pdf(m, wo, wi, eta));
+                        }
+                        radiance += beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
                     }
-                    radiance += beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
                 }
             }
         }
@@ -97,6 +107,8 @@ fn sample_path(max_segments: u32) -> PathSample {
         let wi_world = to_world(f, bs.wi);
         // Reflections stay on the geometric side the path came from, refractions cross it.
         if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { break; }
+        all_delta = all_delta && bs.delta;
+        if delta_tail && depth >= max_segments && !all_delta { break; }
         beta *= bs.weight;
         if frame.rr_depth > 0u && depth >= frame.rr_depth {
             let q = min(max3(beta), 0.95);
@@ -116,5 +128,5 @@ fn sample_path(max_segments: u32) -> PathSample {
             }
         }
     }
-    return PathSample(film, radiance, rays);
+    return PathSample(film, radiance, rays, tail);
 }

@@ -17,8 +17,10 @@
 //! new start's). Normalizing each length by its own b_k and share_k keeps the resampling's
 //! allocation of chains to lengths out of the image; a length that got no chain (b_k / b below
 //! 1 / chains) is missing from it, and `missing_share` says how much. With direct emission,
-//! length 1 is rendered apart (shaders/mlt_start.wgsl MODE_DIRECT): it has no chain and is not
-//! missing.
+//! lengths 1 to `direct_depth` are rendered apart (shaders/mlt_start.wgsl MODE_DIRECT): they
+//! have no chain and are not missing. Nor is index 0 of the bidirectional sampler, whose
+//! tallies hold the longer paths direct emission also renders apart (the camera's rays alone
+//! make them, shaders/shared/mlt.wgsl `rendered_apart`): it is part of b, no length's b_k.
 //!
 //! Restarts' bootstraps in the image. From the second epoch on, the epoch's bootstrap (B full
 //! samples, or paths of the path sampler, each a uniform sample of primary-sample space) is a
@@ -93,10 +95,14 @@ impl Tallies {
         }
     }
 
+    /// Length k's sums of luminance and of its square.
+    fn sums(&self, k: usize) -> (f64, f64) {
+        (self.sums[k] as f64 / SUM_SCALE * self.unit, self.squares[k] as f64 / SQUARE_SCALE * self.unit * self.unit)
+    }
+
     /// Mean and squared standard error of length k's luminance over `n` samples.
     fn estimate(&self, k: usize, n: u64) -> (f64, f64) {
-        let sum = self.sums[k] as f64 / SUM_SCALE * self.unit;
-        let squares = self.squares[k] as f64 / SQUARE_SCALE * self.unit * self.unit;
+        let (sum, squares) = self.sums(k);
         mean_and_variance(sum, squares, n as f64)
     }
 }
@@ -136,6 +142,9 @@ pub struct Lengths {
     pub lengths: Vec<Length>,
     /// The bootstrap's full bidirectional samples (one per bootstrap path), if it ran them.
     tallies: Option<(Tallies, u64)>,
+    /// Direct emission's samples of index 0 (see the module's comment), and their count: a
+    /// tally of one length.
+    direct_samples: Option<(Tallies, u64)>,
     /// The bootstrap's b, the unit of the splat weights.
     pub b0: f64,
     large_step: f64,
@@ -168,6 +177,7 @@ impl Lengths {
         Lengths {
             lengths: vec![Length { small_scale: 1.0, ..Default::default() }; count],
             tallies: None,
+            direct_samples: None,
             b0: 0.0,
             large_step: settings.large_step as f64,
             large_weighting: settings.large_weighting,
@@ -213,6 +223,12 @@ impl Lengths {
         }
     }
 
+    /// Direct emission's samples of the longer paths it renders apart (index 0), all so far:
+    /// `samples` of them, summed in `tally`.
+    pub fn set_direct_samples(&mut self, tally: &Tallies, samples: u64) {
+        self.direct_samples = Some((tally.clone(), samples));
+    }
+
     /// The chains' lengths, after a start.
     pub fn set_chains(&mut self, segments: impl Iterator<Item = usize>) {
         self.lengths.iter_mut().for_each(|l| l.chains = 0);
@@ -246,9 +262,15 @@ impl Lengths {
     /// across lengths) and the full samples (one sample adds to every length: not independent).
     fn estimate_parts(&self, k: usize) -> (f64, f64, f64) {
         let l = &self.lengths[k];
-        let n = (l.bootstrap_paths + l.large_steps) as f64;
-        let sum = l.bootstrap_sum + l.large_sum as f64 / SUM_SCALE * self.b0;
-        let squares = l.bootstrap_square_sum + l.large_square_sum as f64 / SQUARE_SCALE * self.b0 * self.b0;
+        let mut n = (l.bootstrap_paths + l.large_steps) as f64;
+        let mut sum = l.bootstrap_sum + l.large_sum as f64 / SUM_SCALE * self.b0;
+        let mut squares = l.bootstrap_square_sum + l.large_square_sum as f64 / SQUARE_SCALE * self.b0 * self.b0;
+        // Direct emission's samples stratified per pixel (their spread counted as if they were
+        // not: a conservative error).
+        if let (0, Some((tally, samples))) = (k, &self.direct_samples) {
+            let (s, q) = tally.sums(0);
+            (n, sum, squares) = (n + *samples as f64, sum + s, squares + q);
+        }
         let (mean, var) = mean_and_variance(sum, squares, n);
         let Some((tallies, full_n)) = &self.tallies else { return (mean, var.sqrt(), 0.0) };
         let (full_mean, full_var) = tallies.estimate(k, *full_n);
@@ -264,6 +286,15 @@ impl Lengths {
     /// b_k of every length.
     pub fn per_length_b(&self) -> Vec<f64> {
         (0..self.lengths.len()).map(|k| self.estimate(k).0).collect()
+    }
+
+    /// The part of b that direct emission renders: lengths 1 to `direct_depth` and the longer
+    /// paths of index 0 (see the module's comment); 0 without direct emission.
+    pub fn direct_b(&self) -> f64 {
+        if self.direct_depth == 0 {
+            return 0.0;
+        }
+        (0..=self.direct_depth.min(self.lengths.len() - 1)).map(|k| self.estimate(k).0).sum()
     }
 
     /// The pooled b: the sum of the lengths' b_k.
@@ -289,7 +320,7 @@ impl Lengths {
         // alone has the length this epoch.
         let rendered = |k: usize| {
             self.lengths[k].chains > 0
-                || (1..=self.direct_depth).contains(&k)
+                || self.direct_depth > 0 && k <= self.direct_depth
                 || self.bootstrap_density[k] >= BOOTSTRAP_ALONE
         };
         let missing = (0..self.lengths.len()).filter(|&k| !rendered(k)).fold(0.0, |m, k| m + self.estimate(k).0);

@@ -8,7 +8,8 @@
 //! of lengths.rs refreshed as large steps refine b, and restarts from fresh bootstraps.
 //! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
 //! (lengths.rs states the estimator), plus, on the bidirectional sampler, the short paths
-//! (emitters seen directly, direct lighting), which the chains leave out: their own stratified
+//! (emitters seen directly, direct lighting) and the emitters seen through delta lobes (glass,
+//! mirrors), which the chains leave out: their own stratified
 //! samples per pixel (shaders/mlt_start.wgsl MODE_DIRECT), as many as the chains would have
 //! spent there.
 
@@ -181,6 +182,8 @@ pub struct MltStart {
     pub done: u32,
     /// Direct emission: samples per pixel done so far.
     direct_samples: u32,
+    /// Direct emission's sums of the longer paths it renders apart (mlt_start.wgsl tally 0).
+    direct_tally: lengths::Tallies,
     rays: u64,
     guarded: u64,
     /// Per length, the full bidirectional samples' luminance sums (bootstrap counters' units).
@@ -317,6 +320,7 @@ impl MltStart {
             state_dims,
             done: 0,
             direct_samples: 0,
+            direct_tally: lengths::Tallies::new(1, 1.0 / params.tally_scale as f64),
             rays: 0,
             guarded: 0,
             tallies: lengths::Tallies::new(length_count, 1.0 / params.tally_scale as f64),
@@ -459,6 +463,7 @@ impl MltStart {
             }
         }
         self.direct_samples_to(settings::DIRECT_SAMPLES_FIRST)?;
+        lengths.set_direct_samples(&self.direct_tally, self.direct_paths());
         let stats = MltStats {
             rays: self.rays,
             bootstrap_guarded: self.guarded,
@@ -479,7 +484,7 @@ impl MltStart {
             sweep: Sweep::new(self.settings.chains),
             state_dims: self.state_dims,
             sampler: self.settings.sampler,
-            b,
+            b: lengths.b(),
             b_error: lengths.b_error(),
             lengths,
             stats,
@@ -501,6 +506,11 @@ impl MltStart {
     fn contributions(&self) -> GpuResult<Vec<f32>> {
         let words = self.resampling.download()?;
         Ok(bytemuck::cast_slice::<u8, f32>(&words)[..self.settings.bootstrap as usize].to_vec())
+    }
+
+    /// Direct emission's samples so far, of all pixels.
+    fn direct_paths(&self) -> u64 {
+        self.direct_samples as u64 * self.width as u64 * self.height as u64
     }
 
     /// Whether direct emission renders the short paths apart (mlt_start.wgsl MODE_DIRECT).
@@ -535,8 +545,10 @@ impl MltStart {
                 rec.timestamp();
             })?;
         self.gpu.direct += t.iter().sum::<f64>();
-        let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download_range(0, 8)?).to_vec();
+        // The rays (64-bit), then the tally of the paths past direct_emission's segments.
+        let c: Vec<u32> = bytemuck::cast_slice(&self.counters.download_range(0, 24)?).to_vec();
         self.rays += c[0] as u64 | (c[1] as u64) << 32;
+        self.direct_tally.add(&c[2..]);
         self.direct_samples = samples;
         Ok(())
     }
@@ -817,11 +829,12 @@ impl Mlt {
     /// share of b in the paths it renders (see DIRECT_SAMPLES_PER_MUTATION).
     fn direct_samples_to_mutations(&mut self) -> GpuResult<()> {
         let per_pixel = self.stats.mutations as f64 / self.pixels() as f64;
-        let direct_b: f64 = self.lengths.per_length_b().iter().skip(1).take(self.direct_depth() as usize).sum();
-        let share = direct_b / self.b.max(f64::MIN_POSITIVE);
+        let share = self.lengths.direct_b() / self.b.max(f64::MIN_POSITIVE);
         let samples = (per_pixel * share * settings::DIRECT_SAMPLES_PER_MUTATION).ceil().min(u32::MAX as f64) as u32;
         let (rays, seconds) = (self.start.rays, self.start.gpu.direct);
         self.start.direct_samples_to(samples)?;
+        self.lengths.set_direct_samples(&self.start.direct_tally, self.start.direct_paths());
+        (self.b, self.b_error) = (self.lengths.b(), self.lengths.b_error());
         self.stats.rays += self.start.rays - rays;
         self.stats.gpu.direct += self.start.gpu.direct - seconds;
         Ok(())

@@ -503,10 +503,34 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
     assert!(chains.lengths.lengths[1].chains > 0, "the light is seen: some chains should have one segment");
     check_against_bdpt("cornell-box", || settings(false), "direct emission by chains");
     // Up to two segments the direct samples are path-traced; deeper ones are full bidirectional
-    // samples (shaders/mlt_start.wgsl PATH_DIRECT_DEPTH), since a path tracer misses caustics
+    // samples (shaders/shared/mlt.wgsl PATH_DIRECT_DEPTH), since a path tracer misses caustics
     // from a point light: spot-caustic's (spot light, glass sphere, wall, camera: four segments).
     let deep = || MltSettings { direct_depth: 4, ..settings(true) };
     check_against_bdpt("spot-caustic", deep, "direct emission to four segments");
+}
+
+#[test]
+fn emitters_seen_through_glass_are_rendered_apart_from_the_chains() {
+    // glass-light's bulb is seen only through its glass shell: at three segments (camera, glass,
+    // glass, bulb) every path is one the camera's rays alone make, so direct emission renders
+    // the image and no chain starts; per block as the path tracer's (8 seeds of each; the bulb
+    // covers a few of the 4x4 blocks at 32x32).
+    let scene = common::load(&common::repo_path("scenes/glass-light.gltf"));
+    let (w, h, depth) = (32, 32, 3);
+    let pt = |seed| PtRender { width: w, height: h, spp: 64, max_depth: depth, seed, ..Default::default() };
+    let references: Vec<Image> = (1..9).map(|seed| pt(seed).run(&scene).0).collect();
+    let settings = || MltSettings { chains: 1024, bootstrap: CHECK_BOOTSTRAP, ..Default::default() };
+    let renders: Vec<(Image, Mlt)> =
+        (0..8).map(|seed| mlt_render_to_depth(&scene, (w, h, depth), 64, 40 + seed, settings())).collect();
+    for (_, mlt) in &renders {
+        assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on the bulb seen through glass");
+        assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
+        assert!(mlt.b > 0.0, "the bulb is in b");
+    }
+    let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
+    assert!(references[0].mean_luminance() > 0.0, "the bulb is seen");
+    let (mean_z2, max_z) = block_agreement(&images, &references, 4);
+    assert_blocks_agree(mean_z2, max_z, "glass-light, 3 segments, direct emission");
 }
 
 #[test]

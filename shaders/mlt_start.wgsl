@@ -35,10 +35,10 @@
 // 5.3e-4 at 485k samples/s against 7.2e-4 at 182k). Longer paths include caustics (light,
 // specular, diffuse, camera), which only light tracing makes from a point light: those get a
 // full bidirectional sample of their lengths (a light vertex seen by the camera splats where it
-// projects). The path-traced sample also follows delta lobes past its segments to the
-// emitters they reach (mlt.wgsl rendered_apart): a light seen through glass is, like one seen
-// directly, a function of the film position (and the lobes picked), but chains given it spent
-// most of their mutations on a few pixels, and b rested on the rare large steps that land there
+// projects). The path-traced sample does not count the camera's leading delta bounces
+// (mlt.wgsl rendered_apart): a light seen through glass is, like one seen directly, a function
+// of the film position (and the lobes picked), but chains given it spent most of their
+// mutations on a few pixels, and b rested on the rare large steps that land there
 // (glass-light, whose bulb is seen only through its glass: 64% of the chains on 3 segments, and
 // b 4-9% low).
 
@@ -85,7 +85,7 @@ var<private> direct_pixel: u32;
 var<private> direct_path: bool;
 // Bootstrap: the luminance of every strategy the chains take so far, of the path length's
 // strategies (the chains' and the short paths'), and of the strategies of longer paths rendered
-// apart (camera_rays_alone).
+// apart (mlt.wgsl rendered_apart).
 var<private> total: f32;
 var<private> length_luminance: f32;
 var<private> apart_luminance: f32;

@@ -99,12 +99,14 @@ var<private> bdpt_rays: u32;
 // The camera subpath's vertices 1 .. camera_delta_run all scattered by a delta lobe.
 var<private> camera_delta_run: u32;
 
-// Whether strategy (s, t) is s = 0 with every vertex between the camera and the emitter
-// scattered by a delta lobe: an emitter seen directly, through smooth glass or in mirrors. The
-// camera's rays alone make such a path (every other strategy connects or splats at a vertex that
-// is not delta), so its weight is 1.
-fn camera_rays_alone(s: u32, t: u32) -> bool {
-    return s == 0u && camera_delta_run + 2u >= t;
+// The vertices after the camera that scatter by a delta lobe, all of them in a row, in the path
+// of a strategy with t camera vertices (those before its connection or emitter: at most t - 2).
+// A path whose segments past them are few is one that the camera's rays and light sampling make
+// (an emitter, or a surface lit directly, seen through smooth glass or in mirrors): every other
+// strategy connects or splats at one of those delta vertices.
+fn camera_delta_prefix(t: u32) -> u32 {
+    if t < 2u { return 0u; }
+    return min(camera_delta_run, t - 2u);
 }
 
 fn light_base() -> u32 { return frame.max_depth + 1u; }

@@ -215,14 +215,17 @@ const PATH_DIRECT_DEPTH: u32 = 2u;
 
 // Whether direct emission (mlt_start.wgsl MODE_DIRECT) renders the paths of strategy (s, t)
 // apart from the chains: those of at most mlt.direct_emission segments and, where it is
-// path-traced, those the camera's rays alone make at any length (camera_rays_alone: an emitter
-// through smooth glass is a function of the film position and the lobes picked, which samples
-// stratified per pixel resolve, where the chains' b would rest on the rare large steps that land
-// on it).
+// path-traced, those of at most that many past the camera's delta prefix (camera_delta_prefix:
+// an emitter, or with two segments a surface lit directly, seen through smooth glass or in
+// mirrors). The camera's rays and light sampling make them, as easily as those seen directly:
+// the chains spent most of their mutations there on a few pixels, and their b rested on the
+// rare large steps that land on them. For s >= 2 the count past the prefix is at least s + 1,
+// so only the path tracer's strategies (s = 0, 1) give such paths.
 fn rendered_apart(s: u32, t: u32) -> bool {
     if mlt.direct_emission == 0u { return false; }
-    if s + t - 1u <= mlt.direct_emission { return true; }
-    return mlt.direct_emission <= PATH_DIRECT_DEPTH && camera_rays_alone(s, t);
+    let segments = s + t - 1u;
+    if segments <= mlt.direct_emission { return true; }
+    return mlt.direct_emission <= PATH_DIRECT_DEPTH && segments - camera_delta_prefix(t) <= mlt.direct_emission;
 }
 
 // TARGET_TIME_1D's function of time: a pulse 0.02 wide at 0.4 on a floor of 0.02, so half its

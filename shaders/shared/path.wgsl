@@ -29,9 +29,9 @@ fn vertex_dim(vertex: u32, j: u32) -> u32 {
 
 
 // A path of at most `max_segments` (<= frame.max_depth) segments; with `delta_tail`, also the
-// longer paths, up to frame.max_depth segments, that reach an emitter through delta lobes alone
-// (every bounce smooth: an emitter seen through glass or in a mirror), which light sampling
-// cannot make (weight 1).
+// longer ones, up to frame.max_depth segments, that have at most `max_segments` past the
+// camera's leading delta bounces (an emitter, or a surface lit directly, seen through smooth
+// glass or in a mirror: mlt.wgsl rendered_apart).
 fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
     if time_dims() > 0u { set_path_time(primary_sample(CAMERA_DIMS)); }
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));
@@ -42,8 +42,8 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
     var rays = 0u;
     var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
     var absorption = vec3<f32>(0.0);   // of the volume the path is in, 1/m (0: air)
-    var all_delta = true;              // every bounce so far by a delta lobe
-    var tail = vec3<f32>(0.0);
+    var prefix = 0u;                   // delta_tail: vertices 1 .. prefix bounced by delta lobes
+    var tail = vec3<f32>(0.0);         // what paths of more than max_segments segments gave
     let last = select(max_segments, frame.max_depth, delta_tail);
     // `depth` counts segments: the one traced in this iteration is segment `depth`.
     for (var depth = 1u; depth <= last; depth++) {
@@ -75,9 +75,9 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
         // n_inside / n_outside on the side the path arrived from.
         let eta = select(1.0 / m.ior, m.ior, s.front);
 
-        // Next-event estimation: segment depth + 1 toward a point on a light (none past
-        // max_segments, where only delta bounces go on).
-        if !delta_tail || depth < max_segments {
+        // Next-event estimation: segment depth + 1 toward a point on a light, if it keeps
+        // within max_segments past the delta prefix.
+        if depth - prefix < max_segments {
             let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
                                   vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))),
                                   s.position);
@@ -94,7 +94,9 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
                         if ls.kind == LIGHT_AREA {
                             w = mis_weight(ls.pdf * ls.dist2 / ls.cos_light, bsdf_pdf(m, wo, wi, eta));
                         }
-                        radiance += beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
+                        let c = beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
+                        radiance += c;
+                        if depth >= max_segments { tail += c; }
                     }
                 }
             }
@@ -107,8 +109,10 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
         let wi_world = to_world(f, bs.wi);
         // Reflections stay on the geometric side the path came from, refractions cross it.
         if (dot(wi_world, s.ng_facing) > 0.0) != (bs.wi.z > 0.0) { break; }
-        all_delta = all_delta && bs.delta;
-        if delta_tail && depth >= max_segments && !all_delta { break; }
+        if delta_tail {
+            if bs.delta && prefix + 1u == depth { prefix = depth; }
+            if depth + 1u - prefix > max_segments { break; }
+        }
         beta *= bs.weight;
         if frame.rr_depth > 0u && depth >= frame.rr_depth {
             let q = min(max3(beta), 0.95);

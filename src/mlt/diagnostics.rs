@@ -39,6 +39,8 @@ pub struct Diagnostics {
     pub lengths: Vec<(usize, u32, f64, f64)>,
     /// The fraction of b in path lengths that got no chain (missing from the image).
     pub missing_share: f64,
+    /// The fraction of b that direct emission renders apart from the chains.
+    pub direct_share: f64,
 }
 
 /// What the chain runs so far say: their summed effective sample size, how many were stuck,
@@ -153,6 +155,7 @@ impl Mlt {
                 .filter(|l| l.1 > 0 || (1..=self.lengths.direct_depth).contains(&l.0))
                 .collect(),
             missing_share: self.lengths.missing_share(),
+            direct_share: if self.b > 0.0 { self.lengths.direct_b() / self.b } else { 0.0 },
         })
     }
 }
@@ -173,6 +176,7 @@ impl Diagnostics {
             ),
             ("b_ci95".into(), format!("{:.6e} {:.6e}", self.b_ci95.0, self.b_ci95.1)),
             ("b_missing_share".into(), format!("{:.3e}", self.missing_share)),
+            ("b_direct_share".into(), format!("{:.3e}", self.direct_share)),
             ("lengths".into(), self.length_table()),
             ("effective_sample_size".into(), format!("{:.0}", self.ess)),
             (
@@ -195,7 +199,7 @@ impl Diagnostics {
     pub fn report(&self) -> String {
         format!(
             "acceptance {:.3} (per chain run: 5% {:.3}, median {:.3}, 95% {:.3}); stuck chain runs {} of {} (>= {} rejections in a row)\n\
-             b {:.5} (95% CI {:.5} .. {:.5}; {:.2e} of it in path lengths without chains); effective sample size {:.0} of {} mutations ({:.1}%)\n\
+             b {:.5} (95% CI {:.5} .. {:.5}; {:.3} of it rendered apart by direct emission, {:.2e} in path lengths without chains); effective sample size {:.0} of {} mutations ({:.1}%)\n\
              path lengths (segments:chains:b_k:size factor): {}\n\
              GPU time: bootstrap {:.3} s, chain starts {:.3} s, iterations {:.3} s, direct emission {:.3} s",
             self.acceptance,
@@ -208,6 +212,7 @@ impl Diagnostics {
             self.b,
             self.b_ci95.0,
             self.b_ci95.1,
+            self.direct_share,
             self.missing_share,
             self.ess,
             self.mutations,

@@ -78,10 +78,10 @@ pub const DEFAULT_FILM_STEP_PIXELS: (f32, f32) = (0.5, 16.0);
 /// Three makes the Cornell box a path tracer's scene; two keeps every caustic with the chains.
 /// Up to two segments the direct samples are path-traced (shaders/shared/mlt.wgsl
 /// PATH_DIRECT_DEPTH): at 128x128 and 20 s the Cornell box's relMSE went from 3.21e-3 (3.30e-3)
-/// with full bidirectional samples to 2.14e-3 (2.33e-3). Path-traced, they also take the
-/// emitters reached through delta lobes alone at any depth (`rendered_apart` there): on
-/// glass-light (128x128, depth 12, 20 s, seeds 1-6) the mean's error went from -11% .. +2.8%
-/// to -0.6% .. +2.7% and the RMSE from 2.4-9.0 to 2.2-4.5.
+/// with full bidirectional samples to 2.14e-3 (2.33e-3). Path-traced, they do not count the
+/// camera's leading delta bounces (`rendered_apart` there): emitters seen through glass alone,
+/// on glass-light (128x128, depth 12, 20 s, seeds 1-6), took the mean's error from -11% ..
+/// +2.8% to -0.6% .. +2.7% and the RMSE from 2.4-9.0 to 2.2-4.5.
 pub const DEFAULT_DIRECT_DEPTH: u32 = 2;
 /// Direct emission (`MltSettings::direct_emission`): its samples per pixel are this times the
 /// mutations per pixel the chains would have spent on the paths it renders (the mutations per
@@ -160,8 +160,8 @@ pub struct MltSettings {
     pub time_mutation_size: Option<(f32, f32)>,
     /// Bidirectional sampler: the paths of at most `direct_depth` segments (emitters seen
     /// directly, direct lighting) are rendered with independent samples stratified per pixel
-    /// (path-traced up to two segments, with the emitters seen through delta lobes at any
-    /// depth; full bidirectional samples beyond), and the chains sample the other paths
+    /// (path-traced up to two segments, not counting the camera's leading delta bounces; full
+    /// bidirectional samples beyond), and the chains sample the other paths
     /// (shaders/mlt_start.wgsl MODE_DIRECT); false: chains take them as any other length.
     pub direct_emission: bool,
     /// With `direct_emission`, the paths of at most this many segments are rendered apart

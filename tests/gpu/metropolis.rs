@@ -510,7 +510,7 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
 }
 
 #[test]
-fn emitters_seen_through_glass_are_rendered_apart_from_the_chains() {
+fn what_is_seen_through_glass_is_rendered_apart_from_the_chains() {
     // glass-light's bulb is seen only through its glass shell: at three segments (camera, glass,
     // glass, bulb) every path is one the camera's rays alone make, so direct emission renders
     // the image and no chain starts; per block as the path tracer's (8 seeds of each; the bulb
@@ -531,6 +531,14 @@ fn emitters_seen_through_glass_are_rendered_apart_from_the_chains() {
     assert!(references[0].mean_luminance() > 0.0, "the bulb is seen");
     let (mean_z2, max_z) = block_agreement(&images, &references, 4);
     assert_blocks_agree(mean_z2, max_z, "glass-light, 3 segments, direct emission");
+    // caustic-sphere's floor seen through the glass sphere, lit directly (camera, glass, glass,
+    // floor, light): past the delta bounces a path of two segments, rendered apart too (index 0
+    // of the lengths holds their share of b). The images of every scene are checked against bdpt
+    // per block above.
+    let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
+    let (_, mlt) = mlt_render(&scene, 16, 16, 4, 1, settings());
+    let apart = mlt.lengths.per_length_b()[0];
+    assert!(apart > 0.0 && apart < mlt.b, "caustic-sphere: b apart {apart} of {}", mlt.b);
 }
 
 #[test]

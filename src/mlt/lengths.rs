@@ -19,8 +19,8 @@
 //! 1 / chains) is missing from it, and `missing_share` says how much. With direct emission,
 //! lengths 1 to `direct_depth` are rendered apart (shaders/mlt_start.wgsl MODE_DIRECT): they
 //! have no chain and are not missing. Nor is index 0 of the bidirectional sampler, whose
-//! tallies hold the longer paths direct emission also renders apart (the camera's rays alone
-//! make them, shaders/shared/mlt.wgsl `rendered_apart`): it is part of b, no length's b_k.
+//! tallies hold the longer paths direct emission also renders apart (seen through delta lobes,
+//! shaders/shared/mlt.wgsl `rendered_apart`): it is part of b, no length's b_k.
 //!
 //! Restarts' bootstraps in the image. From the second epoch on, the epoch's bootstrap (B full
 //! samples, or paths of the path sampler, each a uniform sample of primary-sample space) is a

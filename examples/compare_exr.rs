@@ -2,7 +2,8 @@
 //! with `--mean OUT.exr` their average written as a combined reference.
 //!
 //! `cargo run --release --example compare_exr -- A.exr B.exr [--mean OUT.exr | --worst K]`
-//! (`--worst K`: the K pixels of A that hold most of its relMSE against B, with their share).
+//! (`--worst K`: the K pixels of A that hold most of its relMSE against B, with their share,
+//! and the relMSE less their terms).
 
 use anyhow::{bail, Result};
 use std::path::Path;
@@ -44,12 +45,16 @@ fn worst(a: &Image, b: &Image, k: usize) {
         .zip(&b.pixels)
         .enumerate()
         .map(|(i, (p, q))| {
-            (i, (0..3).map(|c| (p[c] - q[c]) as f64).map(|d| d * d).sum::<f64>() / (luminance(*q).powi(2) + 0.01))
+            // The pixel's terms of metrics::compare's relMSE.
+            (i, (0..3).map(|c| ((p[c] - q[c]) as f64).powi(2) / ((q[c] as f64).powi(2) + 0.01)).sum::<f64>())
         })
         .collect();
     let total: f64 = terms.iter().map(|t| t.1).sum();
     let mut sorted = terms.clone();
     sorted.sort_by(|x, y| y.1.total_cmp(&x.1));
+    let worst_sum: f64 = sorted.iter().take(k).map(|t| t.1).sum();
+    // The relMSE of the other pixels (over all of them): a figure that fireflies do not set.
+    println!("relmse without these {k} pixels {:.4e}", (total - worst_sum) / (3 * terms.len()) as f64);
     for &(i, t) in sorted.iter().take(k) {
         let (x, y) = (i as u32 % a.width, i as u32 / a.width);
         println!(

@@ -63,7 +63,8 @@ const MODE_FOLD: u32 = 3u;
 // the contributions, then writes the bootstrap path chain c starts from at c.
 @group(0) @binding(8) var<storage, read_write> resampling: array<u32>;
 @group(0) @binding(11) var<storage, read_write> chains: array<Chain>;
-// counters (direct emission): [0] and [1] the rays traced, 64-bit.
+// counters (direct emission): [0] and [1] the rays traced, 64-bit; then tally 0 (as below) of
+// the paths past its segments.
 // counters (bootstrap): [0] rays traced, [1] paths dropped by the guard (NaN, infinite or
 // negative radiance, or a full sample cut short); then per path length k, from 2 +
 // TALLY_WORDS k: the full samples' sum of the length's luminance times tally_scale (64-bit,

@@ -102,7 +102,7 @@ var<private> camera_delta_run: u32;
 // The vertices after the camera that scatter by a delta lobe, all of them in a row, in the path
 // of a strategy with t camera vertices (those before its connection or emitter: at most t - 2).
 // A path whose segments past them are few is one that the camera's rays and light sampling make
-// (an emitter, or a surface lit directly, seen through smooth glass or in mirrors): every other
+// (an emitter, or a surface lit directly, seen through smooth glass or reflected by it): every other
 // strategy connects or splats at one of those delta vertices.
 fn camera_delta_prefix(t: u32) -> u32 {
     if t < 2u { return 0u; }

@@ -31,7 +31,7 @@ fn vertex_dim(vertex: u32, j: u32) -> u32 {
 // A path of at most `max_segments` (<= frame.max_depth) segments; with `delta_tail`, also the
 // longer ones, up to frame.max_depth segments, that have at most `max_segments` past the
 // camera's leading delta bounces (an emitter, or a surface lit directly, seen through smooth
-// glass or in a mirror: mlt.wgsl rendered_apart).
+// glass or reflected by it: mlt.wgsl rendered_apart).
 fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
     if time_dims() > 0u { set_path_time(primary_sample(CAMERA_DIMS)); }
     let film = vec2<f32>(primary_sample(0u), primary_sample(1u));

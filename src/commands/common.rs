@@ -167,7 +167,7 @@ pub struct MltArgs {
     pub direct_emission_by_chains: bool,
     /// Paths of at most this many segments are rendered apart from the chains with stratified
     /// samples per pixel (1: emitters seen directly; 2: also direct lighting; path-traced up to
-    /// 2, where the camera's leading bounces off smooth glass and mirrors are not counted;
+    /// 2, where the camera's leading bounces off and through smooth glass are not counted;
     /// bidirectional beyond), so the chains spend their mutations on the longer paths (bdpt
     /// sampler).
     #[arg(long, default_value_t = settings::DEFAULT_DIRECT_DEPTH, value_parser = clap::value_parser!(u32).range(1..))]

@@ -8,8 +8,8 @@
 //! of lengths.rs refreshed as large steps refine b, and restarts from fresh bootstraps.
 //! The image is sum(splats) * b_0 * pixels / mutations, the splats weighted per length
 //! (lengths.rs states the estimator), plus, on the bidirectional sampler, the short paths
-//! (emitters seen directly, direct lighting), also where seen through delta lobes (glass,
-//! mirrors), which the chains leave out: their own stratified
+//! (emitters seen directly, direct lighting), also where seen through delta lobes (smooth
+//! glass, or reflected by it), which the chains leave out: their own stratified
 //! samples per pixel (shaders/mlt_start.wgsl MODE_DIRECT), as many as the chains would have
 //! spent there.
 

@@ -172,18 +172,20 @@ fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
     let t = transmission_share(m);
     var pdf = (1.0 - t) * brdf_pdf(m, wo, wi);
     if USE_TRANSMISSION {
-        if t > 0.0 && m.alpha > SMOOTH_ALPHA && wo.z > 0.0 && wi.z > 0.0 {
-            let h = normalize(wo + wi);
-            pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
-        }
-        if t > 0.0 && m.alpha > SMOOTH_ALPHA && wi.z < 0.0 {
-            let h = refraction_half_vector(wo, wi, eta);
-            if h.z > 0.0 {
-                let cos_oh = dot(wo, h);
-                let cos_ih = dot(wi, h);
-                let denom = cos_ih + cos_oh / eta;
-                let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
-                pdf += t * (1.0 - dielectric_fresnel(cos_oh, eta)) * d_visible * abs(cos_ih) / (denom * denom);
+        if t > 0.0 && m.alpha > SMOOTH_ALPHA {
+            if wo.z > 0.0 && wi.z > 0.0 {
+                let h = normalize(wo + wi);
+                pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
+            }
+            if wi.z < 0.0 {
+                let h = refraction_half_vector(wo, wi, eta);
+                if h.z > 0.0 {
+                    let cos_oh = dot(wo, h);
+                    let cos_ih = dot(wi, h);
+                    let denom = cos_ih + cos_oh / eta;
+                    let d_visible = ggx_g1(m.alpha, wo.z) * ggx_d(m.alpha, h.z) * cos_oh / wo.z;
+                    pdf += t * (1.0 - dielectric_fresnel(cos_oh, eta)) * d_visible * abs(cos_ih) / (denom * denom);
+                }
             }
         }
     }

@@ -72,7 +72,6 @@ fn instance_now(j: u32) -> Instance {
             let t = vec3<f32>(m[0].w, m[1].w, m[2].w);
             a.world_from_mesh = m;
             a.mesh_from_world = array<vec4<f32>, 3>(vec4<f32>(r0, -dot(r0, t)), vec4<f32>(r1, -dot(r1, t)), vec4<f32>(r2, -dot(r2, t)));
-            return a;
         }
     }
     return a;

@@ -217,9 +217,9 @@ const PATH_DIRECT_DEPTH: u32 = 2u;
 // apart from the chains: those of at most mlt.direct_emission segments and, where it is
 // path-traced, those of at most that many past the camera's delta prefix (camera_delta_prefix:
 // an emitter, or with two segments a surface lit directly, seen through smooth glass or
-// reflected by it). The camera's rays and light sampling make them, as easily as those seen directly:
-// the chains spent most of their mutations there on a few pixels, and their b rested on the
-// rare large steps that land on them. For s >= 2 the count past the prefix is at least s + 1,
+// reflected by it). The camera's rays and light sampling make them, as easily as those seen
+// directly: the chains spent most of their mutations there on a few pixels, and their b rested
+// on the rare large steps that land on them. For s >= 2 the count past the prefix is at least s + 1,
 // so only the path tracer's strategies (s = 0, 1) give such paths.
 fn rendered_apart(s: u32, t: u32) -> bool {
     if mlt.direct_emission == 0u { return false; }

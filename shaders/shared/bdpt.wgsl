@@ -719,8 +719,12 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     // (s = 0), the light subpath max_segments (t = 1).
     let counts = trace_subpaths(film, vec2<u32>(max_segments + 1u, max_segments), true);
     var radiance = vec3<f32>(0.0);
+    // Light vertices a strategy can use: next-event estimation (s = 1) samples a light of its
+    // own, so it runs where the light subpath has no vertex (its emission sample carried
+    // nothing, as from a black texel of an emissive texture).
+    let light_count = max(counts[1], 1u);
     // By path length k (segments), so that each length can be recorded.
-    let longest = min(max_segments, counts[0] + counts[1] - 1u);
+    let longest = min(max_segments, counts[0] + light_count - 1u);
     // A filter that names both s and t (a Metropolis chain start's replay) runs one length.
     var k = 1u;
     var k_end = longest;
@@ -731,7 +735,7 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     for (; k <= k_end; k++) {
         // t = k + 1 - s camera vertices, at most counts[0].
         let first_s = select(0u, k + 1u - counts[0], k + 1u > counts[0]);
-        let last_s = min(k, counts[1]);
+        let last_s = min(k, light_count);
         let s_range = filtered_range(k, vec2<u32>(first_s, last_s), strategies);
         // s = 0 (the camera subpath reached an emitter) in a block of its own, before the
         // others as before: lavapipe runs every branch of a loop's body, its lanes masked, so a

@@ -781,8 +781,9 @@ impl Mlt {
             }
         }
         self.stats.mutations += iterations as u64 * count as u64;
-        // Without light (b = 0) there is nothing to sample: the image stays black.
-        let Some(bindings) = &self.step_bindings else { return Ok(()) };
+        // Without chains direct emission renders all there is, in proportion to the mutations
+        // as always (without light, b = 0, nothing: the image stays black).
+        let Some(bindings) = &self.step_bindings else { return self.direct_samples_to_mutations() };
         let it = self.stats.iterations;
         let mut totals = [0u64; lengths::COUNTER_TOTALS];
         let mut done = 0;

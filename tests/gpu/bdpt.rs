@@ -177,6 +177,34 @@ fn a_light_touching_a_surface_stays_finite() {
     assert_agrees(&s, "a light standing on the floor", 256, 32);
 }
 
+/// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
+/// black texel carries nothing, but next-event estimation (s = 1), which samples the light
+/// anew, must still run for that sample (it was skipped, and bdpt's floor read 21% dark).
+#[test]
+fn an_emitter_with_black_texels_lights_bdpt_as_it_lights_pt() {
+    use crate::common::gltf_writer::{png_data_uri, GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
+    let white_black = g.texture(
+        serde_json::json!({"uri": png_data_uri(2, 1, &[255, 255, 255, 255, 0, 0, 0, 255])}),
+        serde_json::json!({"magFilter": 9728, "minFilter": 9728}),
+    );
+    g.materials[light]["emissiveTexture"] = serde_json::json!({"index": white_black});
+    let big = 3.0;
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    // A 1 x 1 quad at height 1 facing down; u runs along x, so its -x half is white.
+    let corners = [[-0.5, 1.0, -0.5], [0.5, 1.0, -0.5], [0.5, 1.0, 0.5], [-0.5, 1.0, 0.5]];
+    let uv = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    let light_mesh = g.mesh_uv(&corners, &[0, 1, 2, 0, 2, 3], &uv, None, Some(light));
+    g.mesh_node(floor_mesh);
+    g.mesh_node(light_mesh);
+    // Looking down at the floor from below the light's height: the light is out of view.
+    g.camera("floor", [0.0, 0.8, 2.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    let s = common::write_and_load(&g, "half-black-light");
+    assert_agrees(&s, "an emitter with black texels", 256, 32);
+}
+
 /// One path of shaders/mis_check.wgsl: its strategies' MIS weights summed, the strategies that
 /// could make it but gave no weight and those that cannot but gave one, and its length.
 struct MisPath {

@@ -488,6 +488,9 @@ fn emitters_seen_directly_are_rendered_apart_from_the_chains() {
         for (_, mlt) in &renders {
             assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on a path of {depth} segments");
             assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
+            // All of b is rendered apart: a direct sample per pixel for each mutation per pixel.
+            let samples = mlt.direct_samples().unwrap();
+            assert!((128..=129).contains(&samples), "{depth} segments: {samples} direct samples per pixel, not 128");
         }
         let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
         let (mean_z2, max_z) = block_agreement(&images, &references, 4);
@@ -526,6 +529,8 @@ fn what_is_seen_through_glass_is_rendered_apart_from_the_chains() {
         assert!(mlt.lengths.lengths.iter().all(|l| l.chains == 0), "a chain started on the bulb seen through glass");
         assert_eq!(mlt.diagnostics().unwrap().missing_share, 0.0);
         assert!(mlt.b > 0.0, "the bulb is in b");
+        let samples = mlt.direct_samples().unwrap();
+        assert!((64..=65).contains(&samples), "{samples} direct samples per pixel, not 64");
     }
     let images: Vec<Image> = renders.into_iter().map(|(i, _)| i).collect();
     assert!(references[0].mean_luminance() > 0.0, "the bulb is seen");

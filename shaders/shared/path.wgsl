@@ -81,11 +81,14 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
             let ls = sample_light(primary_sample(vertex_dim(depth, 0u)),
                                   vec2<f32>(primary_sample(vertex_dim(depth, 1u)), primary_sample(vertex_dim(depth, 2u))),
                                   s.position);
-            // Reflection only: the light must be on the side the path arrived from.
+            // Reflection only: the light must be on the side the path arrived from, by the
+            // geometric normal and by the shading normal (as BSDF sampling keeps its samples:
+            // below the shading hemisphere a refracting BSDF evaluates its transmission lobe,
+            // and wi.z < 0 made the contribution negative).
             if ls.pdf > 0.0 && dot(ls.wi, s.ng_facing) > 0.0 && max3(ls.le) > 0.0 && ls.cos_light > 0.0 {
                 let wi = to_local(f, ls.wi);
                 let fr = bsdf_eval(m, wo, wi, eta, false);
-                if max3(fr) > 0.0 {
+                if wi.z > 0.0 && max3(fr) > 0.0 {
                     let start = offset_origin(s.position, s.error, s.ng_facing, ls.wi);
                     rays++;
                     if unoccluded(start, light_target(ls)) {

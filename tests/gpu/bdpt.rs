@@ -177,9 +177,43 @@ fn a_light_touching_a_surface_stays_finite() {
     assert_agrees(&s, "a light standing on the floor", 256, 32);
 }
 
+/// A coarse, smooth-shaded sphere of rough glass against a light behind it: at its rim the light
+/// is often above a facet's plane but below the shading normal's hemisphere. Light sampling took
+/// such a direction as a reflection and evaluated the BSDF's refraction there, times a negative
+/// cosine: 9-10 in 65536 path-traced samples were negative and dropped (as 1 in 5 million
+/// were on a finely tessellated sphere). BSDF sampling keeps a direction only where both normals
+/// agree on its side, and light sampling now does the same.
+#[test]
+fn light_sampling_below_the_shading_normal_gives_no_negative_radiance() {
+    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let mut glass = MaterialDesc::diffuse("rough glass", [1.0; 3]);
+    glass.specular = None;
+    let m = g.material(&glass);
+    g.materials[m]["extensions"] = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.5},
+    });
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    // Four rings of six facets: shading normals up to about 30 degrees off the facets'.
+    let (positions, indices) = uv_sphere(4, 6, [0.0; 3], 0.5);
+    let normals: Vec<[f32; 3]> = positions.iter().map(|p| p.map(|c| c / 0.5)).collect();
+    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([5.0; 3]));
+    let light_mesh =
+        g.quads(&[[[-1.5, -1.5, -1.5], [1.5, -1.5, -1.5], [1.5, 1.5, -1.5], [-1.5, 1.5, -1.5]]], Some(light));
+    g.mesh_node(sphere);
+    g.mesh_node(light_mesh);
+    g.camera("front", [0.0, 0.0, 2.0], [0.0; 3], [0.0, 1.0, 0.0], 0.6, Some(1.0));
+    let s = common::write_and_load(&g, "rough-glass-rim");
+    // No guarded sample in 295k path-traced ones (35 were before), and bdpt agrees.
+    assert_agrees(&s, "rough glass rim against a light behind it", 512, 64);
+}
+
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
 /// black texel carries nothing, but next-event estimation (s = 1), which samples the light
-/// anew, must still run for that sample (it was skipped, and bdpt's floor read 21% dark).
+/// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).
 #[test]
 fn an_emitter_with_black_texels_lights_bdpt_as_it_lights_pt() {
     use crate::common::gltf_writer::{png_data_uri, GltfWriter, MaterialDesc};

@@ -469,6 +469,30 @@ fn render_says_its_phases_and_the_files_it_wrote() {
 }
 
 #[test]
+fn metropolis_without_light_writes_its_black_image_after_one_step() {
+    let dir = common::temp_dir("cli-dark");
+    let mut g = common::gltf_writer::GltfWriter::default();
+    let floor = g.material(&common::gltf_writer::MaterialDesc::diffuse("floor", [0.5; 3]));
+    let mesh = g.quads(&[[[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 0.0, -1.0]]], Some(floor));
+    g.mesh_node(mesh);
+    g.camera("above", [0.0, 2.0, 2.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8, Some(1.0));
+    let scene = dir.join("dark.gltf");
+    g.write_gltf(&scene);
+    let exr = dir.join("dark.exr");
+    let args = ["--integrator", "mlt", "--time", "20", "--chains", "1024", "--bootstrap", "4096"];
+    let size = ["--width", "16", "--height", "16"];
+    let o = vkmlt(&[&["render", scene.to_str().unwrap(), "-o", exr.to_str().unwrap()][..], &args, &size].concat());
+    let (_, err) = text(&o);
+    assert!(o.status.success() && err.contains("b = 0"), "{err}");
+    let meta = vkmlt::film::Image::read_exr_metadata(&exr).unwrap();
+    let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap();
+    // One iteration of the 1024 chains, not as many as fit in 20 s of tracing nothing.
+    assert_eq!(get("mutations"), "1024");
+    assert_eq!(get("b").parse::<f64>().unwrap(), 0.0);
+    assert!(vkmlt::film::Image::read_exr(&exr).unwrap().pixels.iter().all(|p| *p == [0.0; 3]));
+}
+
+#[test]
 fn time_is_the_wall_time_of_the_whole_render() {
     let dir = common::temp_dir("cli-time");
     let exr = dir.join("t.exr");

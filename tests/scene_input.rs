@@ -202,3 +202,18 @@ fn out_of_range_ior_and_spot_cones_are_clamped_with_warnings() {
     let vkmlt::scene::PunctualKind::Spot { cos_inner, cos_outer } = s.lights[0].kind else { panic!("a spot") };
     assert_eq!(cos_inner, cos_outer, "the outer cone is used for both");
 }
+
+#[test]
+fn vertex_colors_and_alpha_modes_load_with_warnings() {
+    // Neither is rendered (COLOR_0 would multiply the base color, MASK and BLEND cut or blend by
+    // its alpha): the scene loads opaque and says so, rather than differ from other renderers
+    // in silence.
+    let mut g = one_triangle();
+    let colors = g.float_accessor(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
+    g.meshes[0]["primitives"][0]["attributes"]["COLOR_0"] = json!(colors);
+    g.materials[0]["alphaMode"] = json!("MASK");
+    let s = scene::load(&write_json(&g.embedded_json(), "colors"), &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangles.len(), 1);
+    assert!(s.warnings.iter().any(|w| w.contains("COLOR_0") && w.contains("mesh 0 and 0 more")), "{:?}", s.warnings);
+    assert!(s.warnings.iter().any(|w| w.contains("'lamp': alphaMode Mask")), "{:?}", s.warnings);
+}

@@ -163,6 +163,14 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let mut textures = TextureLoader::new(&files, &buffers);
     let materials = load_materials(&document, &mut textures, &mut warnings)?;
     let default_material = materials.len() as u32;
+    let colored = document.meshes().filter(|m| m.primitives().any(|p| p.get(&gltf::Semantic::Colors(0)).is_some()));
+    if let Some(first) = colored.clone().next() {
+        let name = first.name().map_or_else(|| format!("mesh {}", first.index()), |n| format!("mesh '{n}'"));
+        warnings.push(format!(
+            "vertex colors (COLOR_0) are not supported; ignored ({name} and {} more)",
+            colored.count() - 1
+        ));
+    }
 
     let scene = document.default_scene().or_else(|| document.scenes().next()).context("the file has no scene")?;
     let textured: Vec<bool> = materials.iter().map(|m| m.textures().next().is_some()).collect();
@@ -311,6 +319,12 @@ fn load_materials(
             let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0)));
             if m.normal_texture().is_some() || m.occlusion_texture().is_some() {
                 warnings.push(format!("material '{name}': normal and occlusion textures are not supported; ignored"));
+            }
+            if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
+                warnings.push(format!(
+                    "material '{name}': alphaMode {:?} is not supported; rendered opaque",
+                    m.alpha_mode()
+                ));
             }
             let what = format!("material '{name}'");
             let mut texture = |info: Option<gltf::texture::Info>, slot: &str| -> Result<_> {

@@ -204,16 +204,25 @@ fn out_of_range_ior_and_spot_cones_are_clamped_with_warnings() {
 }
 
 #[test]
-fn vertex_colors_and_alpha_modes_load_with_warnings() {
-    // Neither is rendered (COLOR_0 would multiply the base color, MASK and BLEND cut or blend by
-    // its alpha): the scene loads opaque and says so, rather than differ from other renderers
-    // in silence.
+fn vertex_colors_alpha_modes_skins_and_morph_targets_load_with_warnings() {
+    // None is rendered (COLOR_0 would multiply the base color, MASK and BLEND cut or blend by its
+    // alpha, skins and morph targets move the vertices): the scene loads as stored and says so,
+    // rather than differ from other renderers in silence.
     let mut g = one_triangle();
     let colors = g.float_accessor(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
     g.meshes[0]["primitives"][0]["attributes"]["COLOR_0"] = json!(colors);
     g.materials[0]["alphaMode"] = json!("MASK");
-    let s = scene::load(&write_json(&g.embedded_json(), "colors"), &LoadOptions::default()).unwrap();
+    let mut j = g.embedded_json();
+    // A skin of one joint (the triangle's own node), and morph-target weights.
+    j["skins"] = json!([{"joints": [0]}]);
+    j["nodes"][0]["skin"] = json!(0);
+    let target = j["meshes"][0]["primitives"][0]["attributes"]["POSITION"].clone();
+    j["meshes"][0]["primitives"][0]["targets"] = json!([{"POSITION": target}]);
+    j["meshes"][0]["weights"] = json!([0.5]);
+    let s = scene::load(&write_json(&j, "colors"), &LoadOptions::default()).unwrap();
     assert_eq!(s.triangles.len(), 1);
     assert!(s.warnings.iter().any(|w| w.contains("COLOR_0") && w.contains("mesh 0 and 0 more")), "{:?}", s.warnings);
     assert!(s.warnings.iter().any(|w| w.contains("'lamp': alphaMode Mask")), "{:?}", s.warnings);
+    assert!(s.warnings.iter().any(|w| w.contains("skins are not supported")), "{:?}", s.warnings);
+    assert!(s.warnings.iter().any(|w| w.contains("morph targets are not supported")), "{:?}", s.warnings);
 }

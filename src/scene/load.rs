@@ -163,6 +163,12 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let mut textures = TextureLoader::new(&files, &buffers);
     let materials = load_materials(&document, &mut textures, &mut warnings)?;
     let default_material = materials.len() as u32;
+    if document.nodes().any(|n| n.skin().is_some()) {
+        warnings.push("skins are not supported; skinned meshes are drawn in their bind pose".into());
+    }
+    if document.meshes().any(|m| m.weights().is_some_and(|w| w.iter().any(|&x| x != 0.0))) {
+        warnings.push("morph targets are not supported; meshes are drawn without them".into());
+    }
     let colored = document.meshes().filter(|m| m.primitives().any(|p| p.get(&gltf::Semantic::Colors(0)).is_some()));
     if let Some(first) = colored.clone().next() {
         let name = first.name().map_or_else(|| format!("mesh {}", first.index()), |n| format!("mesh '{n}'"));

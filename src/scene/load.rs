@@ -163,20 +163,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     let mut textures = TextureLoader::new(&files, &buffers);
     let materials = load_materials(&document, &mut textures, &mut warnings)?;
     let default_material = materials.len() as u32;
-    if document.nodes().any(|n| n.skin().is_some()) {
-        warnings.push("skins are not supported; skinned meshes are drawn in their bind pose".into());
-    }
-    if document.meshes().any(|m| m.weights().is_some_and(|w| w.iter().any(|&x| x != 0.0))) {
-        warnings.push("morph targets are not supported; meshes are drawn without them".into());
-    }
-    let colored = document.meshes().filter(|m| m.primitives().any(|p| p.get(&gltf::Semantic::Colors(0)).is_some()));
-    if let Some(first) = colored.clone().next() {
-        let name = first.name().map_or_else(|| format!("mesh {}", first.index()), |n| format!("mesh '{n}'"));
-        warnings.push(format!(
-            "vertex colors (COLOR_0) are not supported; ignored ({name} and {} more)",
-            colored.count() - 1
-        ));
-    }
+    warn_of_unrendered_geometry(&document, &mut warnings);
 
     let scene = document.default_scene().or_else(|| document.scenes().next()).context("the file has no scene")?;
     let textured: Vec<bool> = materials.iter().map(|m| m.textures().next().is_some()).collect();
@@ -310,6 +297,24 @@ fn finite_or(value: f32, fallback: f32) -> f32 {
         value
     } else {
         fallback
+    }
+}
+
+/// What of the meshes is not rendered (materials say their own): meshes are drawn as stored.
+fn warn_of_unrendered_geometry(document: &gltf::Document, warnings: &mut Vec<String>) {
+    if document.nodes().any(|n| n.skin().is_some()) {
+        warnings.push("skins are not supported; skinned meshes are drawn in their bind pose".into());
+    }
+    if document.meshes().any(|m| m.weights().is_some_and(|w| w.iter().any(|&x| x != 0.0))) {
+        warnings.push("morph targets are not supported; meshes are drawn without them".into());
+    }
+    let colored = document.meshes().filter(|m| m.primitives().any(|p| p.get(&gltf::Semantic::Colors(0)).is_some()));
+    if let Some(first) = colored.clone().next() {
+        let name = first.name().map_or_else(|| format!("mesh {}", first.index()), |n| format!("mesh '{n}'"));
+        warnings.push(format!(
+            "vertex colors (COLOR_0) are not supported; ignored ({name} and {} more)",
+            colored.count() - 1
+        ));
     }
 }
 

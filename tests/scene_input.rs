@@ -204,14 +204,19 @@ fn out_of_range_ior_and_spot_cones_are_clamped_with_warnings() {
 }
 
 #[test]
-fn vertex_colors_alpha_modes_skins_and_morph_targets_load_with_warnings() {
+fn unrendered_vertex_colors_alpha_modes_textures_skins_and_morphs_load_with_warnings() {
     // None is rendered (COLOR_0 would multiply the base color, MASK and BLEND cut or blend by its
-    // alpha, skins and morph targets move the vertices): the scene loads as stored and says so,
+    // alpha, transmission and specular textures scale their factors, skins and morph targets
+    // move the vertices): the scene loads as stored and says so,
     // rather than differ from other renderers in silence.
     let mut g = one_triangle();
     let colors = g.float_accessor(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
     g.meshes[0]["primitives"][0]["attributes"]["COLOR_0"] = json!(colors);
     g.materials[0]["alphaMode"] = json!("MASK");
+    let texture = g.texture(json!({"uri": common::gltf_writer::png_data_uri(1, 1, &[255; 4])}), json!({}));
+    g.materials[0]["extensions"]["KHR_materials_transmission"] =
+        json!({"transmissionFactor": 1.0, "transmissionTexture": {"index": texture}});
+    g.use_extension("KHR_materials_transmission");
     let mut j = g.embedded_json();
     // A skin of one joint (the triangle's own node), and morph-target weights.
     j["skins"] = json!([{"joints": [0]}]);
@@ -223,6 +228,7 @@ fn vertex_colors_alpha_modes_skins_and_morph_targets_load_with_warnings() {
     assert_eq!(s.triangles.len(), 1);
     assert!(s.warnings.iter().any(|w| w.contains("COLOR_0") && w.contains("mesh 0 and 0 more")), "{:?}", s.warnings);
     assert!(s.warnings.iter().any(|w| w.contains("'lamp': alphaMode Mask")), "{:?}", s.warnings);
+    assert!(s.warnings.iter().any(|w| w.contains("'lamp': transmission and specular textures")), "{:?}", s.warnings);
     assert!(s.warnings.iter().any(|w| w.contains("skins are not supported")), "{:?}", s.warnings);
     assert!(s.warnings.iter().any(|w| w.contains("morph targets are not supported")), "{:?}", s.warnings);
 }

@@ -331,6 +331,14 @@ fn load_materials(
             if m.normal_texture().is_some() || m.occlusion_texture().is_some() {
                 warnings.push(format!("material '{name}': normal and occlusion textures are not supported; ignored"));
             }
+            let transmission_texture = m.transmission().and_then(|t| t.transmission_texture()).is_some();
+            let specular_textures =
+                m.specular().is_some_and(|s| s.specular_texture().is_some() || s.specular_color_texture().is_some());
+            if transmission_texture || specular_textures {
+                warnings.push(format!(
+                    "material '{name}': transmission and specular textures are not supported; their factors are used"
+                ));
+            }
             if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
                 warnings.push(format!(
                     "material '{name}': alphaMode {:?} is not supported; rendered opaque",

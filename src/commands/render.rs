@@ -124,10 +124,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if let Some(pixel_integrator) = integrator.as_pixel_integrator_mut() {
         pixel_integrator.start_at_sample(first_sample as u32);
     }
-    // Without light the chains have nothing to sample: one step writes the black image (under
-    // --time, iterations that trace nothing would count billions of mutations until the deadline).
-    let no_light = integrator.as_metropolis().is_some_and(|m| m.b == 0.0);
-    if no_light {
+    if integrator.as_metropolis().is_some_and(|m| m.b == 0.0) {
         eprintln!("{prefix}note: the bootstrap found no light (b = 0): the image is black");
     }
     // Steps: samples per pixel (pt) or iterations per chain (mlt). A time budget leaves at
@@ -137,7 +134,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
         false => end_sample - first_sample,
     };
     let budget = match args.time {
-        _ if no_light => Budget::Steps(1),
         Some(t) => Budget::Seconds((t - start.elapsed().as_secs_f64()).max(1e-9)),
         None => Budget::Steps(total_steps),
     };

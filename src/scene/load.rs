@@ -264,7 +264,10 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     }
     let punctual_lit = out.lights.iter().any(|l| l.intensity.max_element() > 0.0);
     if !punctual_lit && !out.flat.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
-        warnings.push("the scene has no light (no emissive triangle): it renders black".into());
+        warnings.push(
+            "the scene has no light (no emissive triangle, no punctual light of nonzero intensity): it renders black"
+                .into(),
+        );
     }
     let mut hash = super::ContentHash::default();
     hash.add(bytes);

@@ -46,7 +46,7 @@ fn worst(a: &Image, b: &Image, k: usize) {
         .enumerate()
         .map(|(i, (p, q))| {
             // The pixel's terms of metrics::compare's relMSE.
-            (i, (0..3).map(|c| ((p[c] - q[c]) as f64).powi(2) / ((q[c] as f64).powi(2) + 0.01)).sum::<f64>())
+            (i, (0..3).map(|c| vkmlt::metrics::relmse_term(p[c] as f64, q[c] as f64)).sum::<f64>())
         })
         .collect();
     let total: f64 = terms.iter().map(|t| t.1).sum();

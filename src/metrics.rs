@@ -39,6 +39,11 @@ pub fn check_reference(reference: &Image, width: u32, height: u32) -> Result<()>
     Ok(())
 }
 
+/// One channel's term of the relMSE: (x - r)^2 / (r^2 + 0.01).
+pub fn relmse_term(x: f64, r: f64) -> f64 {
+    (x - r) * (x - r) / (r * r + 0.01)
+}
+
 pub fn compare(image: &Image, reference: &Image) -> Result<Errors> {
     check_reference(reference, image.width, image.height)?;
     let (mut se, mut rel, mut mrse) = (0.0f64, 0.0f64, 0.0f64);
@@ -47,7 +52,7 @@ pub fn compare(image: &Image, reference: &Image) -> Result<Errors> {
             let (x, r) = (p[c] as f64, r[c] as f64);
             let d2 = (x - r) * (x - r);
             se += d2;
-            rel += d2 / (r * r + 0.01);
+            rel += relmse_term(x, r);
             let m = d2 / ((r + 0.01) * (r + 0.01));
             if m.is_finite() {
                 mrse += m;

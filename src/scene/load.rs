@@ -262,13 +262,6 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         // degenerate triangles went).
         camera = m.keys[0].camera.clone();
     }
-    let punctual_lit = out.lights.iter().any(|l| l.intensity.max_element() > 0.0);
-    if !punctual_lit && !out.flat.triangles.iter().any(|t| materials[t.material as usize].is_emissive()) {
-        warnings.push(
-            "the scene has no light (no emissive triangle, no punctual light of nonzero intensity): it renders black"
-                .into(),
-        );
-    }
     let mut hash = super::ContentHash::default();
     hash.add(bytes);
     for b in &buffers {
@@ -277,7 +270,7 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     for image in &textures.images {
         hash.add(&image.rgba);
     }
-    Ok(Scene {
+    let mut scene = Scene {
         path: path.to_path_buf(),
         triangles: out.flat.triangles,
         instancing,
@@ -292,7 +285,14 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
         posed_by: chosen.map(|a| (a.index, open)),
         animations,
         motion,
-    })
+    };
+    if !scene.has_light() {
+        scene.warnings.push(
+            "the scene has no light (no emissive triangle, no punctual light of nonzero intensity): it renders black"
+                .into(),
+        );
+    }
+    Ok(scene)
 }
 
 fn finite_or(value: f32, fallback: f32) -> f32 {

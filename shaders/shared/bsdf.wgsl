@@ -6,7 +6,8 @@
 // dielectric interface with exact Fresnel, refraction tinted by the base color; the rest is the
 // BRDF above. Closed meshes thus act as solid glass. At alpha <= SMOOTH_ALPHA the interface is
 // smooth (delta reflection and refraction), else a rough GGX dielectric (Walter et al. 2007, as
-// pbrt-v4's DielectricBxDF): single scattering, so very rough glass loses some energy.
+// pbrt-v4's DielectricBxDF): single scattering, so very rough glass loses some energy. Its
+// refraction is still a delta lobe where the IOR is near 1 (`refraction_is_delta`).
 //
 // `USE_SPECULAR` is false when no material of the scene has a specular layer or metal, and
 // `USE_TRANSMISSION` when none refracts: then their code is compiled out.
@@ -22,6 +23,16 @@ const PI: f32 = 3.14159265358979;
 // At or below this GGX alpha a dielectric interface is smooth (pbrt-v4's "effectively smooth").
 const SMOOTH_ALPHA: f32 = 1.0e-3;
 const INV_PI: f32 = 0.318309886183791;
+
+// Whether a rough dielectric's refraction is a delta lobe all the same. Through a microfacet
+// tilted by theta the refracted direction turns by about theta |ior - 1| from Snell's through the
+// surface, so the lobe is about alpha |ior - 1| wide: at ior 1 every microfacet passes light
+// straight on, one direction of infinite density (Walter's Jacobian divides by zero), which the
+// path tracer and bdpt's MIS read differently (a rough ior-1 sphere, invisible in truth, came out
+// 0.2% dark in pt and 1% dark in bdpt). Narrower than SMOOTH_ALPHA, it is treated as smooth.
+fn refraction_is_delta(m: Material) -> bool {
+    return m.alpha * abs(m.ior - 1.0) <= SMOOTH_ALPHA;
+}
 
 fn max3(v: vec3<f32>) -> f32 { return max(v.x, max(v.y, v.z)); }
 
@@ -97,7 +108,7 @@ fn bsdf_eval(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32, importance: bo
     if USE_TRANSMISSION {
         if t > 0.0 && m.alpha > SMOOTH_ALPHA {
             f += vec3<f32>(t * rough_dielectric_reflection(m.alpha, wo, wi, eta));
-            if wi.z < 0.0 {
+            if wi.z < 0.0 && !refraction_is_delta(m) {
                 let ft = t * rough_dielectric_transmission(m.alpha, wo, wi, eta) * m.base_color.xyz;
                 f += select(ft / (eta * eta), ft, importance);
             }
@@ -177,7 +188,7 @@ fn bsdf_pdf(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32) -> f32 {
                 let h = normalize(wo + wi);
                 pdf += t * ggx_pdf(m.alpha, wo, wi) * dielectric_fresnel(dot(wo, h), eta);
             }
-            if wi.z < 0.0 {
+            if wi.z < 0.0 && !refraction_is_delta(m) {
                 let h = refraction_half_vector(wo, wi, eta);
                 if h.z > 0.0 {
                     let cos_oh = dot(wo, h);
@@ -269,6 +280,15 @@ fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event
     let sin2_t = (1.0 - cos_oh * cos_oh) / (eta * eta);
     if sin2_t >= 1.0 { return none; }   // cannot happen when u_event >= F = 1, kept for safety
     let cos_t = sqrt(1.0 - sin2_t);
+    if refraction_is_delta(m) {
+        // Snell's direction through the surface, weighted as Walter's estimator weights the
+        // refraction through h (the choice of h and of refraction averages 1 - F over the facets).
+        let wi = smooth_refraction(wo, eta);
+        if wi.z >= 0.0 { return none; }
+        let g2 = ggx_visibility(m.alpha, wo.z, -wi.z) * 4.0 * wo.z * -wi.z;
+        let weight = g2 / ggx_g1(m.alpha, wo.z) * m.base_color.xyz / select(eta * eta, 1.0, importance);
+        return BsdfSample(wi, weight, 1.0, true);
+    }
     let wi = normalize(-wo / eta + (cos_oh / eta - cos_t) * h);
     if wi.z >= 0.0 { return none; }
     let cos_ih = dot(wi, h);
@@ -279,6 +299,12 @@ fn sample_rough_dielectric(m: Material, t: f32, wo: vec3<f32>, eta: f32, u_event
     // f cos / pdf = G2 / G1(wo), scaled by 1/eta^2 for radiance and tinted by the base color.
     let weight = g2 / ggx_g1(m.alpha, wo.z) * m.base_color.xyz / select(eta * eta, 1.0, importance);
     return BsdfSample(wi, weight, t * pdf, false);
+}
+
+// Snell's refraction of wo (above) through the surface, where it is not totally reflected.
+fn smooth_refraction(wo: vec3<f32>, eta: f32) -> vec3<f32> {
+    let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
+    return normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
 }
 
 // Samples wi with one number for the lobe and two for the direction. eta = n_inside / n_outside
@@ -301,8 +327,7 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
                 if u_lobe / t < f {
                     return BsdfSample(vec3<f32>(-wo.x, -wo.y, wo.z), vec3<f32>(1.0), 1.0, true);
                 }
-                let cos_t = sqrt(max(0.0, 1.0 - (1.0 - wo.z * wo.z) / (eta * eta)));
-                let wi = normalize(vec3<f32>(-wo.x / eta, -wo.y / eta, -cos_t));
+                let wi = smooth_refraction(wo, eta);
                 return BsdfSample(wi, m.base_color.xyz / select(eta * eta, 1.0, importance), 1.0, true);
             }
             u_lobe = (u_lobe - t) / (1.0 - t);

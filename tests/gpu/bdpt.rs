@@ -211,6 +211,41 @@ fn light_sampling_below_the_shading_normal_gives_no_negative_radiance() {
     assert_agrees(&s, "rough glass rim against a light behind it", 512, 64);
 }
 
+/// Rough glass of IOR 1 passes light straight on through every microfacet: one direction, of
+/// infinite density in Walter's refraction (its Jacobian divides by zero). The path tracer and
+/// bdpt's MIS weights read that density differently: bdpt's image of a floor under such a sphere
+/// was 1% darker than pt's (here 7 standard errors of the image mean). That refraction is now a
+/// delta lobe, as smooth glass's is.
+#[test]
+fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
+    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let mut glass = MaterialDesc::diffuse("rough glass of ior 1", [1.0; 3]);
+    glass.roughness = 0.5;
+    glass.specular = None;
+    let m = g.material(&glass);
+    g.materials[m]["extensions"] = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.0},
+    });
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.5, 0.0], 0.5);
+    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.5, (p[1] - 0.5) / 0.5, p[2] / 0.5]).collect();
+    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
+    let big = 3.0;
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
+    g.mesh_node(floor_mesh);
+    g.mesh_node(sphere);
+    g.mesh_node(light_mesh);
+    g.camera("sphere", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    let s = common::write_and_load(&g, "rough-glass-ior-1");
+    assert_agrees(&s, "rough glass of ior 1 on a floor", 1024, 128);
+}
+
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
 /// black texel carries nothing, but next-event estimation (s = 1), which samples the light
 /// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).

@@ -8,21 +8,67 @@
 use anyhow::{bail, Context as _, Result};
 use std::path::{Path, PathBuf};
 
+/// What an output file holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Exr,
+    Png,
+    Csv,
+}
+
+impl Format {
+    fn extension(self) -> &'static str {
+        match self {
+            Format::Exr => "exr",
+            Format::Png => "png",
+            Format::Csv => "csv",
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Format::Exr => "OpenEXR",
+            Format::Png => "PNG",
+            Format::Csv => "CSV",
+        }
+    }
+}
+
+/// Extensions of formats an output must not be named with unless it holds that format: viewers
+/// open a file by its name's extension (an `-o out.jpg` held OpenEXR). Names with other or no
+/// extensions are the user's to choose.
+const KNOWN_EXTENSIONS: &[&str] =
+    &["exr", "png", "jpg", "jpeg", "tif", "tiff", "hdr", "bmp", "gif", "webp", "ppm", "csv", "svg", "json", "txt"];
+
+/// An output whose name's extension is that of another known format is an error.
+fn check_extension(path: &Path, format: Format) -> Result<()> {
+    let Some(ext) = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase) else {
+        return Ok(());
+    };
+    if ext != format.extension() && KNOWN_EXTENSIONS.contains(&ext.as_str()) {
+        let hint = if format == Format::Exr { "; --png adds a PNG preview" } else { "" };
+        bail!("is named .{ext} but would hold {} (name it .{}{hint})", format.name(), format.extension());
+    }
+    Ok(())
+}
+
 /// Checks, before any work, that each of `outputs` can be written: its directory exists and is
-/// writable, it is not an existing non-regular file (a device, a FIFO, a directory), and it is
-/// none of `inputs` and no other output. Each output comes with the option that names it
-/// (e.g. "-o"); outputs not asked for are `None`.
-pub fn check_outputs(inputs: &[&Path], outputs: &[(&str, Option<&Path>)]) -> Result<()> {
+/// writable, it is not an existing non-regular file (a device, a FIFO, a directory), its name's
+/// extension is not another format's, and it is none of `inputs` and no other output. Each
+/// output comes with the option that names it (e.g. "-o") and its format; outputs not asked
+/// for are `None`.
+pub fn check_outputs(inputs: &[&Path], outputs: &[(&str, Format, Option<&Path>)]) -> Result<()> {
     let mut seen: Vec<(PathBuf, String)> = Vec::new();
     for input in inputs {
         seen.push((identity(input)?, format!("the input {}", input.display())));
     }
-    for (what, path) in outputs.iter().filter_map(|&(w, p)| Some((w, p?))) {
+    for (what, format, path) in outputs.iter().filter_map(|&(w, f, p)| Some((w, f, p?))) {
         let label = format!("{what} {}", path.display());
         let id = identity(path).with_context(|| label.clone())?;
         if let Some((_, other)) = seen.iter().find(|(p, _)| *p == id) {
             bail!("{label} is the same file as {other}: refusing to overwrite it");
         }
+        check_extension(path, format).with_context(|| label.clone())?;
         check_target(path).with_context(|| label.clone())?;
         probe_directory(path).with_context(|| label.clone())?;
         seen.push((id, label));

@@ -84,6 +84,34 @@ fn non_regular_outputs_and_missing_directories_are_refused_before_rendering() {
     assert!(start.elapsed().as_secs() < 20, "the output checks must come before the render");
 }
 
+/// An output named with another format's extension is refused before any work (`-o out.jpg`
+/// wrote OpenEXR that image viewers then failed to open); other names are the user's choice.
+#[test]
+fn outputs_named_as_another_format_are_refused() {
+    let scene = scene_copy("out-format");
+    let dir = scene.parent().unwrap();
+    let small = ["--spp", "1", "--width", "8", "--height", "8"];
+    let render = |extra: &[&str]| {
+        let mut args = vec!["render", s(&scene)];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&small);
+        vkmlt(&args)
+    };
+    for name in ["out.png", "out.JPG", "out.tiff"] {
+        assert_fails_with(&render(&["-o", s(&dir.join(name))]), &["-o", name, "OpenEXR", "--png"]);
+    }
+    assert_fails_with(&render(&["-o", s(&dir.join("ok.exr")), "--png", s(&dir.join("p.exr"))]), &["--png", "PNG"]);
+    let o = vkmlt(&["bench", s(&scene), "--throughput", "--csv", s(&dir.join("t.png")), "--time", "1"]);
+    assert_fails_with(&o, &["--csv", "CSV"]);
+    assert!(!dir.join("ok.exr").exists(), "nothing is written");
+    // An extension of no known format (a frame number) and the EXR extension in capitals are kept.
+    for name in ["frame.0001", "FRAME.EXR"] {
+        let o = render(&["-o", s(&dir.join(name)), "--quiet"]);
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(dir.join(name).is_file());
+    }
+}
+
 #[test]
 fn stale_temporaries_of_a_killed_write_are_removed() {
     let dir = common::temp_dir("stale");

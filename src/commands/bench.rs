@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use vkmlt::film::Image;
 use vkmlt::integrator::IntegratorKind;
 use vkmlt::metrics;
+use vkmlt::output::Format;
 use vkmlt::plot::{self, Panel};
 
 #[derive(Args, Debug)]
@@ -73,7 +74,7 @@ pub fn run(mut args: BenchArgs) -> Result<()> {
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
-    let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
+    let outputs = [("--csv", Format::Csv, args.csv.as_deref()), ("--plot", Format::Png, args.plot.as_deref())];
     vkmlt::output::check_outputs(&[&args.scene.scene, &reference_path], &outputs)?;
     let reference = Image::read_exr(&reference_path)?;
     if args.scene.width.is_none() && args.scene.height.is_none() {

@@ -5,6 +5,7 @@ use anyhow::Result;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use vkmlt::film::ToneCurve;
+use vkmlt::output::Format;
 
 #[derive(Args, Debug)]
 pub struct MergeArgs {
@@ -28,7 +29,10 @@ pub struct MergeArgs {
 
 pub fn run(args: MergeArgs) -> Result<()> {
     let inputs: Vec<&Path> = args.partials.iter().map(PathBuf::as_path).collect();
-    vkmlt::output::check_outputs(&inputs, &[("-o", Some(&args.output)), ("--png", args.png.as_deref())])?;
+    vkmlt::output::check_outputs(
+        &inputs,
+        &[("-o", Format::Exr, Some(&args.output)), ("--png", Format::Png, args.png.as_deref())],
+    )?;
     let merged = vkmlt::shard::merge(&args.partials, args.allow_partial)?;
     merged.image.write_exr(&args.output, &merged.metadata)?;
     if let Some(png) = &args.png {

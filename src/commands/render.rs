@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use vkmlt::film::ToneCurve;
 use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::mlt::MltSettings;
+use vkmlt::output::Format;
 use vkmlt::shard::{Partial, Shard};
 
 /// Samples (pt) or mutations (mlt) per pixel when neither a count nor --time is given.
@@ -93,7 +94,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     args.mlt.check(args.chains)?;
     let exr = output_path(&args);
     let png = png_path(&args, &exr);
-    let outputs = [("-o", Some(exr.as_path())), ("--png", png.as_deref())];
+    let outputs = [("-o", Format::Exr, Some(exr.as_path())), ("--png", Format::Png, png.as_deref())];
     vkmlt::output::check_outputs(&[&args.scene.scene], &outputs)?;
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     if !mlt {

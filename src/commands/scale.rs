@@ -9,6 +9,7 @@ use vkmlt::film::Image;
 use vkmlt::integrator::{Integrator, IntegratorKind};
 use vkmlt::metrics;
 use vkmlt::mlt::{self, settings};
+use vkmlt::output::Format;
 use vkmlt::plot::{self, Panel};
 
 #[derive(Args, Debug)]
@@ -82,7 +83,7 @@ pub fn run(mut args: ScaleArgs) -> Result<()> {
     }
     let mut inputs = vec![args.scene.scene.as_path()];
     inputs.extend(args.reference.as_deref());
-    let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
+    let outputs = [("--csv", Format::Csv, args.csv.as_deref()), ("--plot", Format::Png, args.plot.as_deref())];
     vkmlt::output::check_outputs(&inputs, &outputs)?;
     let reference = args.reference.as_ref().map(|p| Image::read_exr(p)).transpose()?;
     if let (Some(r), None, None) = (&reference, args.scene.width, args.scene.height) {
@@ -288,7 +289,10 @@ pub struct ScaleMergeArgs {
 /// `vkmlt scale-merge`: the tables of several `scale` runs as one, with its plot.
 pub fn run_merge(args: ScaleMergeArgs) -> Result<()> {
     let inputs: Vec<&Path> = args.tables.iter().map(PathBuf::as_path).collect();
-    vkmlt::output::check_outputs(&inputs, &[("--csv", Some(&args.csv)), ("--plot", args.plot.as_deref())])?;
+    vkmlt::output::check_outputs(
+        &inputs,
+        &[("--csv", Format::Csv, Some(&args.csv)), ("--plot", Format::Png, args.plot.as_deref())],
+    )?;
     let mut rows = Vec::new();
     for path in &args.tables {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;

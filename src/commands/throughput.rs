@@ -7,12 +7,13 @@
 use super::bench::BenchArgs;
 use super::common::{si, Budget, Driver, Session};
 use anyhow::Result;
+use vkmlt::output::Format;
 
 pub const CSV_HEADER: &str = "integrator,width,height,setup_seconds,seconds,paths,path_unit,paths_per_second,\
 rays,rays_per_second,rays_per_path,paths_per_second_without_restarts,paths_per_second_with_restarts";
 
 pub fn run(args: &BenchArgs) -> Result<()> {
-    let outputs = [("--csv", args.csv.as_deref()), ("--plot", args.plot.as_deref())];
+    let outputs = [("--csv", Format::Csv, args.csv.as_deref()), ("--plot", Format::Png, args.plot.as_deref())];
     vkmlt::output::check_outputs(&[&args.scene.scene], &outputs)?;
     if args.plot.is_some() {
         anyhow::bail!("--plot plots error against time; --throughput writes a table (--csv)");

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use vkmlt::film::ToneCurve;
 use vkmlt::gpu::{Context, FrameOutcome, GpuError, Presenter, WindowTarget};
+use vkmlt::output::Format;
 use vkmlt::view::display::Display;
 use vkmlt::view::progressive::Progressive;
 use vkmlt::view::state::{Action, Inspected, IntegratorKind, RenderSettings, Status, ViewSettings, ViewerState, Zoom};
@@ -53,7 +54,10 @@ pub fn run(args: ViewArgs) -> Result<()> {
     args.mlt.check(args.chains)?;
     if let Some(exr) = &args.output {
         let png = exr.with_extension("png");
-        vkmlt::output::check_outputs(&[&args.scene.scene], &[("-o", Some(exr)), ("its PNG", Some(&png))])?;
+        vkmlt::output::check_outputs(
+            &[&args.scene.scene],
+            &[("-o", Format::Exr, Some(exr)), ("its PNG", Format::Png, Some(&png))],
+        )?;
     }
     let no_display = ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"].iter().all(|v| std::env::var_os(v).is_none());
     if no_display {

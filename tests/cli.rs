@@ -492,6 +492,59 @@ fn metropolis_without_light_writes_its_black_image_after_one_step() {
     assert!(vkmlt::film::Image::read_exr(&exr).unwrap().pixels.iter().all(|p| *p == [0.0; 3]));
 }
 
+/// A point light inside a closed sphere of smooth glass: no path-traced sample reaches it (no
+/// light sample passes the glass, no BSDF sample hits a point), so pt's image is black and the
+/// command says why and what can render it; bdpt renders the light through the glass.
+#[test]
+fn a_black_path_traced_image_of_a_lit_scene_names_the_integrators_that_reach_its_light() {
+    use common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
+    let dir = common::temp_dir("cli-unreached");
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.5; 3]));
+    let mesh = g.quads(&[[[-2.0, 0.0, -2.0], [-2.0, 0.0, 2.0], [2.0, 0.0, 2.0], [2.0, 0.0, -2.0]]], Some(floor));
+    g.mesh_node(mesh);
+    let mut glass = MaterialDesc::diffuse("glass", [1.0; 3]);
+    (glass.roughness, glass.specular) = (0.0, None);
+    let m = g.material(&glass);
+    g.materials[m]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 1.0}});
+    g.use_extension("KHR_materials_transmission");
+    let (positions, indices) = uv_sphere(12, 24, [0.0, 0.5, 0.0], 0.3);
+    let sphere = g.mesh(&positions, &indices, None, Some(m));
+    g.mesh_node(sphere);
+    g.node(serde_json::json!({"translation": [0.0, 0.5, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    g.use_extension("KHR_lights_punctual");
+    g.camera("above", [0.0, 2.0, 2.0], [0.0; 3], [0.0, 1.0, 0.0], 0.8, Some(1.0));
+    let mut j = g.embedded_json();
+    j["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 5.0, "color": [1.0, 1.0, 1.0]}]}});
+    let scene = dir.join("lamp-in-glass.gltf");
+    std::fs::write(&scene, serde_json::to_string(&j).unwrap()).unwrap();
+    let render = |integrator: &str| {
+        let exr = dir.join(format!("{integrator}.exr"));
+        let o = vkmlt(&[
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            exr.to_str().unwrap(),
+            "--integrator",
+            integrator,
+            "--spp",
+            "4",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        let black = vkmlt::film::Image::read_exr(&exr).unwrap().pixels.iter().all(|p| *p == [0.0; 3]);
+        (black, text(&o).1)
+    };
+    let (black, err) = render("pt");
+    assert!(black && err.contains("no sample reached a light") && err.contains("bdpt and mlt can"), "{err}");
+    let (black, err) = render("bdpt");
+    assert!(!black && err.is_empty(), "bdpt lights the floor through the glass, silently: {err}");
+}
+
 #[test]
 fn time_is_the_wall_time_of_the_whole_render() {
     let dir = common::temp_dir("cli-time");

@@ -6,9 +6,9 @@ use anyhow::{bail, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use vkmlt::film::ToneCurve;
+use vkmlt::film::{Image, ToneCurve};
 use vkmlt::integrator::{Integrator, IntegratorKind};
-use vkmlt::mlt::MltSettings;
+use vkmlt::mlt::{MltSampler, MltSettings};
 use vkmlt::output::Format;
 use vkmlt::shard::{Partial, Shard};
 
@@ -126,7 +126,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
         pixel_integrator.start_at_sample(first_sample as u32);
     }
     if integrator.as_metropolis().is_some_and(|m| m.b == 0.0) {
-        eprintln!("{prefix}note: the bootstrap found no light (b = 0): the image is black");
+        let hint = match session.scene.has_light() && mlt_settings.sampler == MltSampler::Path {
+            true => format!(" ({UNREACHED_LIGHT}; --sampler bdpt can)"),
+            false => String::new(),
+        };
+        eprintln!("{prefix}note: the bootstrap found no light (b = 0): the image is black{hint}");
     }
     // Steps: samples per pixel (pt) or iterations per chain (mlt). A time budget leaves at
     // least one step after the set-up.
@@ -174,9 +178,13 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let seconds = start.elapsed().as_secs_f64();
     progress.finish();
-    outputs.write(&integrator, metadata(&integrator, seconds)?)?;
+    let image = outputs.write(&integrator, metadata(&integrator, seconds)?)?;
     if !session.scene.has_light() {
         eprintln!("{prefix}note: the scene has no light, so the image is black");
+    } else if args.integrator == IntegratorKind::Pt && image.pixels.iter().all(|p| *p == [0.0; 3]) {
+        eprintln!(
+            "{prefix}note: no sample reached a light, so the image is black ({UNREACHED_LIGHT}; bdpt and mlt can)"
+        );
     }
     let guarded = integrator.guarded();
     if guarded > 0 {
@@ -218,6 +226,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// Why a scene with light can come out black for the path sampler.
+const UNREACHED_LIGHT: &str =
+    "the path sampler cannot reach lights that only smooth glass or mirrors let through, such as a point light inside glass";
+
 /// What every shard of one render must share, recorded in each partial for `vkmlt merge`.
 fn partial_settings(args: &RenderArgs, session: &Session, mlt: &MltSettings, per_pixel: u32) -> Vec<(String, String)> {
     let f = &session.frame;
@@ -253,7 +265,8 @@ struct Outputs<'a> {
 }
 
 impl Outputs<'_> {
-    fn write(&self, integrator: &Integrator, metadata: Vec<(String, String)>) -> Result<()> {
+    /// Writes the image and returns it.
+    fn write(&self, integrator: &Integrator, metadata: Vec<(String, String)>) -> Result<Image> {
         let image = match self.args.shard {
             None => {
                 let image = integrator.image()?;
@@ -272,6 +285,6 @@ impl Outputs<'_> {
         if let Some(png) = self.png {
             image.write_png(png, self.args.exposure, self.args.tonemap)?;
         }
-        Ok(())
+        Ok(image)
     }
 }

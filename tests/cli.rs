@@ -494,7 +494,8 @@ fn metropolis_without_light_writes_its_black_image_after_one_step() {
 
 /// A point light inside a closed sphere of smooth glass: no path-traced sample reaches it (no
 /// light sample passes the glass, no BSDF sample hits a point), so pt's image is black and the
-/// command says why and what can render it; bdpt renders the light through the glass.
+/// command says why and what can render it (as Metropolis on the path sampler does, whose
+/// bootstrap finds no light); bdpt renders the light through the glass.
 #[test]
 fn a_black_path_traced_image_of_a_lit_scene_names_the_integrators_that_reach_its_light() {
     use common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
@@ -518,30 +519,19 @@ fn a_black_path_traced_image_of_a_lit_scene_names_the_integrators_that_reach_its
     j["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 5.0, "color": [1.0, 1.0, 1.0]}]}});
     let scene = dir.join("lamp-in-glass.gltf");
     std::fs::write(&scene, serde_json::to_string(&j).unwrap()).unwrap();
-    let render = |integrator: &str| {
+    let render = |integrator: &str, extra: &[&str]| {
         let exr = dir.join(format!("{integrator}.exr"));
-        let o = vkmlt(&[
-            "render",
-            scene.to_str().unwrap(),
-            "-o",
-            exr.to_str().unwrap(),
-            "--integrator",
-            integrator,
-            "--spp",
-            "4",
-            "--width",
-            "16",
-            "--height",
-            "16",
-            "--quiet",
-        ]);
+        let args = ["render", scene.to_str().unwrap(), "-o", exr.to_str().unwrap(), "--integrator", integrator];
+        let o = vkmlt(&[&args[..], extra, &["--width", "16", "--height", "16", "--quiet"]].concat());
         assert!(o.status.success(), "{:?}", text(&o));
         let black = vkmlt::film::Image::read_exr(&exr).unwrap().pixels.iter().all(|p| *p == [0.0; 3]);
         (black, text(&o).1)
     };
-    let (black, err) = render("pt");
+    let (black, err) = render("pt", &["--spp", "4"]);
     assert!(black && err.contains("no sample reached a light") && err.contains("bdpt and mlt can"), "{err}");
-    let (black, err) = render("bdpt");
+    let (black, err) = render("mlt", &["--sampler", "path", "--mutations-per-pixel", "1", "--chains", "1024"]);
+    assert!(black && err.contains("b = 0") && err.contains("--sampler bdpt can"), "{err}");
+    let (black, err) = render("bdpt", &["--spp", "4"]);
     assert!(!black && err.is_empty(), "bdpt lights the floor through the glass, silently: {err}");
 }
 

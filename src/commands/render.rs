@@ -125,12 +125,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if let Some(pixel_integrator) = integrator.as_pixel_integrator_mut() {
         pixel_integrator.start_at_sample(first_sample as u32);
     }
-    if integrator.as_metropolis().is_some_and(|m| m.b == 0.0) {
-        let hint = match session.scene.has_light() && mlt_settings.sampler == MltSampler::Path {
-            true => format!(" ({UNREACHED_LIGHT}; --sampler bdpt can)"),
-            false => String::new(),
+    if let Some(m) = integrator.as_metropolis().filter(|m| m.b == 0.0) {
+        // With light in the scene, a bootstrap too small to find it (or a sampler that cannot).
+        let hint = match (session.scene.has_light(), mlt_settings.sampler) {
+            (false, _) => String::new(),
+            (true, MltSampler::Path) => format!(" ({UNREACHED_LIGHT}; --sampler bdpt can)"),
+            (true, MltSampler::Bdpt) => " (a larger --bootstrap may find it)".into(),
         };
-        eprintln!("{prefix}note: the bootstrap found no light (b = 0): the image is black{hint}");
+        let n = m.bootstrap_paths();
+        let paths = if n == 1 { "its one path".to_string() } else { format!("its {n} paths") };
+        eprintln!("{prefix}note: the bootstrap found no light in {paths} (b = 0): the image is black{hint}");
     }
     // Steps: samples per pixel (pt) or iterations per chain (mlt). A time budget leaves at
     // least one step after the set-up.

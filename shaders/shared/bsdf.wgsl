@@ -27,9 +27,10 @@ const INV_PI: f32 = 0.318309886183791;
 // Whether a rough dielectric's refraction is a delta lobe all the same. Through a microfacet
 // tilted by theta the refracted direction turns by about theta |ior - 1| from Snell's through the
 // surface, so the lobe is about alpha |ior - 1| wide: at ior 1 every microfacet passes light
-// straight on, one direction of infinite density (Walter's Jacobian divides by zero), which the
-// path tracer and bdpt's MIS read differently (a rough ior-1 sphere, invisible in truth, came out
-// 0.2% dark in pt and 1% dark in bdpt). Narrower than SMOOTH_ALPHA, it is treated as smooth.
+// straight on, one direction of infinite density (Walter's Jacobian divides by zero). The path
+// tracer weights every refraction 1 (its light sampling makes none), but bdpt's MIS weights took
+// that vertex for one a connection can make (the floor under a rough ior-1 sphere came out 1%
+// darker in bdpt than in pt). Narrower than SMOOTH_ALPHA, the lobe is taken as a delta.
 fn refraction_is_delta(m: Material) -> bool {
     return m.alpha * abs(m.ior - 1.0) <= SMOOTH_ALPHA;
 }

@@ -232,3 +232,34 @@ fn unrendered_vertex_colors_alpha_modes_textures_skins_and_morphs_load_with_warn
     assert!(s.warnings.iter().any(|w| w.contains("skins are not supported")), "{:?}", s.warnings);
     assert!(s.warnings.iter().any(|w| w.contains("morph targets are not supported")), "{:?}", s.warnings);
 }
+
+#[test]
+fn punctual_lights_outside_the_spec_load_with_one_warning_each() {
+    // A range (ignored: physically based falloff has none), an outer cone beyond pi/2 (clamped),
+    // one of 0 (it lights nothing: its intensity is set to 0, as if left out), a negative
+    // intensity (taken as 0). The first light is used by two nodes and still warns once.
+    let g = one_triangle();
+    let mut j = g.embedded_json();
+    j["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+    j["extensions"] = json!({"KHR_lights_punctual": {"lights": [
+        {"type": "point", "intensity": 5.0, "range": 0.5},
+        {"type": "spot", "intensity": 5.0, "spot": {"outerConeAngle": 2.0}},
+        {"type": "spot", "intensity": 5.0, "spot": {"innerConeAngle": 0.0, "outerConeAngle": 0.0}},
+        {"type": "point", "intensity": -5.0},
+    ]}});
+    let nodes = j["nodes"].as_array_mut().unwrap();
+    let first = nodes.len();
+    for light in [0, 0, 1, 2, 3] {
+        nodes.push(json!({"translation": [0.0, 1.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": light}}}));
+    }
+    let roots = j["scenes"][0]["nodes"].as_array_mut().unwrap();
+    roots.extend((first..first + 5).map(|i| json!(i)));
+    let s = scene::load(&write_json(&j, "punctual-spec"), &LoadOptions::default()).unwrap();
+    let count = |text: &str| s.warnings.iter().filter(|w| w.contains(text)).count();
+    assert_eq!(count("light 0: range 0.5 is ignored"), 1, "{:?}", s.warnings);
+    assert_eq!(count("light 1: spot outer cone 2 rad is outside [0, pi/2]"), 1, "{:?}", s.warnings);
+    assert_eq!(count("light 2: spot outer cone 0 rad is too narrow to light anything"), 1, "{:?}", s.warnings);
+    assert_eq!(count("light 3: intensity -5 is negative"), 1, "{:?}", s.warnings);
+    let intensities: Vec<f32> = s.lights.iter().map(|l| l.intensity.max_element()).collect();
+    assert_eq!(intensities, [5.0, 5.0, 5.0, 0.0, 0.0]);
+}

@@ -270,6 +270,9 @@ fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene>
     for image in &textures.images {
         hash.add(&image.rgba);
     }
+    // Once each: a light or mesh that several nodes use warns once.
+    let mut seen = HashSet::new();
+    warnings.retain(|w| seen.insert(w.clone()));
     let mut scene = Scene {
         path: path.to_path_buf(),
         triangles: out.flat.triangles,
@@ -583,8 +586,14 @@ fn punctual_light(
         Kind::Point => PunctualKind::Point,
         Kind::Directional => PunctualKind::Directional,
         Kind::Spot { inner_cone_angle, outer_cone_angle } => {
-            let outer =
-                finite_or(outer_cone_angle, std::f32::consts::FRAC_PI_4).clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let given = finite_or(outer_cone_angle, std::f32::consts::FRAC_PI_4);
+            let outer = given.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            if outer != given {
+                warnings.push(format!("{name}: spot outer cone {given} rad is outside [0, pi/2]; using {outer}"));
+            }
+            if outer.cos() >= 1.0 {
+                warnings.push(format!("{name}: spot outer cone {outer} rad is too narrow to light anything; left out"));
+            }
             let mut inner = finite_or(inner_cone_angle, 0.0).max(0.0);
             if inner > outer {
                 warnings
@@ -594,7 +603,20 @@ fn punctual_light(
             PunctualKind::Spot { cos_inner: inner.cos(), cos_outer: outer.cos() }
         }
     };
-    let intensity = Vec3::from(light.color()).max(Vec3::ZERO) * light.intensity().max(0.0);
+    let color = Vec3::from(light.color());
+    if color.min_element() < 0.0 {
+        warnings.push(format!("{name}: color {:?} has a negative channel; taken as 0", color.to_array()));
+    }
+    if light.intensity() < 0.0 {
+        warnings.push(format!("{name}: intensity {} is negative; taken as 0", light.intensity()));
+    }
+    if let Some(range) = light.range() {
+        warnings.push(format!(
+            "{name}: range {range} is ignored; the light falls off as the inverse square of distance at every distance"
+        ));
+    }
+    let lit = !matches!(kind, PunctualKind::Spot { cos_outer, .. } if cos_outer >= 1.0);
+    let intensity = color.max(Vec3::ZERO) * light.intensity().max(0.0) * if lit { 1.0 } else { 0.0 };
     check_emission(intensity, || format!("light {} ('{name}'): color x intensity", light.index()))?;
     let position = world.transform_point3(Vec3::ZERO);
     check_position(position, || format!("light {} ('{name}')", light.index()))?;

@@ -138,7 +138,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) g
         } else {
             possible = light_vertex(s - 1u).delta == 0u && (tt == 1u || camera_vertex(tt - 1u).delta == 0u);
         }
-        let w = connect(s, tt).weight;
+        // connect() takes its ends as the path's ends, not delta vertices whatever their own
+        // subpaths did next; here a delta flag is this path's own bounce, which no connection makes.
+        let delta_end = (s >= 2u && light_vertex(s - 1u).delta != 0u) || (s >= 1u && tt >= 2u && camera_vertex(tt - 1u).delta != 0u);
+        let w = select(connect(s, tt).weight, 0.0, delta_end);
         if w > 0.0 {
             sum += w;
             if !possible { extra += 1.0; }

@@ -455,9 +455,9 @@ fn remap0(x: f32) -> f32 {
     return select(1.0, x, x > 0.0 && x < 3.0e38);
 }
 
-// The light endpoint of a strategy with s = 1 (a new light sample, not the stored subpath's):
-// its density per unit area and whether it is a delta light.
-struct SampledLight {
+// The light side's end of a strategy with s >= 1: its forward density per unit area, and for
+// s = 1 (a new light sample, not the stored subpath's) whether it is a delta light.
+struct LightEnd {
     pdf_fwd: f32,
     delta: bool,
 }
@@ -477,12 +477,12 @@ fn mis_tail_after(tail: f32, fwd: f32, rev: f32, counted: bool) -> f32 {
 
 // The power-heuristic weight of strategy (s, t) for the path made of light vertices 0..s and
 // camera vertices 0..t, where the connection vertices' reverse densities and the two that precede
-// them are given, and the camera end's forward density (the subpaths are as sampled, with their
-// MIS tails; for s = 1 `sampled` is the light vertex). A strategy (s + t - i, i) with i camera
+// them are given, and both ends' forward densities (the subpaths are as sampled, with their MIS
+// tails; for s = 1 `light_end` is the new light sample). A strategy (s + t - i, i) with i camera
 // vertices can make the path where neither vertex i - 1 nor i (i light vertices: i nor i - 1)
 // scatters by a delta lobe, the connection vertices counting as not delta.
 fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, qs_rev: f32, qs_minus_rev: f32,
-                   sampled: SampledLight) -> f32 {
+                   light_end: LightEnd) -> f32 {
     if s + t == 2u { return 1.0; }
     if light_tracing_left_out(s, t) { return 0.0; }
     var sum = 0.0;
@@ -504,14 +504,13 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
     // Light side, the strategies with fewer light vertices: likewise s - 1, s - 2, the tail of
     // s - 3; before vertex 0 the light, whose delta-ness leaves s = 0 out.
     if s == 1u {
-        let r = remap0(qs_rev) / remap0(sampled.pdf_fwd);
-        if !sampled.delta { sum += r * r; }
+        let r = remap0(qs_rev) / remap0(light_end.pdf_fwd);
+        if !light_end.delta { sum += r * r; }
     } else if s >= 2u {
         let light = vertex_base + light_base();
-        let d1 = vertex_texel(light + s - 1u, DENSITY_TEXEL);
         let d2 = vertex_texel(light + s - 2u, DENSITY_TEXEL);
         let delta2 = d2.z != 0u;
-        let r1 = remap0(qs_rev) / remap0(bitcast<f32>(d1.x));
+        let r1 = remap0(qs_rev) / remap0(light_end.pdf_fwd);
         if !delta2 { sum += r1 * r1; }
         let r2 = r1 * remap0(qs_minus_rev) / remap0(bitcast<f32>(d2.x));
         var delta3: bool;
@@ -558,11 +557,11 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
     var pt_minus_rev = 0.0;
     var qs_rev = 0.0;
     var qs_minus_rev = 0.0;
-    // The camera end's density per unit area: as stored, except that of an emitter the camera
+    // The camera end's density per unit area: as stored, except that of an end the camera
     // subpath then left by a delta lobe, stored per projected solid angle (see to_area_density)
-    // but here the end of the path.
+    // but here the end of the path. The light end's likewise.
     var pt_fwd = 0.0;
-    var sampled = SampledLight(0.0, false);
+    var light_end = LightEnd(0.0, false);
     if kind == CONNECT_EMITTER {
         // The camera subpath reached an emitter.
         let pt = camera_vertex(t - 1u);
@@ -572,17 +571,25 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
         if max3(le) <= 0.0 { return c; }
         c.value = pt.beta * le;
         // As a light endpoint: its origin density, and its emission toward pt_minus.
-        var light_end = pt;
-        light_end.kind = VERTEX_LIGHT + LIGHT_AREA;
+        var emitter = pt;
+        emitter.kind = VERTEX_LIGHT + LIGHT_AREA;
         pt_fwd = pt.pdf_fwd;
         if pt.delta != 0u { pt_fwd = delta_density_per_area(pt.pdf_fwd, camera_vertex(t - 2u), pt); }
         pt_rev = light_area_pdf(pt.triangle);
-        pt_minus_rev = to_area_density(emission_pdf(light_end, pt.wo), light_end, camera_vertex(t - 2u));
+        pt_minus_rev = to_area_density(emission_pdf(emitter, pt.wo), emitter, camera_vertex(t - 2u));
     } else {
         // a: the camera side's end (the camera itself for t = 1); b: the light side's (a new
         // light sample for s = 1). `factor` holds what the ends that are not surfaces give.
         var a = camera_vertex(t - 1u);
         pt_fwd = a.pdf_fwd;
+        // An end whose own subpath went on by a delta lobe is connected all the same: its
+        // material may have other lobes (glass of transmission 0.3 over a diffuse base), and the
+        // connection evaluates those. In this strategy's path it is no delta vertex. (Skipping
+        // such ends lost light sampling there: bdpt read 7-9% dark on such a sphere.)
+        if a.delta != 0u {
+            pt_fwd = delta_density_per_area(a.pdf_fwd, camera_vertex(t - 2u), a);
+            a.delta = 0u;
+        }
         var b: Vertex;
         var factor: vec3<f32>;
         var dir: vec3<f32>;    // unit, from a toward b
@@ -592,7 +599,7 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
         var ls: LightSample;
         if kind == CONNECT_LIGHT_SAMPLE {
             // Next-event estimation: a new light sample (the connection stream of vertex t - 1).
-            if a.kind != VERTEX_SURFACE || a.delta != 0u { return c; }
+            if a.kind != VERTEX_SURFACE { return c; }
             ls = sample_light(primary_sample(connect_dim(t - 1u, 0u)),
                               vec2<f32>(primary_sample(connect_dim(t - 1u, 1u)), primary_sample(connect_dim(t - 1u, 2u))),
                               a.position);
@@ -613,12 +620,17 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
             target_point = light_target(ls);
         } else {
             b = light_vertex(s - 1u);
-            if b.kind != VERTEX_SURFACE || b.delta != 0u { return c; }
+            if b.kind != VERTEX_SURFACE { return c; }
+            light_end.pdf_fwd = b.pdf_fwd;
+            if b.delta != 0u {
+                light_end.pdf_fwd = delta_density_per_area(b.pdf_fwd, light_vertex(s - 2u), b);
+                b.delta = 0u;
+            }
             if t == 1u {
                 // A light vertex seen by the camera, splatted where it lands on the film.
                 c.film = camera_film(b.position);
                 if c.film.x < 0.0 { return c; }
-            } else if a.kind != VERTEX_SURFACE || a.delta != 0u {
+            } else if a.kind != VERTEX_SURFACE {
                 return c;
             }
             let d = b.position - a.position;
@@ -667,10 +679,10 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
         if kind == CONNECT_VERTICES {
             qs_minus_rev = to_area_density(sc_b.pdf_rev, b, light_vertex(s - 2u));
         } else {
-            sampled = SampledLight(b.pdf_fwd, is_delta_light(b));
+            light_end = LightEnd(b.pdf_fwd, is_delta_light(b));
         }
     }
-    c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev, sampled);
+    c.weight = mis_weight_bdpt(s, t, pt_fwd, pt_rev, pt_minus_rev, qs_rev, qs_minus_rev, light_end);
     return c;
 }
 

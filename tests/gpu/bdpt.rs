@@ -246,6 +246,36 @@ fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
     assert_agrees(&s, "rough glass of ior 1 on a floor", 1024, 128);
 }
 
+/// Glass of transmission 0.3 over a diffuse base: a vertex where the subpath went on through the
+/// smooth glass lobe still has the diffuse lobe, which connections (light sampling among them)
+/// evaluate. Connections skipped every vertex whose own subpath went on by a delta lobe, so bdpt
+/// lost the light sampling of 30% of the sphere's vertices: 7-9% dark on it, 1.2% in the image.
+#[test]
+fn a_vertex_that_went_on_by_a_delta_lobe_is_still_connected_by_its_other_lobes() {
+    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let mut glaze = MaterialDesc::diffuse("glass of transmission 0.3", [0.9; 3]);
+    glaze.roughness = 0.0;
+    glaze.specular = None;
+    let m = g.material(&glaze);
+    g.materials[m]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 0.3}});
+    g.use_extension("KHR_materials_transmission");
+    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.5, 0.0], 0.5);
+    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.5, (p[1] - 0.5) / 0.5, p[2] / 0.5]).collect();
+    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
+    let big = 3.0;
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
+    g.mesh_node(floor_mesh);
+    g.mesh_node(sphere);
+    g.mesh_node(light_mesh);
+    g.camera("sphere", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    let s = common::write_and_load(&g, "partial-transmission");
+    assert_agrees(&s, "glass of transmission 0.3 on a floor", 512, 64);
+}
+
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
 /// black texel carries nothing, but next-event estimation (s = 1), which samples the light
 /// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).

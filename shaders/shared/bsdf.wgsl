@@ -319,7 +319,9 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
     if USE_TRANSMISSION {
         if t > 0.0 {
             if u_lobe < t && m.alpha > SMOOTH_ALPHA {
-                return sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
+                let bs = sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
+                if t < 1.0 && !bs.delta && bs.pdf > 0.0 { return mixture_sample(m, wo, bs.wi, eta, importance); }
+                return bs;
             }
             if u_lobe < t {
                 // Smooth dielectric: reflect with probability F, else refract (both exact, so each
@@ -344,8 +346,22 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
         }
     }
     if !specular { wi = sample_cosine(u); }
+    if USE_TRANSMISSION {
+        if t > 0.0 && m.alpha > SMOOTH_ALPHA { return mixture_sample(m, wo, wi, eta, importance); }
+    }
     // The BRDF's own density and value: the lobe choice above cancels (1 - t) in both.
     let pdf = brdf_pdf(m, wo, wi);
     if !(pdf > 0.0) { return none; }
     return BsdfSample(wi, brdf_eval(m, wo, wi) * wi.z / pdf, (1.0 - t) * pdf, false);
+}
+
+// A direction wi sampled by one non-delta lobe of a material whose rough dielectric and BRDF can
+// both reflect into it: weighted by the whole BSDF over the density of all its non-delta lobes,
+// the bsdf_pdf that light sampling and bdpt's reverse densities use. (Each lobe's own value and
+// density, unbiased alone, made MIS weights that did not sum to 1: on a rough sphere of
+// transmission 0.8 bdpt's floor came out 2% darker than pt's.)
+fn mixture_sample(m: Material, wo: vec3<f32>, wi: vec3<f32>, eta: f32, importance: bool) -> BsdfSample {
+    let pdf = bsdf_pdf(m, wo, wi, eta);
+    if !(pdf > 0.0) { return BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, false); }
+    return BsdfSample(wi, bsdf_eval(m, wo, wi, eta, importance) * abs(wi.z) / pdf, pdf, false);
 }

@@ -276,6 +276,42 @@ fn a_vertex_that_went_on_by_a_delta_lobe_is_still_connected_by_its_other_lobes()
     assert_agrees(&s, "glass of transmission 0.3 on a floor", 512, 64);
 }
 
+/// Rough glass of transmission 0.8 over a diffuse base: a reflected direction can come from the
+/// rough glass's reflection or from the base's lobes. Sampling weighted it by the chosen lobe's own
+/// value and density, unbiased alone, but the MIS weights read the density of all lobes: bdpt's
+/// floor by the sphere came out 2% darker than pt's (here the image means were 6.6 standard
+/// errors apart). Sampling now weights by the whole BSDF over the density of all its lobes.
+#[test]
+fn a_rough_glass_and_diffuse_mixture_samples_by_its_whole_density() {
+    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let mut glaze = MaterialDesc::diffuse("rough glass of transmission 0.8", [0.8; 3]);
+    glaze.roughness = 0.6;
+    glaze.specular = None;
+    let m = g.material(&glaze);
+    g.materials[m]["extensions"] = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 0.8},
+        "KHR_materials_ior": {"ior": 1.33},
+    });
+    g.use_extension("KHR_materials_transmission");
+    g.use_extension("KHR_materials_ior");
+    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.35, 0.0], 0.35);
+    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.35, (p[1] - 0.35) / 0.35, p[2] / 0.35]).collect();
+    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([8.0; 3]));
+    // A closed room: the walls light the sphere from every side.
+    let room = g.quads(&crate::common::gltf_writer::box_quads([-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]), Some(floor));
+    let light_mesh =
+        g.quads(&[[[-0.3, 1.99, -0.3], [0.3, 1.99, -0.3], [0.3, 1.99, 0.3], [-0.3, 1.99, 0.3]]], Some(light));
+    g.mesh_node(room);
+    g.mesh_node(sphere);
+    g.mesh_node(light_mesh);
+    g.camera("floor", [0.0, 1.0, 0.95], [0.0, 0.2, 0.0], [0.0, 1.0, 0.0], 1.2, Some(1.0));
+    let s = common::write_and_load(&g, "rough-partial-transmission");
+    assert_agrees(&s, "rough glass of transmission 0.8 in a room", 2048, 256);
+}
+
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
 /// black texel carries nothing, but next-event estimation (s = 1), which samples the light
 /// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).

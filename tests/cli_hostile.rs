@@ -34,17 +34,19 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `vkmlt render SCENE EXTRA...` of one sample per pixel at 8x8.
+fn render_8x8(scene: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["render", s(scene)];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--spp", "1", "--width", "8", "--height", "8"]);
+    vkmlt(&args)
+}
+
 #[test]
 fn outputs_that_are_inputs_or_each_other_are_refused() {
     let scene = scene_copy("out-is-in");
     let before = std::fs::read(&scene).unwrap();
-    let small = ["--width", "8", "--height", "8", "--spp", "1"];
-    let run = |extra: &[&str]| {
-        let mut args = vec!["render", s(&scene)];
-        args.extend_from_slice(extra);
-        args.extend_from_slice(&small);
-        vkmlt(&args)
-    };
+    let run = |extra: &[&str]| render_8x8(&scene, extra);
     assert_fails_with(&run(&["-o", s(&scene)]), &["-o", "is the same file as the input"]);
     let exr = scene.with_file_name("x.exr");
     assert_fails_with(&run(&["-o", s(&exr), "--png", s(&scene)]), &["--png", "same file as the input"]);
@@ -90,13 +92,7 @@ fn non_regular_outputs_and_missing_directories_are_refused_before_rendering() {
 fn outputs_named_as_another_format_are_refused() {
     let scene = scene_copy("out-format");
     let dir = scene.parent().unwrap();
-    let small = ["--spp", "1", "--width", "8", "--height", "8"];
-    let render = |extra: &[&str]| {
-        let mut args = vec!["render", s(&scene)];
-        args.extend_from_slice(extra);
-        args.extend_from_slice(&small);
-        vkmlt(&args)
-    };
+    let render = |extra: &[&str]| render_8x8(&scene, extra);
     for name in ["out.png", "out.JPG", "out.tiff"] {
         assert_fails_with(&render(&["-o", s(&dir.join(name))]), &["-o", name, "OpenEXR", "--png"]);
     }

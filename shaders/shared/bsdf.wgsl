@@ -316,11 +316,13 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
     if wo.z <= 0.0 { return none; }
     var u_lobe = u_lobe_in;
     let t = transmission_share(m);
+    // Rough glass and the BRDF both reflect: non-delta samples are weighted by the whole BSDF.
+    let rough_mixture = t > 0.0 && t < 1.0 && m.alpha > SMOOTH_ALPHA;
     if USE_TRANSMISSION {
         if t > 0.0 {
             if u_lobe < t && m.alpha > SMOOTH_ALPHA {
                 let bs = sample_rough_dielectric(m, t, wo, eta, u_lobe / t, u, importance);
-                if t < 1.0 && !bs.delta && bs.pdf > 0.0 { return mixture_sample(m, wo, bs.wi, eta, importance); }
+                if rough_mixture && !bs.delta && bs.pdf > 0.0 { return mixture_sample(m, wo, bs.wi, eta, importance); }
                 return bs;
             }
             if u_lobe < t {
@@ -347,7 +349,7 @@ fn bsdf_sample(m: Material, wo: vec3<f32>, eta: f32, u_lobe_in: f32, u: vec2<f32
     }
     if !specular { wi = sample_cosine(u); }
     if USE_TRANSMISSION {
-        if t > 0.0 && m.alpha > SMOOTH_ALPHA { return mixture_sample(m, wo, wi, eta, importance); }
+        if rough_mixture { return mixture_sample(m, wo, wi, eta, importance); }
     }
     // The BRDF's own density and value: the lobe choice above cancels (1 - t) in both.
     let pdf = brdf_pdf(m, wo, wi);

@@ -582,6 +582,8 @@ fn punctual_light(
 ) -> Result<PunctualLight> {
     use gltf::khr_lights_punctual::Kind;
     let name = light.name().map(str::to_string).unwrap_or_else(|| format!("light {}", light.index()));
+    // A spot too narrow to light anything is left out (its intensity 0).
+    let mut lights_nothing = false;
     let kind = match light.kind() {
         Kind::Point => PunctualKind::Point,
         Kind::Directional => PunctualKind::Directional,
@@ -591,7 +593,8 @@ fn punctual_light(
             if outer != given {
                 warnings.push(format!("{name}: spot outer cone {given} rad is outside [0, pi/2]; using {outer}"));
             }
-            if outer.cos() >= 1.0 {
+            lights_nothing = outer.cos() >= 1.0;
+            if lights_nothing {
                 warnings.push(format!("{name}: spot outer cone {outer} rad is too narrow to light anything; left out"));
             }
             let mut inner = finite_or(inner_cone_angle, 0.0).max(0.0);
@@ -615,8 +618,10 @@ fn punctual_light(
             "{name}: range {range} is ignored; the light falls off as the inverse square of distance at every distance"
         ));
     }
-    let lit = !matches!(kind, PunctualKind::Spot { cos_outer, .. } if cos_outer >= 1.0);
-    let intensity = color.max(Vec3::ZERO) * light.intensity().max(0.0) * if lit { 1.0 } else { 0.0 };
+    let intensity = match lights_nothing {
+        true => Vec3::ZERO,
+        false => color.max(Vec3::ZERO) * light.intensity().max(0.0),
+    };
     check_emission(intensity, || format!("light {} ('{name}'): color x intensity", light.index()))?;
     let position = world.transform_point3(Vec3::ZERO);
     check_position(position, || format!("light {} ('{name}')", light.index()))?;

@@ -1,6 +1,7 @@
 //! The bidirectional sampler: against the path tracer (image mean and blocks of pixels), each
 //! strategy alone, light tracing against closed forms, numerical stability.
 
+use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
 use crate::common::{self, PtRender};
 use vkmlt::film::Image;
 use vkmlt::pt::StrategyFilter;
@@ -162,7 +163,6 @@ fn each_strategy_alone_is_unbiased_and_the_weighted_ones_sum_to_the_length() {
 /// (their geometry terms without bound), and no sample may turn into a NaN or an infinity.
 #[test]
 fn a_light_touching_a_surface_stays_finite() {
-    use crate::common::gltf_writer::{GltfWriter, MaterialDesc};
     let mut g = GltfWriter::default();
     let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
     let light = g.material(&MaterialDesc::diffuse("light", [0.5; 3]).emitting([5.0; 3]));
@@ -185,7 +185,6 @@ fn a_light_touching_a_surface_stays_finite() {
 /// agree on its side, and light sampling now does the same.
 #[test]
 fn light_sampling_below_the_shading_normal_gives_no_negative_radiance() {
-    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
     let mut g = GltfWriter::default();
     let mut glass = MaterialDesc::diffuse("rough glass", [1.0; 3]);
     glass.specular = None;
@@ -211,29 +210,31 @@ fn light_sampling_below_the_shading_normal_gives_no_negative_radiance() {
     assert_agrees(&s, "rough glass rim against a light behind it", 512, 64);
 }
 
-/// Rough glass of IOR 1 passes light straight on through every microfacet: one direction, of
-/// infinite density in Walter's refraction (its Jacobian divides by zero). The path tracer and
-/// bdpt's MIS weights read that density differently: bdpt's image of a floor under such a sphere
-/// was 1% darker than pt's (here 7 standard errors of the image mean). That refraction is now a
-/// delta lobe, as smooth glass's is.
-#[test]
-fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
-    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
-    let mut g = GltfWriter::default();
+/// A material of base color `base` and `roughness` without a specular layer, with the glTF
+/// material `extensions` (transmission, IOR) it names.
+fn glass_material(g: &mut GltfWriter, name: &str, base: f32, roughness: f32, extensions: serde_json::Value) -> usize {
+    let mut desc = MaterialDesc::diffuse(name, [base; 3]);
+    desc.roughness = roughness;
+    desc.specular = None;
+    let m = g.material(&desc);
+    for ext in extensions.as_object().unwrap().keys() {
+        g.use_extension(ext);
+    }
+    g.materials[m]["extensions"] = extensions;
+    m
+}
+
+/// A finely tessellated, smooth-shaded sphere of material `m`.
+fn smooth_sphere(g: &mut GltfWriter, center: [f32; 3], radius: f32, m: usize) -> usize {
+    let (positions, indices) = uv_sphere(24, 48, center, radius);
+    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [0, 1, 2].map(|c| (p[c] - center[c]) / radius)).collect();
+    g.mesh(&positions, &indices, Some(&normals), Some(m))
+}
+
+/// A sphere of material `m` (made in `g`) on a diffuse floor under a square light, seen from above.
+fn sphere_on_a_lit_floor(mut g: GltfWriter, m: usize, tag: &str) -> vkmlt::scene::Scene {
     let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
-    let mut glass = MaterialDesc::diffuse("rough glass of ior 1", [1.0; 3]);
-    glass.roughness = 0.5;
-    glass.specular = None;
-    let m = g.material(&glass);
-    g.materials[m]["extensions"] = serde_json::json!({
-        "KHR_materials_transmission": {"transmissionFactor": 1.0},
-        "KHR_materials_ior": {"ior": 1.0},
-    });
-    g.use_extension("KHR_materials_transmission");
-    g.use_extension("KHR_materials_ior");
-    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.5, 0.0], 0.5);
-    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.5, (p[1] - 0.5) / 0.5, p[2] / 0.5]).collect();
-    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let sphere = smooth_sphere(&mut g, [0.0, 0.5, 0.0], 0.5, m);
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
     let big = 3.0;
     let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
@@ -242,7 +243,23 @@ fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
     g.mesh_node(sphere);
     g.mesh_node(light_mesh);
     g.camera("sphere", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
-    let s = common::write_and_load(&g, "rough-glass-ior-1");
+    common::write_and_load(&g, tag)
+}
+
+/// Rough glass of IOR 1 passes light straight on through every microfacet: one direction, of
+/// infinite density in Walter's refraction (its Jacobian divides by zero). The path tracer and
+/// bdpt's MIS weights read that density differently: bdpt's image of a floor under such a sphere
+/// was 1% darker than pt's (here 7 standard errors of the image mean). That refraction is now a
+/// delta lobe, as smooth glass's is.
+#[test]
+fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
+    let mut g = GltfWriter::default();
+    let extensions = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.0},
+    });
+    let m = glass_material(&mut g, "rough glass of ior 1", 1.0, 0.5, extensions);
+    let s = sphere_on_a_lit_floor(g, m, "rough-glass-ior-1");
     assert_agrees(&s, "rough glass of ior 1 on a floor", 1024, 128);
 }
 
@@ -252,27 +269,10 @@ fn rough_glass_of_ior_1_refracts_as_a_delta_lobe_in_both_samplers() {
 /// lost the light sampling of 30% of the sphere's vertices: 7-9% dark on it, 1.2% in the image.
 #[test]
 fn a_vertex_that_went_on_by_a_delta_lobe_is_still_connected_by_its_other_lobes() {
-    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
     let mut g = GltfWriter::default();
-    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
-    let mut glaze = MaterialDesc::diffuse("glass of transmission 0.3", [0.9; 3]);
-    glaze.roughness = 0.0;
-    glaze.specular = None;
-    let m = g.material(&glaze);
-    g.materials[m]["extensions"] = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 0.3}});
-    g.use_extension("KHR_materials_transmission");
-    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.5, 0.0], 0.5);
-    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.5, (p[1] - 0.5) / 0.5, p[2] / 0.5]).collect();
-    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
-    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
-    let big = 3.0;
-    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
-    let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
-    g.mesh_node(floor_mesh);
-    g.mesh_node(sphere);
-    g.mesh_node(light_mesh);
-    g.camera("sphere", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
-    let s = common::write_and_load(&g, "partial-transmission");
+    let extensions = serde_json::json!({"KHR_materials_transmission": {"transmissionFactor": 0.3}});
+    let m = glass_material(&mut g, "glass of transmission 0.3", 0.9, 0.0, extensions);
+    let s = sphere_on_a_lit_floor(g, m, "partial-transmission");
     assert_agrees(&s, "glass of transmission 0.3 on a floor", 512, 64);
 }
 
@@ -283,25 +283,17 @@ fn a_vertex_that_went_on_by_a_delta_lobe_is_still_connected_by_its_other_lobes()
 /// errors apart). Sampling now weights by the whole BSDF over the density of all its lobes.
 #[test]
 fn a_rough_glass_and_diffuse_mixture_samples_by_its_whole_density() {
-    use crate::common::gltf_writer::{uv_sphere, GltfWriter, MaterialDesc};
     let mut g = GltfWriter::default();
-    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
-    let mut glaze = MaterialDesc::diffuse("rough glass of transmission 0.8", [0.8; 3]);
-    glaze.roughness = 0.6;
-    glaze.specular = None;
-    let m = g.material(&glaze);
-    g.materials[m]["extensions"] = serde_json::json!({
+    let walls = g.material(&MaterialDesc::diffuse("walls", [0.7; 3]));
+    let extensions = serde_json::json!({
         "KHR_materials_transmission": {"transmissionFactor": 0.8},
         "KHR_materials_ior": {"ior": 1.33},
     });
-    g.use_extension("KHR_materials_transmission");
-    g.use_extension("KHR_materials_ior");
-    let (positions, indices) = uv_sphere(24, 48, [0.0, 0.35, 0.0], 0.35);
-    let normals: Vec<[f32; 3]> = positions.iter().map(|p| [p[0] / 0.35, (p[1] - 0.35) / 0.35, p[2] / 0.35]).collect();
-    let sphere = g.mesh(&positions, &indices, Some(&normals), Some(m));
+    let m = glass_material(&mut g, "rough glass of transmission 0.8", 0.8, 0.6, extensions);
+    let sphere = smooth_sphere(&mut g, [0.0, 0.35, 0.0], 0.35, m);
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([8.0; 3]));
     // A closed room: the walls light the sphere from every side.
-    let room = g.quads(&crate::common::gltf_writer::box_quads([-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]), Some(floor));
+    let room = g.quads(&crate::common::gltf_writer::box_quads([-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]), Some(walls));
     let light_mesh =
         g.quads(&[[[-0.3, 1.99, -0.3], [0.3, 1.99, -0.3], [0.3, 1.99, 0.3], [-0.3, 1.99, 0.3]]], Some(light));
     g.mesh_node(room);
@@ -317,7 +309,7 @@ fn a_rough_glass_and_diffuse_mixture_samples_by_its_whole_density() {
 /// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).
 #[test]
 fn an_emitter_with_black_texels_lights_bdpt_as_it_lights_pt() {
-    use crate::common::gltf_writer::{png_data_uri, GltfWriter, MaterialDesc};
+    use crate::common::gltf_writer::png_data_uri;
     let mut g = GltfWriter::default();
     let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));

@@ -116,13 +116,15 @@ pub struct GpuTriangleUv {
     pub uv: [[f32; 4]; 3],
 }
 
-/// One entry of the light-sampling table (8 bytes): an emissive triangle, or a punctual light
-/// (`source` with PUNCTUAL_BIT set), and the cumulative probability up to and including it.
+/// One entry of the light-sampling table (12 bytes): an emissive triangle, or a punctual light
+/// (`source` with PUNCTUAL_BIT set), the cumulative probability up to and including it, and the
+/// medium it sits in (`scene::media`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuLight {
     pub source: u32,
     pub cdf: f32,
+    pub medium: u32,
 }
 
 /// Marks a light-table entry as an index into the punctual lights.
@@ -199,7 +201,8 @@ pub struct GpuFrame {
     /// bdpt's subpath vertices the `path_vertices` image holds (0 without one): the kernels'
     /// guard against a dispatch larger than its image.
     pub vertex_capacity: u32,
-    pub _pad: u32,
+    /// The medium the camera is in (shaders/shared/media.wgsl).
+    pub camera_medium: u32,
     /// The camera at each motion key (scene::motion), read by kernels of moving scenes only.
     pub motion: [GpuCameraKey; crate::scene::motion::MAX_MOTION_KEYS],
 }

@@ -89,7 +89,7 @@ pub fn check_image_size(ctx: &Context, frame: &GpuFrame) -> GpuResult<()> {
     Ok(())
 }
 
-/// Bytes of one subpath vertex (shaders/shared/bdpt.wgsl `Vertex`).
+/// Bytes of one subpath vertex's record (shaders/shared/bdpt.wgsl `VERTEX_TEXELS` texels).
 pub const BDPT_VERTEX_BYTES: u64 = 80;
 /// GPU memory for bdpt's subpath vertices, bytes: it bounds the pixels of one dispatch (a
 /// CPU device fills its cores with far fewer invocations than a GPU).

@@ -8,6 +8,7 @@ use crate::layout::{
 };
 use crate::scene::bvh::{self, Bvh};
 use crate::scene::bvh_pairs::{pair_count, pairs};
+use crate::scene::media::{MediumFinder, NO_MEDIUM};
 use crate::scene::motion::{Motion, MAX_MOTION_KEYS};
 use crate::scene::{features::Features, PunctualKind, PunctualLight, Scene, Wrap};
 use crate::two_level::{self, DrawnTriangle, TwoLevel};
@@ -120,6 +121,8 @@ pub struct SceneBuffers {
     pub texture_refs: Buffer,
     pub texels: Buffer,
     pub light_count: u32,
+    /// The medium the camera is in at shutter open (scene::media).
+    pub camera_medium: u32,
     /// The BVH of the flat (not instanced) triangles.
     pub bvh: Bvh,
     /// The instances' meshes, BVHs and records; None without instances.
@@ -173,7 +176,20 @@ fn punctual_power(l: &PunctualLight, radius: f32) -> f64 {
 /// Power-proportional light table over emissive triangles (in BVH order) and punctual lights,
 /// and each triangle's probability of being picked. A moving triangle's power is that of its
 /// mean area over the motion keys.
-fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec<f64>) {
+fn light_table(scene: &Scene, order: &[u32], radius: f32, media: Option<&MediumFinder>) -> (Vec<GpuLight>, Vec<f64>) {
+    let medium_of = |source: u32| {
+        let Some(media) = media else { return NO_MEDIUM };
+        if source & PUNCTUAL_BIT == 0 {
+            let t = order[source as usize] as usize;
+            let p = scene.triangles[t].p;
+            return media.medium_at((p[0] + p[1] + p[2]) / 3.0, Some(t));
+        }
+        let light = &scene.lights[(source & !PUNCTUAL_BIT) as usize];
+        if light.kind == PunctualKind::Directional {
+            return NO_MEDIUM;
+        }
+        media.medium_at(light.position, None)
+    };
     let mut power = Vec::new();
     for (k, &t) in order.iter().enumerate() {
         let tri = &scene.triangles[t as usize];
@@ -200,7 +216,7 @@ fn light_table(scene: &Scene, order: &[u32], radius: f32) -> (Vec<GpuLight>, Vec
     for (i, &(k, p)) in power.iter().enumerate() {
         acc += p;
         let cdf = if i + 1 == power.len() { 1.0 } else { (acc / total) as f32 };
-        table.push(GpuLight { source: k, cdf });
+        table.push(GpuLight { source: k, cdf, medium: medium_of(k) });
         if k & PUNCTUAL_BIT == 0 {
             pick[k as usize] = p / total;
         }
@@ -264,6 +280,14 @@ impl SceneBuffers {
                 scene.path.display()
             )));
         }
+        // bdpt's vertex records hold a medium (a material index + 1) in 24 bits (bdpt.wgsl).
+        if scene.materials.len() as u64 >= (1 << 24) - 1 {
+            return Err(GpuError::Limit(format!(
+                "{} has {} materials; vkmlt holds fewer than 2^24 - 1",
+                scene.path.display(),
+                scene.materials.len()
+            )));
+        }
         let mut two_level = instanced.then(|| two_level::build(scene, flat_ids as u32));
         if let Some(two) = &two_level {
             // The frame buffer holds the records: one storage binding.
@@ -293,7 +317,8 @@ impl SceneBuffers {
             two.place_after(nodes.len() as u32);
         }
         let (lo, hi) = scene.bounds();
-        let (table, pick) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length());
+        let media = MediumFinder::new(scene);
+        let (table, pick) = light_table(scene, &bvh.order, 0.5 * (hi - lo).length(), media.as_ref());
         let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
         let moving = scene.motion.is_some();
         let mut tris = Vec::with_capacity(keys.len() * bvh.order.len());
@@ -400,6 +425,7 @@ impl SceneBuffers {
             texture_refs: Buffer::with_data(ctx, "texture_refs", bytemuck::cast_slice(&texture_refs))?,
             texels: Buffer::with_data(ctx, "texels", bytemuck::cast_slice(&texels))?,
             light_count,
+            camera_medium: media.map_or(NO_MEDIUM, |m| m.medium_at(scene.camera.position, None)),
             bvh,
             two_level,
             bvh_time_segments,
@@ -612,7 +638,7 @@ pub fn gpu_frame(scene: &Scene, buffers: &SceneBuffers, s: &FrameSettings) -> Gp
         mesh_triangles: keys.len().max(1) as u32 * buffers.bvh.order.len() as u32,
         mesh_uvs: if scene.uvs.is_empty() { 0 } else { buffers.bvh.order.len() as u32 },
         vertex_capacity: 0,
-        _pad: 0,
+        camera_medium: buffers.camera_medium,
         motion,
     }
 }

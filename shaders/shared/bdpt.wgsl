@@ -13,6 +13,7 @@
 #import lights
 #import camera
 #import samples
+#import media
 
 const VERTEX_CAMERA: u32 = 0u;
 const VERTEX_SURFACE: u32 = 1u;
@@ -32,6 +33,7 @@ struct Vertex {
     pdf_rev: f32,         // per unit area, of this vertex from the other side of the path
     delta: u32,           // 1: the subpath scattered by a delta lobe here
     mis_tail: f32,        // MIS sum of this vertex and those before it (mis_tail_after), once the next scatters
+    medium: u32,          // of the segment that reached it from its subpath (media.wgsl)
 }
 
 struct BdptSample {
@@ -51,13 +53,15 @@ struct StrategyFilter {
 }
 
 // Both subpaths of each invocation, in a data image (src/pt.rs sizes it; scene.wgsl
-// `data_texel`), five texels per vertex: the camera's at vertex_base + i, the light's at
-// vertex_base + light_base() + i. (Private arrays indexed at run time compile on lavapipe to
-// code that grows with their length: minutes for 64-segment paths. A storage buffer was 10-30%
-// slower: lavapipe loops over the lanes for each load from it.)
+// `data_texel`), five texels per vertex (kind and medium share a word: VERTEX_KIND_BITS): the
+// camera's at vertex_base + i, the light's at vertex_base + light_base() + i. (Private arrays
+// indexed at run time compile on lavapipe to code that grows with their length: minutes for
+// 64-segment paths. A storage buffer was 10-30% slower: lavapipe loops over the lanes for each
+// load from it.)
 @group(0) @binding(17) var path_vertices: texture_storage_2d_array<rgba32uint, read_write>;
 
 const VERTEX_TEXELS: u32 = 5u;
+const VERTEX_KIND_BITS: u32 = 8u;
 // The texel of vertex j holding pdf_fwd, pdf_rev, delta, mis_tail: what the MIS weights read.
 const DENSITY_TEXEL: u32 = 4u;
 
@@ -77,13 +81,14 @@ fn vertex_at(j: u32) -> Vertex {
     let c = vertex_texel(j, 2u);
     let d = vertex_texel(j, 3u);
     let e = vertex_texel(j, DENSITY_TEXEL);
-    return Vertex(bitcast<vec3<f32>>(a.xyz), a.w, bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
+    let kind = a.w & ((1u << VERTEX_KIND_BITS) - 1u);
+    return Vertex(bitcast<vec3<f32>>(a.xyz), kind, bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
                   bitcast<f32>(c.w), bitcast<vec3<f32>>(d.xyz), bitcast<f32>(d.w), bitcast<f32>(e.x),
-                  bitcast<f32>(e.y), e.z, bitcast<f32>(e.w));
+                  bitcast<f32>(e.y), e.z, bitcast<f32>(e.w), a.w >> VERTEX_KIND_BITS);
 }
 
 fn set_vertex(j: u32, v: Vertex) {
-    set_vertex_texel(j, 0u, vec4<u32>(bitcast<vec3<u32>>(v.position), v.kind));
+    set_vertex_texel(j, 0u, vec4<u32>(bitcast<vec3<u32>>(v.position), v.kind | (v.medium << VERTEX_KIND_BITS)));
     set_vertex_texel(j, 1u, vec4<u32>(bitcast<vec3<u32>>(v.wo), v.triangle));
     set_vertex_texel(j, 2u, vec4<u32>(bitcast<vec3<u32>>(v.beta), bitcast<u32>(v.b1)));
     set_vertex_texel(j, 3u, vec4<u32>(bitcast<vec3<u32>>(v.ng), bitcast<u32>(v.b2)));
@@ -170,15 +175,20 @@ fn delta_density_per_area(p: f32, source: Vertex, to: Vertex) -> f32 {
     return to_area_density(solid_angle, source, to_delta);
 }
 
-// Beer's law along a segment leaving vertex v in unit direction dir for distance `dist`: the
-// medium behind a refracting surface's back face is its material's volume (as the path tracer
-// tracks it), elsewhere there is none.
-fn transmittance(v: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
+// medium_beside of vertex v, along dir from it (MEDIUM_OF_PATH where v is not a surface).
+fn medium_leaving(v: Vertex, dir: vec3<f32>) -> u32 {
+    if !is_surface(v) { return MEDIUM_OF_PATH; }
+    return medium_beside_triangle(v.triangle, v.ng, dir);
+}
+
+// Beer's law along a connection from camera-side vertex a to light-side b (unit dir from a,
+// dist long): where neither end decides, in the medium the camera subpath was in at a, the
+// path tracer's.
+fn connection_transmittance(a: Vertex, b: Vertex, dir: vec3<f32>, dist: f32) -> vec3<f32> {
     if !USE_TRANSMISSION { return vec3<f32>(1.0); }
-    if !is_surface(v) || dot(dir, v.ng) >= 0.0 { return vec3<f32>(1.0); }
-    let m = material_record(shading_of(v.triangle).material);
-    if transmission_share(m) <= 0.0 || max3(m.absorption.xyz) <= 0.0 { return vec3<f32>(1.0); }
-    return exp(-m.absorption.xyz * dist);
+    var end = MEDIUM_OF_PATH;
+    if is_surface(b) { end = medium_beside_triangle(b.triangle, b.ng, -dir); }
+    return medium_transmittance(segment_medium(medium_leaving(a, dir), end, a.medium), dist);
 }
 
 // The reverse density: of sampling wo when arriving from wi (local directions; wi may be below).
@@ -251,6 +261,7 @@ fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
     if side == 0u {
         v.position = camera_position();
         v.kind = VERTEX_CAMERA;
+        v.medium = frame.camera_medium;
         v.beta = vec3<f32>(1.0);
         v.ng = camera_forward();
         v.pdf_fwd = 1.0;
@@ -273,6 +284,7 @@ fn start_walk(side: u32, film: vec2<f32>, max_vertices: u32) -> Walk {
         v.b1 = es.b1;
         v.b2 = es.b2;
         v.ng = select(es.ng, es.dir, es.kind == LIGHT_DIRECTIONAL);
+        v.medium = es.medium;
         v.beta = es.le / es.pdf_origin;
         v.pdf_fwd = es.pdf_origin;
         w.origin = es.position;
@@ -312,9 +324,12 @@ fn walk_step(w_in: Walk) -> Walk {
     w.ended = true;
     if hit.triangle == NO_HIT { return w; }
     let prev = w.prev;
-    w.beta *= transmittance(prev, w.dir, hit.t);
     let s = surface_at(hit, w.dir);
     var v: Vertex;
+    if USE_TRANSMISSION {
+        v.medium = segment_medium(medium_leaving(prev, w.dir), medium_beside(s.material, s.ng, -w.dir), prev.medium);
+        w.beta *= medium_transmittance(v.medium, hit.t);
+    }
     v.position = s.position;
     v.kind = VERTEX_SURFACE;
     v.wo = -w.dir;
@@ -656,8 +671,7 @@ fn connect_as(s: u32, t: u32, kind: u32) -> Connection {
             let sc = scatter(v, toward, k == 1u);
             if k == 0u { sc_a = sc; } else { sc_b = sc; }
         }
-        var tr: vec3<f32>;
-        if is_surface(a) { tr = transmittance(a, dir, dist); } else { tr = transmittance(b, -dir, dist); }
+        let tr = connection_transmittance(a, b, dir, dist);
         let value = a.beta * sc_a.f_cos * sc_b.f_cos * b.beta * factor * tr;
         if max3(value) <= 0.0 { return c; }
         bdpt_rays++;

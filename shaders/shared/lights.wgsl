@@ -165,6 +165,7 @@ fn punctual_emission_pdf(pl: PunctualLight, dir: vec3<f32>) -> f32 {
 struct EmissionSample {
     kind: u32,
     source: u32,
+    medium: u32,           // the medium the light sits in (media.wgsl)
     position: vec3<f32>,   // directional: a point on the disk beyond the scene
     error: vec3<f32>,
     ng: vec3<f32>,         // area: unit front normal
@@ -184,6 +185,7 @@ fn sample_emission(u_pick: f32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32)
     if frame.light_count == 0u { return es; }
     let pick = pick_light(u_pick);
     es.source = lights[pick].source;
+    es.medium = lights[pick].medium;
     if USE_PUNCTUAL {
         if (es.source & PUNCTUAL_BIT) != 0u {
             let pl = punctual_now(es.source & ~PUNCTUAL_BIT);

@@ -12,6 +12,7 @@
 #import camera
 #import bsdf
 #import textures
+#import media
 
 const CAMERA_DIMS: u32 = 2u;
 const DIMS_PER_VERTEX: u32 = 7u;
@@ -41,7 +42,8 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
     var radiance = vec3<f32>(0.0);
     var rays = 0u;
     var prev_pdf = 0.0;        // solid-angle density of the BSDF sample that made `dir`; < 0: delta
-    var absorption = vec3<f32>(0.0);   // of the volume the path is in, 1/m (0: air)
+    var medium = frame.camera_medium;  // of the segment traced last (media.wgsl)
+    var leaving = MEDIUM_OF_PATH;      // medium_beside of the vertex the ray leaves, along it
     var prefix = 0u;                   // delta_tail: vertices 1 .. prefix bounced by delta lobes
     var tail = vec3<f32>(0.0);         // what paths of more than max_segments segments gave
     let last = select(max_segments, frame.max_depth, delta_tail);
@@ -50,8 +52,11 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
         let hit = intersect(origin, dir, 3.0e38, false);
         rays++;
         if hit.triangle == NO_HIT { break; }
-        if USE_TRANSMISSION { beta *= exp(-absorption * hit.t); }   // Beer's law (dir is unit)
         let s = surface_at(hit, dir);
+        if USE_TRANSMISSION {
+            medium = segment_medium(leaving, medium_beside(s.material, s.ng, -dir), medium);
+            beta *= medium_transmittance(medium, hit.t);   // dir is unit
+        }
         let m = material_at(s.material, hit.triangle, hit.b1, hit.b2);
         let wo_world = -dir;
 
@@ -97,7 +102,8 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
                         if ls.kind == LIGHT_AREA {
                             w = mis_weight(ls.pdf * ls.dist2 / ls.cos_light, bsdf_pdf(m, wo, wi, eta));
                         }
-                        let c = beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
+                        var c = beta * fr * wi.z * ls.le * (w * ls.cos_light / (ls.dist2 * ls.pdf));
+                        if USE_TRANSMISSION { c *= light_sample_transmittance(s.material, s.ng, ls, medium); }
                         radiance += c;
                         if depth >= max_segments { tail += c; }
                     }
@@ -128,12 +134,7 @@ fn sample_path(max_segments: u32, delta_tail: bool) -> PathSample {
         // side the path arrived from), so emitters reached after them are weighted 1.
         let refracted = bs.wi.z < 0.0;
         prev_pdf = select(bs.pdf, -1.0, bs.delta || refracted);
-        // A refraction enters the volume through a front face and leaves it through a back face.
-        if USE_TRANSMISSION {
-            if refracted {
-                absorption = select(vec3<f32>(0.0), m.absorption.xyz, s.front);
-            }
-        }
+        if USE_TRANSMISSION { leaving = medium_beside(s.material, s.ng, wi_world); }
     }
     return PathSample(film, radiance, rays, tail);
 }

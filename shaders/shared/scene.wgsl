@@ -22,7 +22,7 @@ struct Frame {
     mesh_triangles: u32,       // where the instanced meshes' triangles start (and their shading)
     mesh_uvs: u32,             // where their texture coordinates start
     vertex_capacity: u32,      // bdpt's subpath vertices the path_vertices image holds (bdpt.wgsl)
-    _pad: u32,
+    camera_medium: u32,        // the medium the camera is in (media.wgsl)
     motion: array<CameraKey, 16>,   // the camera at each motion key (src/scene/motion.rs
                                     // MAX_MOTION_KEYS); read by motion.wgsl
     instances: array<Instance>,     // instance_count per motion key, every key's in turn
@@ -111,6 +111,7 @@ struct Material {
 struct Light {
     source: u32,               // emissive triangle, or punctual light | PUNCTUAL_BIT
     cdf: f32,                  // cumulative pick probability up to and including this entry
+    medium: u32,               // the medium it sits in (media.wgsl; src/scene/media.rs)
 }
 
 const PUNCTUAL_BIT: u32 = 0x80000000u;

@@ -7,6 +7,7 @@ pub mod features;
 mod files;
 pub mod instances;
 mod load;
+pub mod media;
 pub mod motion;
 mod textures;
 mod validate;

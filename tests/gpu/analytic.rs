@@ -437,6 +437,50 @@ fn beer_lambert_absorption_through_a_glass_slab() {
     assert!((center - 0.5).abs() < 0.01, "the slab's center passes half the light: {center}");
 }
 
+/// The camera inside an absorbing volume (a clear-walled box, IOR 1) that also holds a black
+/// enclosure emitting 1: a pixel reads exp(-sigma d), d the distance to the enclosure's wall
+/// along its ray. The camera's first segment ends at a surface that does not refract, so only
+/// the medium found for the camera at load (scene::media) can attenuate it: it read 1 before.
+#[test]
+fn a_camera_inside_an_absorbing_volume_sees_through_it() {
+    let mut g = emitting_enclosure(0.0, 1.0);
+    let mut clear = MaterialDesc::diffuse("clear volume", [1.0; 3]);
+    (clear.roughness, clear.specular) = (0.0, None);
+    let m = g.material(&clear);
+    g.materials[m]["extensions"] = json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.0},
+        "KHR_materials_volume": {"thicknessFactor": 2.0, "attenuationDistance": 0.5, "attenuationColor": [0.5, 0.5, 0.5]},
+    });
+    for ext in ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume"] {
+        g.use_extension(ext);
+    }
+    let volume = g.quads(&crate::common::gltf_writer::box_quads([-1.0; 3], [1.0; 3]), Some(m));
+    g.mesh_node(volume);
+    g.nodes.retain(|n| n.get("camera").is_none());
+    g.cameras.clear();
+    let yfov = 1.2f32;
+    g.camera("inside", [0.0; 3], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], yfov, Some(1.0));
+    let scene = common::write_and_load(&g, "camera-in-a-volume");
+    let sigma = 2.0f64.ln() / 0.5;
+    for (name, r) in samplers(PtRender { spp: 4, ..Default::default() }, false) {
+        let (img, stats) = r.run(&scene);
+        assert_eq!(stats.guarded, 0, "{name}");
+        let t = (yfov as f64 / 2.0).tan();
+        let expected: Vec<f64> = (0..r.height)
+            .flat_map(|y| (0..r.width).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * t;
+                let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * t;
+                // The unit cube's wall at 0.5 along the ray's largest component.
+                let d = 0.5 / sx.abs().max(sy.abs()).max(1.0) * (1.0 + sx * sx + sy * sy).sqrt();
+                (-sigma * d).exp()
+            })
+            .collect();
+        assert_matches(&img, &expected, &format!("{name}: the camera inside an absorbing volume"));
+    }
+}
+
 /// Long paths (no Russian roulette, 64 segments, most inside glass) give the same image in one
 /// pass of 16 samples as in 16 passes of one. Caught lavapipe ending every loop of an invocation
 /// after 65535 iterations in all: whole passes per invocation lost most of their samples.

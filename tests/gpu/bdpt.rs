@@ -304,6 +304,77 @@ fn a_rough_glass_and_diffuse_mixture_samples_by_its_whole_density() {
     assert_agrees(&s, "rough glass of transmission 0.8 in a room", 2048, 256);
 }
 
+/// Glass with KHR_materials_volume around an emitter (rough glass, so light sampling reaches it
+/// from inside) and around a diffuse sphere (smooth glass, lit from outside): every strategy
+/// must attenuate a segment by the medium the path tracer tracks there (shaders/shared/media.wgsl).
+/// bdpt attenuated only the segments that left a glass surface into its back (so neither the
+/// emitter's light subpaths nor the segments inside the glass from the diffuse sphere), and the
+/// path tracer's light sampling not at all: the image means differed by 7.5 standard errors.
+#[test]
+fn every_strategy_attenuates_a_segment_by_the_same_medium() {
+    let mut g = GltfWriter::default();
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
+    let volume = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.5},
+        "KHR_materials_volume": {"thicknessFactor": 0.5, "attenuationDistance": 0.4, "attenuationColor": [0.9, 0.5, 0.2]},
+    });
+    let rough = glass_material(&mut g, "rough amber", 1.0, 0.4, volume.clone());
+    let smooth = glass_material(&mut g, "smooth amber", 1.0, 0.0, volume);
+    let inner = g.material(&MaterialDesc::diffuse("inside", [0.8; 3]));
+    let glow = g.material(&MaterialDesc::diffuse("glow", [0.0; 3]).emitting([6.0; 3]));
+    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
+    let big = 3.0;
+    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
+    let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
+    let meshes = [
+        floor_mesh,
+        light_mesh,
+        smooth_sphere(&mut g, [-0.5, 0.4, 0.0], 0.4, rough),
+        smooth_sphere(&mut g, [-0.6, 0.45, 0.0], 0.08, glow),
+        smooth_sphere(&mut g, [-0.35, 0.35, 0.05], 0.12, inner),
+        smooth_sphere(&mut g, [0.5, 0.4, 0.0], 0.4, smooth),
+        smooth_sphere(&mut g, [0.5, 0.4, 0.0], 0.2, inner),
+    ];
+    for m in meshes {
+        g.mesh_node(m);
+    }
+    g.camera("spheres", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    let s = common::write_and_load(&g, "volumes");
+    assert_agrees(&s, "an emitter and a diffuse sphere inside absorbing glass", 1024, 128);
+}
+
+/// A light and diffuse surfaces inside one absorbing volume, a box of clear walls (IOR 1, so
+/// the camera sees in): light subpaths start in the light's medium (src/scene/media.rs). They
+/// started in none, so the segments from the light to the surfaces inside went unattenuated:
+/// bdpt was 2-4% too bright there (a block here by 6.2 standard errors).
+#[test]
+fn light_subpaths_start_in_the_medium_their_light_is_in() {
+    let mut g = GltfWriter::default();
+    let extensions = serde_json::json!({
+        "KHR_materials_transmission": {"transmissionFactor": 1.0},
+        "KHR_materials_ior": {"ior": 1.0},
+        "KHR_materials_volume": {"thicknessFactor": 1.0, "attenuationDistance": 0.7, "attenuationColor": [0.5, 0.5, 0.5]},
+    });
+    let volume = glass_material(&mut g, "clear-walled volume", 1.0, 0.0, extensions);
+    let inside = g.material(&MaterialDesc::diffuse("inside", [0.8; 3]));
+    let mut glow = MaterialDesc::diffuse("glow", [0.0; 3]).emitting([20.0; 3]);
+    glow.double_sided = true;
+    let glow = g.material(&glow);
+    let walls = g.quads(&crate::common::gltf_writer::box_quads([-0.8, 0.0, -0.8], [0.8, 1.2, 0.8]), Some(volume));
+    let floor = [[-0.7, 0.05, -0.7], [-0.7, 0.05, 0.7], [0.7, 0.05, 0.7], [0.7, 0.05, -0.7]];
+    let back = [[-0.7, 0.05, -0.7], [0.7, 0.05, -0.7], [0.7, 1.1, -0.7], [-0.7, 1.1, -0.7]];
+    let surfaces = g.quads(&[floor, back], Some(inside));
+    let light = g.quads(&[[[-0.5, 0.9, -0.3], [-0.3, 0.9, -0.3], [-0.3, 0.9, -0.1], [-0.5, 0.9, -0.1]]], Some(glow));
+    let meshes = [walls, surfaces, light, smooth_sphere(&mut g, [0.2, 0.35, 0.1], 0.3, inside)];
+    for m in meshes {
+        g.mesh_node(m);
+    }
+    g.camera("box", [0.0, 1.6, 2.4], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0], 0.8, Some(1.0));
+    let s = common::write_and_load(&g, "light-in-a-volume");
+    assert_agrees(&s, "a light and surfaces inside one absorbing volume", 4096, 512);
+}
+
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a
 /// black texel carries nothing, but next-event estimation (s = 1), which samples the light
 /// anew, must still run for that sample (it was skipped, and the floor read 0.050 against 0.097).

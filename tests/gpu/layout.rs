@@ -103,6 +103,7 @@ fn layout_matches_wgsl() {
             ("mesh_triangles", offset_of!(GpuFrame, mesh_triangles)),
             ("mesh_uvs", offset_of!(GpuFrame, mesh_uvs)),
             ("vertex_capacity", offset_of!(GpuFrame, vertex_capacity)),
+            ("camera_medium", offset_of!(GpuFrame, camera_medium)),
             ("instances", size_of::<GpuFrame>()),
             ("scene_extent", offset_of!(GpuFrame, scene_extent)),
             ("scene_center_x", offset_of!(GpuFrame, scene_center)),
@@ -199,7 +200,11 @@ fn layout_matches_wgsl() {
         &module,
         "Light",
         size_of::<GpuLight>(),
-        &[("source", offset_of!(GpuLight, source)), ("cdf", offset_of!(GpuLight, cdf))],
+        &[
+            ("source", offset_of!(GpuLight, source)),
+            ("cdf", offset_of!(GpuLight, cdf)),
+            ("medium", offset_of!(GpuLight, medium)),
+        ],
     );
     check(
         &module,
@@ -443,8 +448,8 @@ fn constants_shared_with_wgsl_agree() {
     // (the pair or the farther instance left, and the mark of the mesh), the mesh tree's pushes.
     let instance_stack = (vkmlt::scene::bvh::TOP_LEVEL_DEPTH + vkmlt::scene::bvh::MAX_DEPTH) as f64;
     assert!(wgsl_constant(&bdpt, "INSTANCE_STACK") >= instance_stack, "INSTANCE_STACK");
-    let (_, vertex_size) = wgsl_layout(&bdpt, "Vertex");
-    assert_eq!(vertex_size as u64, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt Vertex size");
+    let vertex_bytes = wgsl_constant(&bdpt, "VERTEX_TEXELS") as u64 * vkmlt::gpu::TEXEL_BYTES;
+    assert_eq!(vertex_bytes, vkmlt::pt::BDPT_VERTEX_BYTES, "bdpt vertex record size");
     // The start kernel's modes.
     let start = shader::parse_and_validate("mlt_start").unwrap().1;
     for (name, rust) in [

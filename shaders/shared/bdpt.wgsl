@@ -75,14 +75,18 @@ fn set_vertex_texel(j: u32, texel: u32, value: vec4<u32>) {
     textureStore(path_vertices, c.xy, c.z, value);
 }
 
+// The vertex kind in a record's word of kind and medium.
+fn kind_in(word: u32) -> u32 {
+    return word & ((1u << VERTEX_KIND_BITS) - 1u);
+}
+
 fn vertex_at(j: u32) -> Vertex {
     let a = vertex_texel(j, 0u);
     let b = vertex_texel(j, 1u);
     let c = vertex_texel(j, 2u);
     let d = vertex_texel(j, 3u);
     let e = vertex_texel(j, DENSITY_TEXEL);
-    let kind = a.w & ((1u << VERTEX_KIND_BITS) - 1u);
-    return Vertex(bitcast<vec3<f32>>(a.xyz), kind, bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
+    return Vertex(bitcast<vec3<f32>>(a.xyz), kind_in(a.w), bitcast<vec3<f32>>(b.xyz), b.w, bitcast<vec3<f32>>(c.xyz),
                   bitcast<f32>(c.w), bitcast<vec3<f32>>(d.xyz), bitcast<f32>(d.w), bitcast<f32>(e.x),
                   bitcast<f32>(e.y), e.z, bitcast<f32>(e.w), a.w >> VERTEX_KIND_BITS);
 }
@@ -535,7 +539,7 @@ fn mis_weight_bdpt(s: u32, t: u32, pt_fwd: f32, pt_rev: f32, pt_minus_rev: f32, 
             delta3 = d3.z != 0u;
             tail = bitcast<f32>(d3.w);
         } else {
-            delta3 = is_delta_light_kind(vertex_texel(light, 0u).w);
+            delta3 = is_delta_light_kind(kind_in(vertex_texel(light, 0u).w));
         }
         if !delta2 && !delta3 { sum += r2 * r2; }
         sum += r2 * r2 * tail;

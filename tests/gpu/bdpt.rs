@@ -344,12 +344,10 @@ fn every_strategy_attenuates_a_segment_by_the_same_medium() {
     assert_agrees(&s, "an emitter and a diffuse sphere inside absorbing glass", 1024, 128);
 }
 
-/// A light and diffuse surfaces inside one absorbing volume, a box of clear walls (IOR 1, so
-/// the camera sees in): light subpaths start in the light's medium (src/scene/media.rs). They
-/// started in none, so the segments from the light to the surfaces inside went unattenuated:
-/// bdpt was 2-4% too bright there (a block here by 6.2 standard errors).
-#[test]
-fn light_subpaths_start_in_the_medium_their_light_is_in() {
+/// A clear-walled box (IOR 1, so the camera sees in) of an absorbing volume, holding diffuse
+/// surfaces and a light: a double-sided area light seen from outside, or a point light seen
+/// from inside.
+fn lit_inside_a_volume(point_light_and_camera_inside: bool) -> vkmlt::scene::Scene {
     let mut g = GltfWriter::default();
     let extensions = serde_json::json!({
         "KHR_materials_transmission": {"transmissionFactor": 1.0},
@@ -358,21 +356,45 @@ fn light_subpaths_start_in_the_medium_their_light_is_in() {
     });
     let volume = glass_material(&mut g, "clear-walled volume", 1.0, 0.0, extensions);
     let inside = g.material(&MaterialDesc::diffuse("inside", [0.8; 3]));
-    let mut glow = MaterialDesc::diffuse("glow", [0.0; 3]).emitting([20.0; 3]);
-    glow.double_sided = true;
-    let glow = g.material(&glow);
     let walls = g.quads(&crate::common::gltf_writer::box_quads([-0.8, 0.0, -0.8], [0.8, 1.2, 0.8]), Some(volume));
     let floor = [[-0.7, 0.05, -0.7], [-0.7, 0.05, 0.7], [0.7, 0.05, 0.7], [0.7, 0.05, -0.7]];
     let back = [[-0.7, 0.05, -0.7], [0.7, 0.05, -0.7], [0.7, 1.1, -0.7], [-0.7, 1.1, -0.7]];
     let surfaces = g.quads(&[floor, back], Some(inside));
-    let light = g.quads(&[[[-0.5, 0.9, -0.3], [-0.3, 0.9, -0.3], [-0.3, 0.9, -0.1], [-0.5, 0.9, -0.1]]], Some(glow));
-    let meshes = [walls, surfaces, light, smooth_sphere(&mut g, [0.2, 0.35, 0.1], 0.3, inside)];
-    for m in meshes {
+    let sphere = smooth_sphere(&mut g, [0.2, 0.35, 0.1], 0.3, inside);
+    for m in [walls, surfaces, sphere] {
         g.mesh_node(m);
     }
-    g.camera("box", [0.0, 1.6, 2.4], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0], 0.8, Some(1.0));
-    let s = common::write_and_load(&g, "light-in-a-volume");
-    assert_agrees(&s, "a light and surfaces inside one absorbing volume", 4096, 512);
+    let tag = if point_light_and_camera_inside { "point-light-in-a-volume" } else { "light-in-a-volume" };
+    if !point_light_and_camera_inside {
+        let mut glow = MaterialDesc::diffuse("glow", [0.0; 3]).emitting([20.0; 3]);
+        glow.double_sided = true;
+        let glow = g.material(&glow);
+        let light =
+            g.quads(&[[[-0.5, 0.9, -0.3], [-0.3, 0.9, -0.3], [-0.3, 0.9, -0.1], [-0.5, 0.9, -0.1]]], Some(glow));
+        g.mesh_node(light);
+        g.camera("box", [0.0, 1.6, 2.4], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0], 0.8, Some(1.0));
+        return common::write_and_load(&g, tag);
+    }
+    g.camera("inside", [0.0, 0.8, 0.7], [0.0, 0.3, -0.3], [0.0, 1.0, 0.0], 1.0, Some(1.0));
+    g.node(serde_json::json!({"translation": [-0.4, 0.9, -0.2], "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    g.use_extension("KHR_lights_punctual");
+    let mut j = g.embedded_json();
+    let point = serde_json::json!({"type": "point", "color": [1.0, 1.0, 1.0], "intensity": 3.0});
+    j["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [point]}});
+    let path = common::temp_dir(tag).join("scene.gltf");
+    std::fs::write(&path, serde_json::to_string(&j).unwrap()).unwrap();
+    common::load(&path)
+}
+
+/// Paths start in the medium their light or the camera is in (src/scene/media.rs). Light
+/// subpaths started in none, so the segments from an area light inside a volume to the surfaces
+/// inside went unattenuated (bdpt 2-4% too bright there; a block here by 6.2 standard errors);
+/// a point light's vertex record, its kind sharing a word with its medium, read as no delta
+/// light in the MIS weights (bdpt 0.4% dark; a block here by 5.9 standard errors).
+#[test]
+fn paths_start_in_the_medium_their_light_or_camera_is_in() {
+    assert_agrees(&lit_inside_a_volume(false), "an area light and surfaces inside a volume", 4096, 512);
+    assert_agrees(&lit_inside_a_volume(true), "a point light, surfaces and the camera inside a volume", 4096, 512);
 }
 
 /// An emitter whose emissive texture is black in half of it: a light subpath that starts on a

@@ -482,8 +482,10 @@ fn metropolis_without_light_writes_its_black_image_after_one_step() {
     let args = ["--integrator", "mlt", "--time", "20", "--chains", "1024", "--bootstrap", "4096"];
     let size = ["--width", "16", "--height", "16"];
     let o = vkmlt(&[&["render", scene.to_str().unwrap(), "-o", exr.to_str().unwrap()][..], &args, &size].concat());
-    let (_, err) = text(&o);
+    let (out, err) = text(&o);
     assert!(o.status.success() && err.contains("b = 0"), "{err}");
+    // No rate of mutations that traced nothing.
+    assert!(out.contains("no path traced (b = 0)") && !out.contains("mutations/s"), "{out}");
     let meta = vkmlt::film::Image::read_exr_metadata(&exr).unwrap();
     let get = |k: &str| meta.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone()).unwrap();
     // One iteration of the 1024 chains, not as many as fit in 20 s of tracing nothing.

@@ -206,9 +206,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 si(paths),
             ),
             Some(m) => {
+                // Without light the chains' one step traces nothing: a rate would be of nothing.
+                let rates = if m.b == 0.0 {
+                    "no path traced (b = 0)".to_string()
+                } else {
+                    format!("{rate} mutations/s, {rays} rays/s")
+                };
                 println!(
                     "{prefix}{} mutations ({} chains x {}) at {width}x{height} in {seconds:.2} s (bootstraps of {} paths, \
-                     {} restarts: {:.2} s): {rate} mutations/s, {rays} rays/s, {guarded} guarded",
+                     {} restarts: {:.2} s): {rates}, {guarded} guarded",
                     si(paths),
                     m.chain_count,
                     m.stats.iterations,

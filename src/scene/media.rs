@@ -14,6 +14,10 @@ pub const NO_MEDIUM: u32 = 0;
 /// axis-aligned boxes lie in.
 const QUERY_DIRECTION: Vec3 = Vec3::new(0.4546, 0.7764, 0.4366);
 
+/// Most instanced triangles a MediumFinder copies into world space (about 150 MiB): beyond, the
+/// instances are left out, and a light inside an instanced volume starts in none.
+const MAX_INSTANCED_TRIANGLES: usize = 1 << 21;
+
 /// The refracting surfaces of a scene (flat, and instances at shutter open), for medium queries.
 pub struct MediumFinder {
     triangles: Vec<Triangle>,
@@ -36,9 +40,12 @@ impl MediumFinder {
             triangles.push(*t);
             flat_index.push(Some(i));
         }
-        for inst in &scene.instancing.instances {
-            let mesh = &scene.instancing.meshes[inst.mesh as usize];
-            for t in mesh.triangles.iter().filter(|t| refracts(t.material)) {
+        let refracting =
+            |mesh: u32| scene.instancing.meshes[mesh as usize].triangles.iter().filter(|t| refracts(t.material));
+        let per_mesh: Vec<usize> = (0..scene.instancing.meshes.len() as u32).map(|m| refracting(m).count()).collect();
+        let instanced: usize = scene.instancing.instances.iter().map(|i| per_mesh[i.mesh as usize]).sum();
+        for inst in scene.instancing.instances.iter().filter(|_| instanced <= MAX_INSTANCED_TRIANGLES) {
+            for t in refracting(inst.mesh) {
                 triangles.push(Triangle { p: t.p.map(|p| inst.world_from_mesh.transform_point3(p)), ..*t });
                 flat_index.push(None);
             }

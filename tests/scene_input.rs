@@ -233,6 +233,33 @@ fn unrendered_vertex_colors_alpha_modes_textures_skins_and_morphs_load_with_warn
     assert!(s.warnings.iter().any(|w| w.contains("morph targets are not supported")), "{:?}", s.warnings);
 }
 
+/// KHR_materials_volume's thicknessFactor defaults to 0, which the spec calls thin-walled: no
+/// volume. Its attenuation was applied inside the mesh as for a thick one.
+#[test]
+fn a_volume_of_thickness_0_is_thin_walled_and_absorbs_nothing() {
+    let g = one_triangle();
+    let mut j = g.embedded_json();
+    j["extensionsUsed"] = json!(["KHR_materials_transmission", "KHR_materials_volume"]);
+    let volume = |thickness: Option<f32>| {
+        let mut v = json!({"attenuationDistance": 0.5, "attenuationColor": [0.5, 0.5, 0.5]});
+        if let Some(t) = thickness {
+            v["thicknessFactor"] = json!(t);
+        }
+        json!({"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_volume": v})
+    };
+    j["materials"] = json!([
+        {"name": "thin", "extensions": volume(None)},
+        {"name": "thick", "extensions": volume(Some(0.1))},
+    ]);
+    let s = scene::load(&write_json(&j, "thin-volume"), &LoadOptions::default()).unwrap();
+    let absorption: Vec<f32> = s.materials[..2].iter().map(|m| m.absorption.x).collect();
+    assert_eq!(absorption[0], 0.0);
+    assert!((absorption[1] - 2.0f32.ln() / 0.5).abs() < 1e-5, "{absorption:?}");
+    let thin = "material 'thin': KHR_materials_volume with thicknessFactor 0 is thin-walled";
+    assert_eq!(s.warnings.iter().filter(|w| w.contains(thin)).count(), 1, "{:?}", s.warnings);
+    assert!(!s.warnings.iter().any(|w| w.contains("'thick'")), "{:?}", s.warnings);
+}
+
 #[test]
 fn punctual_lights_outside_the_spec_load_with_one_warning_each() {
     // A range (ignored: physically based falloff has none), an outer cone beyond pi/2 (clamped),

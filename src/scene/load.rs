@@ -369,13 +369,23 @@ fn load_materials(
             let base = pbr.base_color_factor();
             let transmission =
                 m.transmission().map(|t| finite_or(t.transmission_factor(), 0.0).clamp(0.0, 1.0)).unwrap_or(0.0);
-            // Beer's law: attenuationColor is what remains after attenuationDistance meters.
+            // Beer's law: attenuationColor is what remains after attenuationDistance meters. A
+            // thicknessFactor of 0 (the extension's default) makes the material thin-walled by
+            // the spec: no volume, so nothing absorbs.
             let absorption = m
                 .volume()
                 .map(|v| {
                     let distance = v.attenuation_distance();
                     let color = Vec3::from(v.attenuation_color()).clamp(Vec3::splat(1e-6), Vec3::ONE);
-                    if distance.is_finite() && distance > 0.0 {
+                    let absorbs = distance.is_finite() && distance > 0.0 && color.min_element() < 1.0;
+                    if absorbs && v.thickness_factor() <= 0.0 {
+                        warnings.push(format!(
+                            "material '{name}': KHR_materials_volume with thicknessFactor 0 is thin-walled, \
+                             so its attenuation is ignored"
+                        ));
+                        return Vec3::ZERO;
+                    }
+                    if absorbs {
                         -color.map(f32::ln) / distance
                     } else {
                         Vec3::ZERO

@@ -396,38 +396,64 @@ fn punctual_lights_match_their_closed_forms() {
     }
 }
 
-#[test]
-fn beer_lambert_absorption_through_a_glass_slab() {
-    // A 0.2 m slab of IOR 1 (no reflection, no bending) with KHR_materials_volume: half the light
-    // remains after 0.2 m, so a ray at angle theta to the slab normal keeps 0.5^(1/cos theta).
+/// The black enclosure emitting 1 (`emitting_enclosure`) and a box from `lo` to `hi` of clear
+/// glass (IOR 1: no reflection, no bending) whose volume keeps half the light over
+/// `half_distance` meters, seen by a camera at `eye` looking along -z.
+fn enclosure_and_absorbing_box(
+    lo: [f32; 3],
+    hi: [f32; 3],
+    half_distance: f32,
+    eye: [f32; 3],
+    yfov: f32,
+) -> vkmlt::scene::Scene {
     let mut g = emitting_enclosure(0.0, 1.0);
-    let mut glass = MaterialDesc::diffuse("absorbing glass", [1.0; 3]);
-    (glass.roughness, glass.specular) = (0.0, None);
-    let m = g.material(&glass);
+    let mut clear = MaterialDesc::diffuse("absorbing glass", [1.0; 3]);
+    (clear.roughness, clear.specular) = (0.0, None);
+    let m = g.material(&clear);
     g.materials[m]["extensions"] = json!({
         "KHR_materials_transmission": {"transmissionFactor": 1.0},
         "KHR_materials_ior": {"ior": 1.0},
-        "KHR_materials_volume": {"thicknessFactor": 0.2, "attenuationDistance": 0.2, "attenuationColor": [0.5, 0.5, 0.5]},
+        "KHR_materials_volume": {"thicknessFactor": hi[2] - lo[2], "attenuationDistance": half_distance, "attenuationColor": [0.5, 0.5, 0.5]},
     });
     for ext in ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume"] {
         g.use_extension(ext);
     }
-    let slab = g.quads(&crate::common::gltf_writer::box_quads([-0.45, -0.45, -0.1], [0.45, 0.45, 0.1]), Some(m));
-    g.mesh_node(slab);
+    let volume = g.quads(&crate::common::gltf_writer::box_quads(lo, hi), Some(m));
+    g.mesh_node(volume);
     g.nodes.retain(|n| n.get("camera").is_none());
     g.cameras.clear();
+    let target = [eye[0], eye[1], eye[2] - 1.0];
+    g.camera("along -z", eye, target, [0.0, 1.0, 0.0], yfov, Some(1.0));
+    common::write_and_load(&g, "absorbing-box")
+}
+
+/// Per pixel, row by row, where its ray through the pixel's center meets the plane at distance 1
+/// along the view direction (a camera looking along -z with up +y, of vertical field `yfov`).
+fn pixel_ray_slopes(r: &PtRender, yfov: f32) -> Vec<(f64, f64)> {
+    let t = (yfov as f64 / 2.0).tan();
+    let (w, h) = (r.width, r.height);
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let sx = ((x as f64 + 0.5) / w as f64 * 2.0 - 1.0) * t;
+            let sy = (1.0 - (y as f64 + 0.5) / h as f64 * 2.0) * t;
+            (sx, sy)
+        })
+        .collect()
+}
+
+#[test]
+fn beer_lambert_absorption_through_a_glass_slab() {
+    // A 0.2 m slab that keeps half the light over 0.2 m: a ray at angle theta to the slab normal
+    // keeps 0.5^(1/cos theta).
     let yfov = 0.3f32;
-    g.camera("through", [0.0, 0.0, 0.4], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], yfov, Some(1.0));
-    let scene = common::write_and_load(&g, "absorption");
+    let scene = enclosure_and_absorbing_box([-0.45, -0.45, -0.1], [0.45, 0.45, 0.1], 0.2, [0.0, 0.0, 0.4], yfov);
     let r = PtRender { spp: 4, ..Default::default() };
     let (img, stats) = r.run(&scene);
     assert_eq!(stats.guarded, 0);
-    let t = (yfov as f64 / 2.0).tan();
-    let expected: Vec<f64> = (0..r.height)
-        .flat_map(|y| (0..r.width).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * t;
-            let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * t;
+    let expected: Vec<f64> = pixel_ray_slopes(&r, yfov)
+        .into_iter()
+        .map(|(sx, sy)| {
             let cos = 1.0 / (1.0 + sx * sx + sy * sy).sqrt();
             0.5f64.powf(1.0 / cos)
         })
@@ -443,35 +469,15 @@ fn beer_lambert_absorption_through_a_glass_slab() {
 /// the medium found for the camera at load (scene::media) can attenuate it: it read 1 before.
 #[test]
 fn a_camera_inside_an_absorbing_volume_sees_through_it() {
-    let mut g = emitting_enclosure(0.0, 1.0);
-    let mut clear = MaterialDesc::diffuse("clear volume", [1.0; 3]);
-    (clear.roughness, clear.specular) = (0.0, None);
-    let m = g.material(&clear);
-    g.materials[m]["extensions"] = json!({
-        "KHR_materials_transmission": {"transmissionFactor": 1.0},
-        "KHR_materials_ior": {"ior": 1.0},
-        "KHR_materials_volume": {"thicknessFactor": 2.0, "attenuationDistance": 0.5, "attenuationColor": [0.5, 0.5, 0.5]},
-    });
-    for ext in ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume"] {
-        g.use_extension(ext);
-    }
-    let volume = g.quads(&crate::common::gltf_writer::box_quads([-1.0; 3], [1.0; 3]), Some(m));
-    g.mesh_node(volume);
-    g.nodes.retain(|n| n.get("camera").is_none());
-    g.cameras.clear();
     let yfov = 1.2f32;
-    g.camera("inside", [0.0; 3], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], yfov, Some(1.0));
-    let scene = common::write_and_load(&g, "camera-in-a-volume");
+    let scene = enclosure_and_absorbing_box([-1.0; 3], [1.0; 3], 0.5, [0.0; 3], yfov);
     let sigma = 2.0f64.ln() / 0.5;
     for (name, r) in samplers(PtRender { spp: 4, ..Default::default() }, false) {
         let (img, stats) = r.run(&scene);
         assert_eq!(stats.guarded, 0, "{name}");
-        let t = (yfov as f64 / 2.0).tan();
-        let expected: Vec<f64> = (0..r.height)
-            .flat_map(|y| (0..r.width).map(move |x| (x, y)))
-            .map(|(x, y)| {
-                let sx = ((x as f64 + 0.5) / r.width as f64 * 2.0 - 1.0) * t;
-                let sy = (1.0 - (y as f64 + 0.5) / r.height as f64 * 2.0) * t;
+        let expected: Vec<f64> = pixel_ray_slopes(&r, yfov)
+            .into_iter()
+            .map(|(sx, sy)| {
                 // The unit cube's wall at 0.5 along the ray's largest component.
                 let d = 0.5 / sx.abs().max(sy.abs()).max(1.0) * (1.0 + sx * sx + sy * sy).sqrt();
                 (-sigma * d).exp()

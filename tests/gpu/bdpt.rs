@@ -233,16 +233,23 @@ fn smooth_sphere(g: &mut GltfWriter, center: [f32; 3], radius: f32, m: usize) ->
 
 /// A sphere of material `m` (made in `g`) on a diffuse floor under a square light, seen from above.
 fn sphere_on_a_lit_floor(mut g: GltfWriter, m: usize, tag: &str) -> vkmlt::scene::Scene {
-    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
     let sphere = smooth_sphere(&mut g, [0.0, 0.5, 0.0], 0.5, m);
+    on_a_lit_floor(g, &[sphere], tag)
+}
+
+/// The meshes made in `g` on a diffuse floor under a square light, seen from above.
+fn on_a_lit_floor(mut g: GltfWriter, meshes: &[usize], tag: &str) -> vkmlt::scene::Scene {
+    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
     let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
     let big = 3.0;
     let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
     let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
     g.mesh_node(floor_mesh);
-    g.mesh_node(sphere);
+    for &m in meshes {
+        g.mesh_node(m);
+    }
     g.mesh_node(light_mesh);
-    g.camera("sphere", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
+    g.camera("above", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
     common::write_and_load(&g, tag)
 }
 
@@ -313,7 +320,6 @@ fn a_rough_glass_and_diffuse_mixture_samples_by_its_whole_density() {
 #[test]
 fn every_strategy_attenuates_a_segment_by_the_same_medium() {
     let mut g = GltfWriter::default();
-    let floor = g.material(&MaterialDesc::diffuse("floor", [0.7; 3]));
     let volume = serde_json::json!({
         "KHR_materials_transmission": {"transmissionFactor": 1.0},
         "KHR_materials_ior": {"ior": 1.5},
@@ -323,24 +329,14 @@ fn every_strategy_attenuates_a_segment_by_the_same_medium() {
     let smooth = glass_material(&mut g, "smooth amber", 1.0, 0.0, volume);
     let inner = g.material(&MaterialDesc::diffuse("inside", [0.8; 3]));
     let glow = g.material(&MaterialDesc::diffuse("glow", [0.0; 3]).emitting([6.0; 3]));
-    let light = g.material(&MaterialDesc::diffuse("light", [0.0; 3]).emitting([4.0; 3]));
-    let big = 3.0;
-    let floor_mesh = g.quads(&[[[-big, 0.0, -big], [-big, 0.0, big], [big, 0.0, big], [big, 0.0, -big]]], Some(floor));
-    let light_mesh = g.quads(&[[[-0.5, 2.0, -0.5], [0.5, 2.0, -0.5], [0.5, 2.0, 0.5], [-0.5, 2.0, 0.5]]], Some(light));
     let meshes = [
-        floor_mesh,
-        light_mesh,
         smooth_sphere(&mut g, [-0.5, 0.4, 0.0], 0.4, rough),
         smooth_sphere(&mut g, [-0.6, 0.45, 0.0], 0.08, glow),
         smooth_sphere(&mut g, [-0.35, 0.35, 0.05], 0.12, inner),
         smooth_sphere(&mut g, [0.5, 0.4, 0.0], 0.4, smooth),
         smooth_sphere(&mut g, [0.5, 0.4, 0.0], 0.2, inner),
     ];
-    for m in meshes {
-        g.mesh_node(m);
-    }
-    g.camera("spheres", [0.0, 1.2, 2.0], [0.0, 0.4, 0.0], [0.0, 1.0, 0.0], 0.9, Some(1.0));
-    let s = common::write_and_load(&g, "volumes");
+    let s = on_a_lit_floor(g, &meshes, "volumes");
     assert_agrees(&s, "an emitter and a diffuse sphere inside absorbing glass", 1024, 128);
 }
 

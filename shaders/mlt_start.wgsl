@@ -13,8 +13,8 @@
 // start-up bias remains. On the bidirectional sampler each bootstrap path also picks one of its
 // strategies (s, t) with probability proportional to that strategy's luminance (a weighted
 // reservoir over them), so (length, strategy, path) is chosen in proportion to the multiplexed
-// target I, and stores it; the chain replays that strategy alone (subpaths no longer than its
-// length, one connection: far cheaper than the full sample). Its strategy number is set to a
+// target I, and stores it; the chain replays that strategy alone (only the subpaths it needs,
+// one connection: far cheaper than the full sample). Its strategy number is set to a
 // uniform point of the strategy's share of [0,1), and its F is n times the strategy's value
 // (what sample_strategy gives for these numbers: its subpaths are the full sample's prefixes).
 // The host then orders the chains by length.

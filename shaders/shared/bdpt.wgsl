@@ -746,8 +746,16 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     bdpt_rays = 0u;
     let film = start_path();
     // A path has at most max_segments segments: the camera subpath max_segments + 1 vertices
-    // (s = 0), the light subpath max_segments (t = 1).
-    let counts = trace_subpaths(film, vec2<u32>(max_segments + 1u, max_segments), true);
+    // (s = 0), the light subpath max_segments (t = 1). A filter that names both s and t (a
+    // Metropolis chain start's replay, a diagnostic) needs only t camera and s light vertices
+    // (none for s = 1, which samples a light of its own), the subpaths sample_strategy traces.
+    let one = strategies.only_s >= 0 && strategies.only_t >= 0;
+    var wanted = vec2<u32>(max_segments + 1u, max_segments);
+    if one {
+        let s = u32(strategies.only_s);
+        wanted = vec2<u32>(u32(strategies.only_t), select(0u, s, s >= 2u));
+    }
+    let counts = trace_subpaths(film, wanted, !one);
     var radiance = vec3<f32>(0.0);
     // Light vertices a strategy can use: next-event estimation (s = 1) samples a light of its
     // own, so it runs where the light subpath has no vertex (its emission sample carried
@@ -755,10 +763,10 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     let light_count = max(counts[1], 1u);
     // By path length k (segments), so that each length can be recorded.
     let longest = min(max_segments, counts[0] + light_count - 1u);
-    // A filter that names both s and t (a Metropolis chain start's replay) runs one length.
+    // A filter that names both s and t runs one length.
     var k = 1u;
     var k_end = longest;
-    if strategies.only_s >= 0 && strategies.only_t >= 0 {
+    if one {
         k = max(u32(strategies.only_s + strategies.only_t), 2u) - 1u;
         k_end = min(k, longest);
     }

@@ -164,6 +164,13 @@ impl Integrator {
         self.kind().name()
     }
 
+    /// Whether nothing is left to sample: Metropolis whose bootstrap found no light (b = 0), once
+    /// its first step has made the black image (steps that trace nothing would count billions of
+    /// mutations).
+    pub fn exhausted(&self) -> bool {
+        self.steps() >= 1 && self.as_metropolis().is_some_and(|m| m.b == 0.0)
+    }
+
     /// Advances by about `paths` traced paths (at least one): a slice of a step for the viewer,
     /// which must stay responsive even where one step over every pixel or chain takes seconds.
     pub fn advance_paths(&mut self, paths: u64) -> GpuResult<()> {

@@ -430,9 +430,7 @@ impl Driver {
 
     /// Runs one pass toward `budget`; returns false once the budget is met (nothing is run then).
     pub fn pass(&mut self, integrator: &mut Integrator, budget: Budget) -> Result<bool> {
-        // Metropolis without light (b = 0) has nothing to sample: its first step makes the black
-        // image (iterations that trace nothing would count billions of mutations until a deadline).
-        if integrator.steps() >= 1 && integrator.as_metropolis().is_some_and(|m| m.b == 0.0) {
+        if integrator.exhausted() {
             return Ok(false);
         }
         let n = match budget {

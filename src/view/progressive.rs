@@ -140,6 +140,10 @@ impl Progressive {
             }
             return result;
         }
+        if self.integrator.exhausted() {
+            self.paths_per_second = 0.0;
+            return Ok(());
+        }
         let paths = if self.paths_per_second > 0.0 {
             (self.paths_per_second * seconds).max(1.0) as u64
         } else {

@@ -126,7 +126,8 @@ fn readouts(ui: &mut Ui, state: &ViewerState) {
         row("elapsed", format!("{:.1} s{}", r.elapsed, if state.paused { " (paused)" } else { "" }));
         if mlt {
             row("mutations/pixel", format!("{:.2}", r.per_pixel));
-            row("mutations/s", si(r.rate));
+            let no_light = r.b.is_some_and(|(b, _)| b == 0.0);
+            row("mutations/s", if no_light { "none (b = 0: no light found)".into() } else { si(r.rate) });
             row("acceptance", r.acceptance.map_or("-".into(), |a| format!("{a:.3}")));
             row("b", r.b.map_or("-".into(), |(b, e)| format!("{b:.4e} ± {:.1e}", 1.96 * e)));
         } else {

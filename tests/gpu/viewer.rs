@@ -1,6 +1,7 @@
 //! What the viewer runs, without a window: renders advanced in slices equal renders advanced in
 //! whole steps, the display kernel writes what the CPU tone curve gives, one-pixel read-back
-//! equals the image, and a restart switches integrator and settings.
+//! equals the image, a restart switches integrator and settings, and Metropolis without light
+//! stops after its black step.
 
 use crate::common;
 use std::sync::Arc;
@@ -179,5 +180,32 @@ fn a_metropolis_start_bootstraps_in_slices_behind_a_black_image() {
     }
     assert_eq!((p.generation, p.settings), (1, want));
     assert!(p.integrator.as_metropolis().is_some());
+    common::assert_no_validation_errors();
+}
+
+#[test]
+fn metropolis_without_light_stops_after_its_black_step() {
+    // caustic-sphere's light is not seen from the camera, so paths of one segment carry nothing:
+    // the bootstrap finds b = 0 and the chains have nothing to sample. The viewer shows the
+    // black image without counting mutations that trace nothing.
+    let ctx = common::ctx();
+    let scene = common::load(&common::repo_path("scenes/caustic-sphere.gltf"));
+    let buffers = SceneBuffers::upload(&ctx, &scene).unwrap();
+    let settings = FrameSettings { width: W, height: H, max_depth: 1, rr_depth: 5, seed: 3 };
+    let frame = scene_gpu::gpu_frame(&scene, &buffers, &settings);
+    let want = RenderSettings { integrator: IntegratorKind::Mlt, chains: 300, large_step: 0.3, max_depth: 1 };
+    let mut p = Progressive::new(&ctx, &buffers, &frame, buffers.features, mlt_settings(), want).unwrap();
+    while p.starting().is_some() {
+        p.slice(0.01).unwrap();
+    }
+    p.slice(0.01).unwrap();
+    let first = p.readouts();
+    assert!(first.b == Some((0.0, 0.0)) && first.per_pixel > 0.0, "b {:?}, {} per pixel", first.b, first.per_pixel);
+    for _ in 0..5 {
+        p.slice(0.01).unwrap();
+    }
+    let r = p.readouts();
+    assert_eq!((r.per_pixel, r.rate), (first.per_pixel, 0.0), "slices went on counting mutations");
+    assert!(p.integrator.image().unwrap().pixels.iter().all(|px| *px == [0.0; 3]));
     common::assert_no_validation_errors();
 }

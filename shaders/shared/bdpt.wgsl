@@ -440,6 +440,12 @@ fn trace_subpaths(film: vec2<f32>, wanted: vec2<u32>, light_after_short: bool) -
     return counts;
 }
 
+// The camera and light vertices strategy (s, t) needs: t and s, but none of the light subpath
+// for s = 1, which samples a light of its own.
+fn strategy_subpaths(s: u32, t: u32) -> vec2<u32> {
+    return vec2<u32>(t, select(0u, s, s >= 2u));
+}
+
 // Solid-angle density (per unit area for directional lights) with which light endpoint v
 // emits toward `toward` (a unit direction).
 fn emission_pdf(v: Vertex, toward: vec3<f32>) -> f32 {
@@ -747,14 +753,11 @@ fn sample_bdpt(strategies: StrategyFilter, max_segments: u32) -> BdptSample {
     let film = start_path();
     // A path has at most max_segments segments: the camera subpath max_segments + 1 vertices
     // (s = 0), the light subpath max_segments (t = 1). A filter that names both s and t (a
-    // Metropolis chain start's replay, a diagnostic) needs only t camera and s light vertices
-    // (none for s = 1, which samples a light of its own), the subpaths sample_strategy traces.
+    // Metropolis chain start's replay, a diagnostic) needs only that strategy's subpaths, those
+    // sample_strategy traces.
     let one = strategies.only_s >= 0 && strategies.only_t >= 0;
     var wanted = vec2<u32>(max_segments + 1u, max_segments);
-    if one {
-        let s = u32(strategies.only_s);
-        wanted = vec2<u32>(u32(strategies.only_t), select(0u, s, s >= 2u));
-    }
+    if one { wanted = strategy_subpaths(u32(strategies.only_s), u32(strategies.only_t)); }
     let counts = trace_subpaths(film, wanted, !one);
     var radiance = vec3<f32>(0.0);
     // Light vertices a strategy can use: next-event estimation (s = 1) samples a light of its
@@ -823,8 +826,7 @@ fn sample_strategy(segments: u32) -> StrategySample {
     if n > 1u { s = min(u32(primary_sample(strategy_dim()) * f32(n)), n - 1u); }
     out.s = s;
     let t = segments + 1u - s;
-    // s = 1 connects to a new light sample: no light subpath to trace.
-    let wanted = vec2<u32>(t, select(0u, s, s >= 2u));
+    let wanted = strategy_subpaths(s, t);
     if all(trace_subpaths(out.film, wanted, false) == wanted) {
         let c = connect(s, t);
         if c.weight > 0.0 {

@@ -44,10 +44,12 @@ impl MediumFinder {
             |mesh: u32| scene.instancing.meshes[mesh as usize].triangles.iter().filter(|t| refracts(t.material));
         let per_mesh: Vec<usize> = (0..scene.instancing.meshes.len() as u32).map(|m| refracting(m).count()).collect();
         let instanced: usize = scene.instancing.instances.iter().map(|i| per_mesh[i.mesh as usize]).sum();
-        for inst in scene.instancing.instances.iter().filter(|_| instanced <= MAX_INSTANCED_TRIANGLES) {
-            for t in refracting(inst.mesh) {
-                triangles.push(Triangle { p: t.p.map(|p| inst.world_from_mesh.transform_point3(p)), ..*t });
-                flat_index.push(None);
+        if instanced <= MAX_INSTANCED_TRIANGLES {
+            for inst in &scene.instancing.instances {
+                for t in refracting(inst.mesh) {
+                    triangles.push(Triangle { p: t.p.map(|p| inst.world_from_mesh.transform_point3(p)), ..*t });
+                    flat_index.push(None);
+                }
             }
         }
         if triangles.is_empty() {
